@@ -1,0 +1,93 @@
+//! Benchmark of one full model update (pose, zero Jacobian, mass, Coriolis,
+//! gravity) for random q, dq. Figures go to `target/bench/model_update.json`.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{Criterion, criterion_group};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robochop_shared::limits::{Q_MAX_RAD, Q_MIN_RAD};
+use robochop_shared::model::{BladeDimensions, Frame, PandaModel, Tool};
+
+fn samples(n: usize) -> Vec<([f64; 7], [f64; 7])> {
+    let mut rng = ChaCha8Rng::seed_from_u64(42);
+    (0..n)
+        .map(|_| {
+            let mut q = [0.0; 7];
+            let mut dq = [0.0; 7];
+            for i in 0..7 {
+                q[i] = rng.random_range(Q_MIN_RAD[i]..Q_MAX_RAD[i]);
+                dq[i] = rng.random_range(-2.0..2.0);
+            }
+            (q, dq)
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let model = PandaModel::with_tool(Tool::blade(&BladeDimensions::default()));
+    let data = samples(256);
+    let mut i = 0;
+    c.bench_function("model_update_separate_calls", |b| {
+        b.iter(|| {
+            let (q, dq) = &data[i % data.len()];
+            i += 1;
+            black_box(model.pose(Frame::EndEffector, q));
+            black_box(model.zero_jacobian(Frame::EndEffector, q));
+            black_box(model.mass(q));
+            black_box(model.coriolis(q, dq));
+            black_box(model.gravity(q));
+        })
+    });
+    let mut i = 0;
+    c.bench_function("model_update_fused", |b| {
+        b.iter(|| {
+            let (q, dq) = &data[i % data.len()];
+            i += 1;
+            black_box(model.update(q, dq));
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().measurement_time(std::time::Duration::from_secs(3)).sample_size(60);
+    targets = bench
+}
+
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("target"))
+}
+
+/// Median estimate (ns) criterion stored for a benchmark id.
+fn median_ns(id: &str) -> Option<f64> {
+    let path = target_dir().join("criterion").join(id).join("new").join("estimates.json");
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v["median"]["point_estimate"].as_f64()
+}
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    let separate = median_ns("model_update_separate_calls");
+    let fused = median_ns("model_update_fused");
+    let out = serde_json::json!({
+        "benchmark": "model_update",
+        "what": "pose + zero Jacobian + mass + Coriolis + gravity of the Panda with the blade, random q, dq",
+        "median_us_separate_calls": separate.map(|ns| ns / 1000.0),
+        "median_us_fused": fused.map(|ns| ns / 1000.0),
+        "goal_median_us": 5.0,
+    });
+    let dir = target_dir().join("bench");
+    if std::fs::create_dir_all(&dir).is_ok() {
+        let path = dir.join("model_update.json");
+        match std::fs::write(&path, format!("{out:#}\n")) {
+            Ok(()) => eprintln!("wrote {}", path.display()),
+            Err(e) => eprintln!("could not write {}: {e}", path.display()),
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! Types and models shared by every RoboChop process.
+//!
+//! `no_std` so the same message layouts and the same arm model run in the
+//! real-time controller, the vision host and the plant model. Enable the `std`
+//! feature for `std::error::Error` impls and other hosted conveniences.
+#![no_std]
+#![forbid(unsafe_op_in_unsafe_fn)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod codec;
+pub mod fixed_vec;
+pub mod food;
+pub mod limits;
+pub mod messages;
+pub mod model;

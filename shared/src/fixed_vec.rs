@@ -63,10 +63,10 @@ impl<T: Copy + Default, const N: usize> FixedVec<T, N> {
 
     /// A vector holding a copy of `items`, or an error if there are more than `N`.
     pub fn from_slice(items: &[T]) -> Result<Self, CapacityError> {
-        let mut v = Self::new();
         if items.len() > Self::CAPACITY {
             return Err(CapacityError { capacity: N });
         }
+        let mut v = Self::new();
         v.items[..items.len()].copy_from_slice(items);
         // Fits: checked against CAPACITY, which fits in u32.
         v.len = items.len() as u32;

@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 ///
 /// Messages carry the class as its `u8` id (see [`FoodClass::id`]) so that a
 /// corrupt byte in shared memory can never become an invalid enum value.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, Default,
+)]
 #[repr(u8)]
 pub enum FoodClass {
     /// An apple or a piece of one.

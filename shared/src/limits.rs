@@ -7,7 +7,9 @@
 pub const DOF: usize = 7;
 
 /// Lower joint position limits, radians.
-pub const Q_MIN_RAD: [f64; DOF] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973];
+pub const Q_MIN_RAD: [f64; DOF] = [
+    -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+];
 /// Upper joint position limits, radians.
 pub const Q_MAX_RAD: [f64; DOF] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
 /// Joint velocity limits, rad/s.
@@ -40,8 +42,17 @@ pub const CONTROL_PERIOD_S: f64 = 0.001;
 /// communication constraints violation (libfranka's behaviour).
 pub const MAX_MISSED_COMMANDS: u32 = 20;
 
-/// Home posture (MuJoCo Menagerie's keyframe), radians.
-pub const Q_HOME_RAD: [f64; DOF] = [0.0, 0.0, 0.0, -1.57079, 0.0, 1.57079, -0.7853];
+/// Home posture, radians: MuJoCo Menagerie's keyframe (0, 0, 0, -1.57079,
+/// 0, 1.57079, -0.7853) written with exact fractions of pi.
+pub const Q_HOME_RAD: [f64; DOF] = [
+    0.0,
+    0.0,
+    0.0,
+    -core::f64::consts::FRAC_PI_2,
+    0.0,
+    core::f64::consts::FRAC_PI_2,
+    -core::f64::consts::FRAC_PI_4,
+];
 
 /// True when every joint of `q_rad` is inside the position limits.
 pub fn within_joint_limits(q_rad: &[f64; DOF]) -> bool {

@@ -300,19 +300,32 @@ macro_rules! message_properties {
                     let bytes = encoded(&value);
                     // Every message encodes to at least one byte.
                     let k = cut.index(bytes.len());
-                    prop_assert!(decode::<$ty>(&bytes[..k]).is_err(), "prefix of {} of {} bytes decoded", k, bytes.len());
+                    prop_assert!(
+                        decode::<$ty>(&bytes[..k]).is_err(),
+                        "prefix of {} of {} bytes decoded",
+                        k,
+                        bytes.len()
+                    );
                     prop_assert!(decode::<$ty>(&bytes[..bytes.len() - 1]).is_err());
                 }
 
                 #[test]
-                fn trailing_bytes_are_rejected(value in $strategy, extra in prop::collection::vec(any::<u8>(), 1..16)) {
+                fn trailing_bytes_are_rejected(
+                    value in $strategy,
+                    extra in prop::collection::vec(any::<u8>(), 1..16),
+                ) {
                     let mut bytes = encoded(&value);
                     bytes.extend_from_slice(&extra);
-                    prop_assert_eq!(decode::<$ty>(&bytes), Err(CodecError::TrailingBytes { count: extra.len() }));
+                    prop_assert_eq!(
+                        decode::<$ty>(&bytes),
+                        Err(CodecError::TrailingBytes { count: extra.len() })
+                    );
                 }
 
                 #[test]
-                fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+                fn arbitrary_bytes_never_panic(
+                    bytes in prop::collection::vec(any::<u8>(), 0..512),
+                ) {
                     let _ = decode::<$ty>(&bytes);
                     if let Ok(value) = decode_message::<$ty>(&bytes) {
                         prop_assert_eq!(decode_message::<$ty>(&encoded(&value)), Ok(value));
@@ -389,7 +402,10 @@ proptest! {
     /// Known enum values convert both ways; unknown ones are rejected.
     #[test]
     fn wire_enums_round_trip(value in any::<u8>()) {
-        fn check<E: Copy + PartialEq + core::fmt::Debug + Into<u8> + TryFrom<u8>>(value: u8, all: &[E]) -> bool {
+        fn check<E>(value: u8, all: &[E]) -> bool
+        where
+            E: Copy + PartialEq + Into<u8> + TryFrom<u8>,
+        {
             match E::try_from(value) {
                 Ok(e) => all.contains(&e) && e.into() == value,
                 Err(_) => all.iter().all(|e| (*e).into() != value),

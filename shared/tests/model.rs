@@ -50,8 +50,19 @@ fn home_pose_flange_position() {
     // the hand's TCP, 0.1034 m beyond the flange, at about (0.307, 0, 0.487):
     // the flange is at about (0.307, 0, 0.590).
     use core::f64::consts::{FRAC_PI_2, FRAC_PI_4};
-    let q = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
-    let t = PandaModel::nominal().pose(Frame::Flange, &q).translation.vector;
+    let q = [
+        0.0,
+        -FRAC_PI_4,
+        0.0,
+        -3.0 * FRAC_PI_4,
+        0.0,
+        FRAC_PI_2,
+        FRAC_PI_4,
+    ];
+    let t = PandaModel::nominal()
+        .pose(Frame::Flange, &q)
+        .translation
+        .vector;
     assert!((t - Vector3::new(0.3069, 0.0, 0.5903)).norm() < 1e-3, "{t}");
 }
 
@@ -72,7 +83,12 @@ fn jacobian_matches_finite_differences() {
     let h = 1e-6;
     for _ in 0..20 {
         let q = random_q(&mut rng);
-        for frame in [Frame::Joint3, Frame::Joint6, Frame::Flange, Frame::EndEffector] {
+        for frame in [
+            Frame::Joint3,
+            Frame::Joint6,
+            Frame::Flange,
+            Frame::EndEffector,
+        ] {
             let j = m.zero_jacobian(frame, &q);
             let p0 = m.pose(frame, &q);
             for i in 0..7 {
@@ -87,7 +103,12 @@ fn jacobian_matches_finite_differences() {
                 let dr: UnitQuaternion<f64> = pp.rotation * pm.rotation.inverse();
                 let w = dr.scaled_axis() / (2.0 * h);
                 for r in 0..3 {
-                    assert!((j[(r, i)] - v[r]).abs() < 1e-6, "{frame:?} v col {i}: {} vs {}", j[(r, i)], v[r]);
+                    assert!(
+                        (j[(r, i)] - v[r]).abs() < 1e-6,
+                        "{frame:?} v col {i}: {} vs {}",
+                        j[(r, i)],
+                        v[r]
+                    );
                     assert!((j[(3 + r, i)] - w[r]).abs() < 1e-6, "{frame:?} w col {i}");
                 }
                 let _ = p0;
@@ -119,7 +140,11 @@ fn rnea_equals_mass_times_acceleration_plus_bias() {
         let ddq = random_vec(&mut rng, 10.0);
         let tau = m.inverse_dynamics(&q, &dq, &ddq);
         let expected = m.mass(&q) * JointVector::from(ddq) + m.coriolis(&q, &dq) + m.gravity(&q);
-        assert!((tau - expected).norm() < 1e-9, "{}", (tau - expected).norm());
+        assert!(
+            (tau - expected).norm() < 1e-9,
+            "{}",
+            (tau - expected).norm()
+        );
     }
 }
 
@@ -167,7 +192,10 @@ fn kinetic_energy_rate_matches_power() {
     let tau = JointVector::from(random_vec(&mut rng, 5.0));
     let accel = |q: &[f64; 7], dq: &[f64; 7]| -> JointVector {
         let rhs = tau - m.coriolis(q, dq) - m.gravity(q);
-        m.mass(q).cholesky().expect("M is positive definite").solve(&rhs)
+        m.mass(q)
+            .cholesky()
+            .expect("M is positive definite")
+            .solve(&rhs)
     };
     let h = 1e-5;
     let state_at = |t: f64| -> ([f64; 7], [f64; 7]) {
@@ -188,7 +216,10 @@ fn kinetic_energy_rate_matches_power() {
     let (qm, dqm) = state_at(-h);
     let rate = (m.kinetic_energy_j(&qp, &dqp) - m.kinetic_energy_j(&qm, &dqm)) / (2.0 * h);
     let power = JointVector::from(dq0).dot(&(tau - m.gravity(&q0)));
-    assert!((rate - power).abs() < 1e-5 * power.abs().max(1.0), "{rate} vs {power}");
+    assert!(
+        (rate - power).abs() < 1e-5 * power.abs().max(1.0),
+        "{rate} vs {power}"
+    );
 }
 
 #[test]
@@ -205,7 +236,10 @@ fn free_fall_conserves_energy() {
     let accel = |q: &JointVector, dq: &JointVector| -> JointVector {
         let (qa, dqa): ([f64; 7], [f64; 7]) = ((*q).into(), (*dq).into());
         let rhs = -m.coriolis(&qa, &dqa) - m.gravity(&qa);
-        m.mass(&qa).cholesky().expect("positive definite").solve(&rhs)
+        m.mass(&qa)
+            .cholesky()
+            .expect("positive definite")
+            .solve(&rhs)
     };
     let e0 = energy(&q, &dq);
     let dt = 2e-4;
@@ -224,7 +258,11 @@ fn free_fall_conserves_energy() {
     let e1 = energy(&q, &dq);
     let moved: SVector<f64, 7> = q - JointVector::from(Q_HOME_RAD);
     assert!(moved.norm() > 0.1, "the arm fell");
-    assert!((e1 - e0).abs() < 1e-6 * e0.abs().max(1.0), "energy drift {} J", e1 - e0);
+    assert!(
+        (e1 - e0).abs() < 1e-6 * e0.abs().max(1.0),
+        "energy drift {} J",
+        e1 - e0
+    );
 }
 
 #[test]

@@ -44,7 +44,13 @@ impl Kinematics {
             base_r[i] = r_prev;
             base_p[i] = p_prev;
         }
-        Self { local_r, local_p, base_r, base_p, j7_t_ee: *j7_t_ee }
+        Self {
+            local_r,
+            local_p,
+            base_r,
+            base_p,
+            j7_t_ee: *j7_t_ee,
+        }
     }
 
     /// Rotation and origin of link frame `i` (0-based) in the base frame.

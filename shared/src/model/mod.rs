@@ -122,7 +122,13 @@ impl PandaModel {
         tool_in_j7.com_m += Vector3::new(0.0, 0.0, params::FLANGE_D_M);
         let mut links = arm_links;
         links[6] = arm_links[6].combined(&tool_in_j7);
-        Self { arm_links, tool, links, j7_t_ee: j7_t_flange * tool.flange_t_tcp, gravity_m_s2: GRAVITY_M_S2 }
+        Self {
+            arm_links,
+            tool,
+            links,
+            j7_t_ee: j7_t_flange * tool.flange_t_tcp,
+            gravity_m_s2: GRAVITY_M_S2,
+        }
     }
 
     /// The same model with every link mass (and its inertia) scaled by a
@@ -235,7 +241,13 @@ impl PandaModel {
             zero_jacobian_ee: k.zero_jacobian(Frame::EndEffector),
             mass: dynamics::mass_matrix(&self.links, &k),
             coriolis_nm: dynamics::rnea_with(&self.links, &k, dq, &[0.0; 7], 0.0),
-            gravity_nm: dynamics::rnea_with(&self.links, &k, &[0.0; 7], &[0.0; 7], self.gravity_m_s2),
+            gravity_nm: dynamics::rnea_with(
+                &self.links,
+                &k,
+                &[0.0; 7],
+                &[0.0; 7],
+                self.gravity_m_s2,
+            ),
         }
     }
 }

@@ -23,13 +23,41 @@ const FRAC_PI_2: f64 = core::f64::consts::FRAC_PI_2;
 
 /// Franka's modified DH rows for joints 1..7.
 pub const DH_JOINTS: [DhRow; 7] = [
-    DhRow { a_m: 0.0, d_m: 0.333, alpha_rad: 0.0 },
-    DhRow { a_m: 0.0, d_m: 0.0, alpha_rad: -FRAC_PI_2 },
-    DhRow { a_m: 0.0, d_m: 0.316, alpha_rad: FRAC_PI_2 },
-    DhRow { a_m: 0.0825, d_m: 0.0, alpha_rad: FRAC_PI_2 },
-    DhRow { a_m: -0.0825, d_m: 0.384, alpha_rad: -FRAC_PI_2 },
-    DhRow { a_m: 0.0, d_m: 0.0, alpha_rad: FRAC_PI_2 },
-    DhRow { a_m: 0.088, d_m: 0.0, alpha_rad: FRAC_PI_2 },
+    DhRow {
+        a_m: 0.0,
+        d_m: 0.333,
+        alpha_rad: 0.0,
+    },
+    DhRow {
+        a_m: 0.0,
+        d_m: 0.0,
+        alpha_rad: -FRAC_PI_2,
+    },
+    DhRow {
+        a_m: 0.0,
+        d_m: 0.316,
+        alpha_rad: FRAC_PI_2,
+    },
+    DhRow {
+        a_m: 0.0825,
+        d_m: 0.0,
+        alpha_rad: FRAC_PI_2,
+    },
+    DhRow {
+        a_m: -0.0825,
+        d_m: 0.384,
+        alpha_rad: -FRAC_PI_2,
+    },
+    DhRow {
+        a_m: 0.0,
+        d_m: 0.0,
+        alpha_rad: FRAC_PI_2,
+    },
+    DhRow {
+        a_m: 0.088,
+        d_m: 0.0,
+        alpha_rad: FRAC_PI_2,
+    },
 ];
 
 /// Offset of the flange from the joint-7 frame along its z axis, metres.
@@ -60,7 +88,11 @@ impl RigidBodyInertia {
 
     /// A body with no mass.
     pub fn zero() -> Self {
-        Self { mass_kg: 0.0, com_m: Vector3::zeros(), inertia_com_kg_m2: Matrix3::zeros() }
+        Self {
+            mass_kg: 0.0,
+            com_m: Vector3::zeros(),
+            inertia_com_kg_m2: Matrix3::zeros(),
+        }
     }
 
     /// This body and `other` (both expressed in the same frame) as one rigid
@@ -74,9 +106,14 @@ impl RigidBodyInertia {
         let com_m = (self.com_m * self.mass_kg + other.com_m * other.mass_kg) / mass_kg;
         let shift = |b: &RigidBodyInertia| {
             let r = b.com_m - com_m;
-            b.inertia_com_kg_m2 + (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * b.mass_kg
+            b.inertia_com_kg_m2
+                + (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * b.mass_kg
         };
-        RigidBodyInertia { mass_kg, com_m, inertia_com_kg_m2: shift(self) + shift(other) }
+        RigidBodyInertia {
+            mass_kg,
+            com_m,
+            inertia_com_kg_m2: shift(self) + shift(other),
+        }
     }
 }
 
@@ -96,17 +133,23 @@ pub fn gaz_links() -> [RigidBodyInertia; 7] {
         RigidBodyInertia::new(
             3.228604,
             [0.027518, 0.039252, -0.066502],
-            [3.7242e-2, 3.6155e-2, 1.083e-2, -4.761e-3, -1.1396e-2, -1.2805e-2],
+            [
+                3.7242e-2, 3.6155e-2, 1.083e-2, -4.761e-3, -1.1396e-2, -1.2805e-2,
+            ],
         ),
         RigidBodyInertia::new(
             3.587895,
             [-0.05317, 0.104419, 0.027454],
-            [2.5853e-2, 1.9552e-2, 2.8323e-2, 7.796e-3, -1.332e-3, 8.641e-3],
+            [
+                2.5853e-2, 1.9552e-2, 2.8323e-2, 7.796e-3, -1.332e-3, 8.641e-3,
+            ],
         ),
         RigidBodyInertia::new(
             1.225946,
             [-0.011953, 0.041065, -0.038437],
-            [3.5549e-2, 2.9474e-2, 8.627e-3, -2.117e-3, -4.037e-3, 2.29e-4],
+            [
+                3.5549e-2, 2.9474e-2, 8.627e-3, -2.117e-3, -4.037e-3, 2.29e-4,
+            ],
         ),
         RigidBodyInertia::new(
             1.666555,
@@ -116,7 +159,9 @@ pub fn gaz_links() -> [RigidBodyInertia; 7] {
         RigidBodyInertia::new(
             0.735522,
             [0.010517, -0.004252, 0.061597],
-            [1.2516e-2, 1.0027e-2, 4.815e-3, -4.28e-4, -1.196e-3, -7.41e-4],
+            [
+                1.2516e-2, 1.0027e-2, 4.815e-3, -4.28e-4, -1.196e-3, -7.41e-4,
+            ],
         ),
     ]
 }

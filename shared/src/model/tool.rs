@@ -34,7 +34,12 @@ impl Default for BladeDimensions {
     /// A 3D-printed chopping blade like the paper's: 0.18 m edge, 2 mm
     /// thick, 0.3 kg, its edge 0.15 m below the flange.
     fn default() -> Self {
-        Self { length_m: 0.18, thickness_m: 0.002, reach_m: 0.15, mass_kg: 0.3 }
+        Self {
+            length_m: 0.18,
+            thickness_m: 0.002,
+            reach_m: 0.15,
+            mass_kg: 0.3,
+        }
     }
 }
 
@@ -65,12 +70,19 @@ impl Tool {
             mass_kg: m,
             com_flange_m: Vector3::new(0.0, 0.0, 0.5 * c),
             inertia_com_kg_m2: inertia,
-            flange_t_tcp: Isometry3::from_parts(Translation3::new(0.0, 0.0, c), UnitQuaternion::identity()),
+            flange_t_tcp: Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, c),
+                UnitQuaternion::identity(),
+            ),
         }
     }
 
     /// The tool as a rigid body in the flange frame.
     pub fn inertia(&self) -> RigidBodyInertia {
-        RigidBodyInertia { mass_kg: self.mass_kg, com_m: self.com_flange_m, inertia_com_kg_m2: self.inertia_com_kg_m2 }
+        RigidBodyInertia {
+            mass_kg: self.mass_kg,
+            com_m: self.com_flange_m,
+            inertia_com_kg_m2: self.inertia_com_kg_m2,
+        }
     }
 }

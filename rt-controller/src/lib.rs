@@ -1,5 +1,21 @@
 //! RoboChop real-time controller.
 //!
-//! Not built yet: the 1 kHz torque loop, the Cartesian impedance law, the
-//! skills and the task planner arrive with their own issues. This crate
-//! exists so the workspace has its final shape.
+//! - [`rt`]: the real-time runtime (periodic clock, RT thread set-up,
+//!   latency histograms, lock-free handoffs).
+//! - [`control`]: the Cartesian impedance law, torque limits and guards.
+//! - [`trajectory`]: Ruckig-timed Cartesian segments as setpoint buffers.
+//! - [`control_core`]: one 1 kHz control cycle.
+//! - [`skills`]: observe, cut, push, disturb and home as segment programs.
+//! - [`executor`]: runs a skill's segments against the control core.
+//! - [`backend`]: robot I/O (plant in lockstep, plant-sim over iceoryx2).
+
+pub mod backend;
+pub mod control;
+pub mod config;
+pub mod control_core;
+pub mod executor;
+pub mod lockstep;
+pub mod skills;
+pub mod trajectory;
+
+pub mod rt;

@@ -12,6 +12,9 @@ extern crate std;
 pub mod codec;
 pub mod fixed_vec;
 pub mod food;
+#[cfg(feature = "ipc")]
+pub mod ipc;
 pub mod limits;
 pub mod messages;
 pub mod model;
+pub mod services;

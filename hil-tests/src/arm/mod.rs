@@ -237,6 +237,11 @@ impl ArmPlant {
         self.true_model.pose(Frame::EndEffector, &self.q.into())
     }
 
+    /// Pose of the flange in the base frame (true kinematics).
+    pub fn o_t_flange(&self) -> nalgebra::Isometry3<f64> {
+        self.true_model.pose(Frame::Flange, &self.q.into())
+    }
+
     /// Twist of the TCP (linear m/s, angular rad/s), base frame.
     pub fn tcp_twist(&self) -> Vector6<f64> {
         self.true_model.zero_jacobian(Frame::EndEffector, &self.q.into()) * self.dq

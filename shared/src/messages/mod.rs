@@ -15,6 +15,7 @@
 mod detections;
 mod frame_header;
 mod health;
+mod plant_control;
 mod robot_state;
 mod skill;
 mod torque_command;
@@ -24,6 +25,7 @@ pub use detections::{
 };
 pub use frame_header::{FrameHeader, PixelFormat};
 pub use health::{ControllerHealth, RtMode, health_flags};
+pub use plant_control::{PlantControl, PlantControlKind};
 pub use robot_state::{RobotMode, RobotState, robot_errors};
 pub use skill::{SkillFailure, SkillKind, SkillRequest, SkillState, SkillStatus};
 pub use torque_command::TorqueCommand;

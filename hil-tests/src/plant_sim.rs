@@ -1,0 +1,250 @@
+//! `plant-sim`: the plant as its own process, where a real robot would sit.
+//!
+//! At 1 kHz wall clock it reads the newest torque command, steps the plant
+//! and publishes the robot state over iceoryx2; a camera thread renders and
+//! publishes frames (30 fps or on request) so rendering never stalls the
+//! 1 kHz loop. Fault injection arrives on the plant-control service.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::thread;
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use robochop_shared::ipc::{self, IpcError, MAX_FRAME_BYTES};
+use robochop_shared::messages::{PlantControlKind, RobotMode, TorqueCommand, Validate};
+use serde::Serialize;
+
+use crate::camera::{CameraIntrinsics, Renderer};
+use crate::plant::{FrameRequest, Plant};
+use crate::wall_clock::{PeriodicTimer, monotonic_ns};
+
+/// How to run the plant process.
+#[derive(Debug, Clone)]
+pub struct PlantSimOptions {
+    /// iceoryx2 instance name (`robochop/<instance>/...`).
+    pub instance: String,
+    /// Stop after this long (wall clock); `None` runs until stopped.
+    pub duration_s: Option<f64>,
+    /// Camera frames per second; 0 publishes frames on request only.
+    pub frame_rate_hz: f64,
+}
+
+impl Default for PlantSimOptions {
+    fn default() -> Self {
+        Self { instance: robochop_shared::services::DEFAULT_INSTANCE.to_string(), duration_s: None, frame_rate_hz: 30.0 }
+    }
+}
+
+/// What happened during a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PlantSimReport {
+    /// 1 ms cycles run.
+    pub cycles: u64,
+    /// Cycles whose deadline had passed before the loop got to them.
+    pub overruns: u64,
+    /// Largest wake-up latency, microseconds.
+    pub max_wakeup_latency_us: f64,
+    /// Torque commands that arrived (and were used).
+    pub commands_received: u64,
+    /// Cycles without a command.
+    pub cycles_without_command: u64,
+    /// Robot state messages published.
+    pub states_published: u64,
+    /// Camera frames published.
+    pub frames_published: u64,
+    /// Messages that failed validation and were dropped.
+    pub invalid_messages: u64,
+    /// Robot mode at the end.
+    pub final_mode: String,
+    /// Simulated time at the end, seconds.
+    pub sim_time_s: f64,
+}
+
+/// Why the plant process stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum PlantSimError {
+    /// iceoryx2 could not be set up or failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The camera thread could not start.
+    #[error("camera thread: {0}")]
+    Camera(String),
+}
+
+/// Run the plant until `stop` is set, a shutdown request arrives, or the
+/// duration runs out.
+pub fn run(mut plant: Plant, options: &PlantSimOptions, stop: &AtomicBool) -> Result<PlantSimReport, PlantSimError> {
+    let node = ipc::node("plant-sim")?;
+    let state_pub = ipc::robot_state(&node, &options.instance)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| IpcError { what: "robot state publisher".into(), detail: format!("{e:?}") })?;
+    let command_sub = ipc::torque_command(&node, &options.instance)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| IpcError { what: "torque command subscriber".into(), detail: format!("{e:?}") })?;
+    let control_sub = ipc::plant_control(&node, &options.instance)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| IpcError { what: "plant control subscriber".into(), detail: format!("{e:?}") })?;
+
+    let frames_published = Arc::new(AtomicU64::new(0));
+    let camera = CameraThread::start(
+        options.instance.clone(),
+        plant.config().camera.intrinsics,
+        Arc::clone(&frames_published),
+    )?;
+
+    let mut report = PlantSimReport::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(plant.config().seed ^ 0x5eed);
+    let mut drop_states = 0u64;
+    let mut ignore_commands = 0u64;
+    let mut frame_delay_s = 0.0;
+    let mut noise_rad = 0.0;
+    let frame_every = if options.frame_rate_hz > 0.0 { (1000.0 / options.frame_rate_hz).round().max(1.0) as u64 } else { 0 };
+    let start_ns = monotonic_ns();
+    let mut timer = PeriodicTimer::new(Duration::from_millis(1));
+    let mut shutdown = false;
+    while !stop.load(Ordering::Relaxed) && !shutdown {
+        if let Some(limit) = options.duration_s
+            && (monotonic_ns() - start_ns) as f64 * 1e-9 >= limit
+        {
+            break;
+        }
+        let mut frame_requested = false;
+        while let Ok(Some(sample)) = control_sub.receive() {
+            let c = *sample;
+            if c.validate().is_err() {
+                report.invalid_messages += 1;
+                continue;
+            }
+            match c.kind() {
+                Some(PlantControlKind::RequestFrame) => frame_requested = true,
+                Some(PlantControlKind::DropStateMessages) => drop_states = c.count,
+                Some(PlantControlKind::DelayFrames) => frame_delay_s = c.value.max(0.0),
+                Some(PlantControlKind::SensorNoise) => noise_rad = c.value.max(0.0),
+                Some(PlantControlKind::IgnoreCommands) => ignore_commands = c.count,
+                Some(PlantControlKind::Recover) => plant.arm_mut().recover(),
+                Some(PlantControlKind::Shutdown) => shutdown = true,
+                None => report.invalid_messages += 1,
+            }
+        }
+        // The newest valid command of this cycle; older ones are stale.
+        let mut command: Option<TorqueCommand> = None;
+        while let Ok(Some(sample)) = command_sub.receive() {
+            let c = *sample;
+            if c.validate().is_ok() {
+                command = Some(c);
+            } else {
+                report.invalid_messages += 1;
+            }
+        }
+        if ignore_commands > 0 {
+            ignore_commands -= 1;
+            command = None;
+        }
+        match command {
+            Some(_) => report.commands_received += 1,
+            None => report.cycles_without_command += 1,
+        }
+        let mut state = plant.step(command.as_ref());
+        report.cycles += 1;
+        if noise_rad > 0.0
+            && let Ok(normal) = Normal::new(0.0, noise_rad)
+        {
+            for q in &mut state.q_rad {
+                *q += normal.sample(&mut rng);
+            }
+        }
+        if drop_states > 0 {
+            drop_states -= 1;
+        } else if state_pub.send_copy(state).is_ok() {
+            report.states_published += 1;
+        }
+        if frame_requested || (frame_every > 0 && report.cycles % frame_every == 0) {
+            camera.request(plant.frame_request(), frame_delay_s);
+        }
+        let late_ns = timer.wait();
+        report.max_wakeup_latency_us = report.max_wakeup_latency_us.max(late_ns as f64 / 1000.0);
+    }
+    report.overruns = timer.overruns();
+    report.final_mode = format!("{:?}", plant.state().robot_mode().unwrap_or(RobotMode::Idle));
+    report.sim_time_s = plant.time_s();
+    camera.stop();
+    report.frames_published = frames_published.load(Ordering::Relaxed);
+    Ok(report)
+}
+
+/// The camera thread: renders requested frames and publishes them.
+struct CameraThread {
+    sender: Option<mpsc::SyncSender<(FrameRequest, f64)>>,
+    handle: Option<thread::JoinHandle<()>>,
+}
+
+impl CameraThread {
+    fn start(instance: String, intrinsics: CameraIntrinsics, published: Arc<AtomicU64>) -> Result<Self, PlantSimError> {
+        // One frame in flight: a request made while the renderer is busy is
+        // dropped, like a camera that cannot go faster.
+        let (sender, receiver) = mpsc::sync_channel::<(FrameRequest, f64)>(1);
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
+        let handle = thread::Builder::new()
+            .name("plant-camera".into())
+            .spawn(move || {
+                let setup = || -> Result<_, IpcError> {
+                    let node = ipc::node("plant-sim-camera")?;
+                    let publisher = ipc::camera_frame(&node, &instance)?
+                        .publisher_builder()
+                        .initial_max_slice_len(MAX_FRAME_BYTES)
+                        .create()
+                        .map_err(|e| IpcError { what: "camera frame publisher".into(), detail: format!("{e:?}") })?;
+                    Ok((node, publisher))
+                };
+                let (_node, publisher) = match setup() {
+                    Ok(p) => {
+                        let _ = ready_tx.send(Ok(()));
+                        p
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e.to_string()));
+                        return;
+                    }
+                };
+                let mut renderer = Renderer::new();
+                for (request, delay_s) in receiver {
+                    let out = renderer.render(&request.scene, &request.board_t_camera, &intrinsics, &request.variation);
+                    if delay_s > 0.0 {
+                        thread::sleep(Duration::from_secs_f64(delay_s));
+                    }
+                    let Ok(mut sample) = publisher.loan_slice_uninit(out.rgb.len()) else { continue };
+                    *sample.user_header_mut() = request.header;
+                    let sample = sample.write_from_slice(&out.rgb);
+                    if sample.send().is_ok() {
+                        published.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            })
+            .map_err(|e| PlantSimError::Camera(e.to_string()))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Self { sender: Some(sender), handle: Some(handle) }),
+            Ok(Err(e)) => Err(PlantSimError::Camera(e)),
+            Err(_) => Err(PlantSimError::Camera("camera thread ended during start-up".into())),
+        }
+    }
+
+    fn request(&self, request: FrameRequest, delay_s: f64) {
+        if let Some(s) = &self.sender {
+            let _ = s.try_send((request, delay_s));
+        }
+    }
+
+    fn stop(mut self) {
+        self.sender.take();
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}

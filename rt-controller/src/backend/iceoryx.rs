@@ -1,0 +1,103 @@
+//! `plant-sim` (or any process publishing robot state) over iceoryx2, at
+//! wall clock. The control thread polls the state subscriber every cycle
+//! (no blocking wait), keeps the newest sample, and publishes its command.
+
+use robochop_shared::ipc::{self, Service};
+use robochop_shared::messages::{RobotState, TorqueCommand, Validate};
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::Node;
+
+use super::{BackendError, RobotBackend};
+use crate::rt::periodic::{CycleClock, PeriodicClock};
+
+/// How many cycles without a new state count as the link being down.
+pub const STATE_TIMEOUT_CYCLES: u64 = 5;
+
+/// iceoryx2 backend.
+pub struct IceoryxBackend {
+    _node: Node<Service>,
+    state_sub: Subscriber<Service, RobotState, ()>,
+    command_pub: Publisher<Service, TorqueCommand, ()>,
+    clock: PeriodicClock,
+    last: Option<RobotState>,
+    cycles_without_state: u64,
+    invalid: u64,
+}
+
+impl IceoryxBackend {
+    /// Connect to the robot services of `instance`.
+    pub fn connect(instance: &str) -> Result<Self, BackendError> {
+        let clock = PeriodicClock::new(std::time::Duration::from_millis(1))
+            .map_err(|e| BackendError::Transport(format!("clock: {e}")))?;
+        let t = |e: ipc::IpcError| BackendError::Transport(e.to_string());
+        let node = ipc::node("rt-controller").map_err(t)?;
+        let state_sub = ipc::robot_state(&node, instance)
+            .map_err(t)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| BackendError::Transport(format!("robot state subscriber: {e:?}")))?;
+        let command_pub = ipc::torque_command(&node, instance)
+            .map_err(t)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| BackendError::Transport(format!("torque command publisher: {e:?}")))?;
+        Ok(Self {
+            _node: node,
+            state_sub,
+            command_pub,
+            clock,
+            last: None,
+            cycles_without_state: 0,
+            invalid: 0,
+        })
+    }
+
+    /// Messages that failed validation and were dropped.
+    pub fn invalid_messages(&self) -> u64 {
+        self.invalid
+    }
+
+    /// The periodic clock (overruns, latencies).
+    pub fn clock(&self) -> &PeriodicClock {
+        &self.clock
+    }
+}
+
+impl RobotBackend for IceoryxBackend {
+    fn read_state(&mut self) -> Result<RobotState, BackendError> {
+        let mut fresh = false;
+        while let Ok(Some(sample)) = self.state_sub.receive() {
+            let s = *sample;
+            if s.validate().is_ok() {
+                self.last = Some(s);
+                fresh = true;
+            } else {
+                self.invalid += 1;
+            }
+        }
+        if fresh {
+            self.cycles_without_state = 0;
+        } else {
+            self.cycles_without_state += 1;
+        }
+        match self.last {
+            Some(s) if self.cycles_without_state < STATE_TIMEOUT_CYCLES => Ok(s),
+            _ => Err(BackendError::StateTimeout { cycles: self.cycles_without_state }),
+        }
+    }
+
+    fn write_command(&mut self, command: &TorqueCommand) -> Result<(), BackendError> {
+        self.command_pub.send_copy(*command).map(|_| ()).map_err(|e| BackendError::Transport(format!("{e:?}")))
+    }
+
+    fn wait_next_cycle(&mut self) -> Result<(), BackendError> {
+        self.clock.wait_next();
+        Ok(())
+    }
+
+    fn time_s(&self) -> f64 {
+        self.last.map(|s| s.time_s).unwrap_or(0.0)
+    }
+}

@@ -1,0 +1,169 @@
+//! The controller's configuration file (TOML): gains, limits, poses,
+//! real-time settings and the robot backend.
+
+use std::path::Path;
+
+use robochop_hil::arm::BladeSpec;
+use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::limits::Q_HOME_RAD;
+use robochop_shared::model::{PandaModel, Tool};
+use serde::{Deserialize, Serialize};
+
+use crate::control_core::CoreConfig;
+use crate::rt::realtime_config::RealtimeConfig;
+use crate::skills::{SkillConfig, SkillContext};
+
+/// Which robot to talk to.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "kebab-case")]
+pub enum BackendConfig {
+    /// The plant in-process, simulated time.
+    Lockstep,
+    /// `plant-sim` (or a robot bridge) over iceoryx2, wall clock.
+    PlantSim {
+        /// iceoryx2 instance name.
+        instance: String,
+    },
+}
+
+impl Default for BackendConfig {
+    fn default() -> Self {
+        BackendConfig::PlantSim { instance: robochop_shared::services::DEFAULT_INSTANCE.into() }
+    }
+}
+
+/// Everything the controller is configured with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Real-time thread settings.
+    pub realtime: RealtimeConfig,
+    /// Gains, torque limits and guards.
+    pub control: CoreConfig,
+    /// Skill heights, forces, limits and the observe pose.
+    pub skills: SkillConfig,
+    /// Board calibration (where the board is in the base frame).
+    pub board: BoardGeometry,
+    /// The blade on the flange (its mass goes into the model).
+    pub blade: BladeSpec,
+    /// Null-space posture, radians (default: home).
+    pub nullspace_posture_rad: Option<[f64; 7]>,
+    /// Robot backend.
+    pub backend: BackendConfig,
+}
+
+/// A configuration file that could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed or has unknown or mistyped fields.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// toml's message, with line and column.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The field.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl ControllerConfig {
+    /// Read and check a configuration file.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: p.clone(), source })?;
+        Self::from_toml_str(&text, &p)
+    }
+
+    /// Parse and check TOML text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let config: ControllerConfig =
+            toml::from_str(text).map_err(|e| ConfigError::Parse { path: origin.into(), message: e.to_string() })?;
+        config.check(origin)?;
+        Ok(config)
+    }
+
+    fn check(&self, origin: &str) -> Result<(), ConfigError> {
+        let bad = |field: &'static str, message: String| ConfigError::Invalid { path: origin.into(), field, message };
+        let g = &self.control.gains;
+        if g.translational_stiffness_n_m.iter().chain(g.rotational_stiffness_nm_rad.iter()).any(|k| !(k.is_finite() && *k >= 0.0)) {
+            return Err(bad("control.gains", "stiffnesses must be finite and not negative".into()));
+        }
+        if !(g.damping_ratio.is_finite() && g.damping_ratio > 0.0) {
+            return Err(bad("control.gains.damping_ratio", format!("{} must be positive", g.damping_ratio)));
+        }
+        let f = self.skills.press.force_n;
+        if !(f.is_finite() && f > 0.0 && f <= self.control.guards.contact_force_limit_n) {
+            return Err(bad(
+                "skills.press.force_n",
+                format!("{f} N must be positive and below the contact force limit {} N", self.control.guards.contact_force_limit_n),
+            ));
+        }
+        if !(self.blade.length_m > 0.0 && self.blade.mass_kg >= 0.0 && self.blade.reach_m > 0.0) {
+            return Err(bad("blade", "length and reach must be positive, mass not negative".into()));
+        }
+        if let Some(q) = &self.nullspace_posture_rad
+            && !robochop_shared::limits::within_joint_limits(q)
+        {
+            return Err(bad("nullspace_posture_rad", "outside the joint limits".into()));
+        }
+        Ok(())
+    }
+
+    /// The arm model the controller uses: nominal parameters with the
+    /// configured blade.
+    pub fn model(&self) -> PandaModel {
+        PandaModel::with_tool(Tool::blade(&self.blade.dimensions()))
+    }
+
+    /// Null-space posture.
+    pub fn posture(&self) -> [f64; 7] {
+        self.nullspace_posture_rad.unwrap_or(Q_HOME_RAD)
+    }
+
+    /// What skills need.
+    pub fn skill_context(&self) -> SkillContext {
+        SkillContext { board: self.board, config: self.skills }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_round_trip_through_toml() {
+        let c = ControllerConfig::default();
+        let text = toml::to_string(&c).expect("serialises");
+        let back = ControllerConfig::from_toml_str(&text, "test").expect("parses");
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn bad_files_name_the_problem() {
+        let e = ControllerConfig::from_toml_str("[control.gains]\ndamping_ratio = -1.0\n", "c.toml").unwrap_err();
+        assert!(e.to_string().contains("damping_ratio"), "{e}");
+        let e = ControllerConfig::from_toml_str("[control]\nfoo = 1\n", "c.toml").unwrap_err();
+        assert!(e.to_string().contains("foo") && e.to_string().contains("line"), "{e}");
+        let e = ControllerConfig::from_toml_str("[skills.press]\nforce_n = 900.0\n", "c.toml").unwrap_err();
+        assert!(e.to_string().contains("force_n"), "{e}");
+        let e = ControllerConfig::from_toml_str("[backend]\nkind = \"carrier-pigeon\"\n", "c.toml").unwrap_err();
+        assert!(e.to_string().contains("carrier-pigeon") || e.to_string().contains("variant"), "{e}");
+    }
+}

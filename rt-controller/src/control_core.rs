@@ -1,0 +1,428 @@
+//! One control cycle: robot state in, torque command out.
+//!
+//! The core runs the active motion (hold, follow a planned segment, or
+//! press with a set force), keeps the setpoint inside the workspace, checks
+//! the guards, runs the impedance law and the torque limits. It never
+//! allocates, locks or blocks: it is the body of the 1 kHz loop. Segment
+//! buffers are handed in as `Box`es and handed back when done, so the
+//! control thread never frees one either.
+
+use nalgebra::{Isometry3, Vector3, Vector6};
+use robochop_shared::limits::CONTROL_PERIOD_S;
+use robochop_shared::messages::{RobotState, TorqueCommand};
+use robochop_shared::model::{JointVector, PandaModel};
+use serde::{Deserialize, Serialize};
+
+use crate::control::impedance::ImpedanceDiagnostics;
+use crate::control::{
+    CartesianImpedance, GuardConfig, GuardViolation, Guards, ImpedanceGains, ImpedanceInput, TorqueLimiter,
+    TorqueLimitsConfig,
+};
+use crate::trajectory::{Setpoint, SetpointBuffer};
+
+/// Parameters of a press (the cut's downward stroke).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PressParams {
+    /// Downward force to press with, newtons (the original used 75-100 N).
+    pub force_n: f64,
+    /// Largest downward travel from where the press starts, metres.
+    pub max_travel_m: f64,
+    /// Height of the board surface in the base frame, metres (calibrated).
+    pub board_z_m: f64,
+    /// Speed at which the setpoint moves down, m/s.
+    pub down_speed_m_s: f64,
+    /// Time to ramp the force up, seconds.
+    pub ramp_s: f64,
+    /// Time to keep pressing once the board is reached, seconds.
+    pub dwell_s: f64,
+    /// Give up after this long, seconds.
+    pub timeout_s: f64,
+    /// Vertical stiffness during the press, N/m (soft, so the set force,
+    /// not the position error, is what presses).
+    pub stiffness_z_n_m: f64,
+    /// The TCP within this distance of the board counts as on the board, metres.
+    pub board_tolerance_m: f64,
+}
+
+impl Default for PressParams {
+    fn default() -> Self {
+        Self {
+            force_n: 90.0,
+            max_travel_m: 0.11,
+            board_z_m: 0.01,
+            down_speed_m_s: 0.05,
+            ramp_s: 0.4,
+            dwell_s: 0.25,
+            timeout_s: 6.0,
+            stiffness_z_n_m: 300.0,
+            board_tolerance_m: 0.003,
+        }
+    }
+}
+
+/// What the control thread is doing.
+#[derive(Debug)]
+pub enum Motion {
+    /// Hold the hold pose.
+    Hold,
+    /// Follow a planned segment, one setpoint per cycle.
+    Follow {
+        /// The setpoints.
+        buffer: Box<SetpointBuffer>,
+        /// Cycle index into the buffer.
+        index: usize,
+        /// Contact is expected (higher force limit), e.g. a push.
+        contact: bool,
+    },
+    /// Press down from the hold pose.
+    Press {
+        /// Parameters.
+        params: PressParams,
+        /// Time since the press started, seconds.
+        elapsed_s: f64,
+        /// Height of the TCP when the press started, metres.
+        start_z_m: f64,
+        /// How long the TCP has been on the board, seconds.
+        on_board_s: f64,
+        /// The board was reached.
+        board_reached: bool,
+        /// Time since the force started ramping down, seconds.
+        releasing_s: Option<f64>,
+    },
+}
+
+/// The end of a segment, reported to the supervisor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentOutcome {
+    /// Setpoint the arm now holds.
+    pub final_setpoint: Setpoint,
+    /// A press reached the board (the cut's success signal).
+    pub board_reached: bool,
+    /// Largest external force during the segment, newtons.
+    pub max_force_n: f64,
+    /// Lowest TCP height during the segment, metres (base frame).
+    pub min_tcp_z_m: f64,
+    /// The press gave up (timeout) or ran out of travel before the board.
+    pub contact_not_reached: bool,
+}
+
+/// Why the core stopped the arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StopReason {
+    /// A guard tripped.
+    Guard(GuardViolation),
+    /// The robot reported an error (reflex, joint limit, communication).
+    RobotError {
+        /// The robot's error flags.
+        flags: u32,
+    },
+    /// Robot state stopped arriving.
+    StateTimeout,
+    /// Asked to stop (e.g. SIGTERM).
+    Requested,
+}
+
+/// What a cycle produced besides the command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CycleEvent {
+    /// Nothing to report.
+    None,
+    /// The active segment ended.
+    SegmentDone(SegmentOutcome),
+    /// The arm was stopped and holds; new motions are refused until reset.
+    Stopped(StopReason),
+}
+
+/// Configuration of the core.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoreConfig {
+    /// Impedance gains.
+    pub gains: ImpedanceGains,
+    /// Torque limiter.
+    pub torque_limits: TorqueLimitsConfig,
+    /// Guards.
+    pub guards: GuardConfig,
+}
+
+/// The control core.
+pub struct ControlCore {
+    model: PandaModel,
+    impedance: CartesianImpedance,
+    limiter: TorqueLimiter,
+    guards: Guards,
+    motion: Motion,
+    hold: Setpoint,
+    stopped: Option<StopReason>,
+    returned: Option<Box<SetpointBuffer>>,
+    segment_max_force_n: f64,
+    segment_min_z_m: f64,
+    diagnostics: ImpedanceDiagnostics,
+    last_setpoint: Setpoint,
+    current_pose: Isometry3<f64>,
+    initialised: bool,
+}
+
+impl ControlCore {
+    /// A core for the arm `model` (with its tool), holding until told otherwise.
+    pub fn new(model: PandaModel, config: &CoreConfig, q_nullspace_rad: [f64; 7]) -> Self {
+        Self {
+            model,
+            impedance: CartesianImpedance::new(config.gains, q_nullspace_rad, CONTROL_PERIOD_S),
+            limiter: TorqueLimiter::new(config.torque_limits),
+            guards: Guards::new(config.guards),
+            motion: Motion::Hold,
+            hold: Setpoint::default(),
+            stopped: None,
+            returned: None,
+            segment_max_force_n: 0.0,
+            segment_min_z_m: f64::INFINITY,
+            diagnostics: ImpedanceDiagnostics::default(),
+            last_setpoint: Setpoint::default(),
+            current_pose: Isometry3::identity(),
+            initialised: false,
+        }
+    }
+
+    /// The model the core controls with.
+    pub fn model(&self) -> &PandaModel {
+        &self.model
+    }
+
+    /// Why the arm is stopped, if it is.
+    pub fn stopped(&self) -> Option<StopReason> {
+        self.stopped
+    }
+
+    /// Diagnostics of the last cycle (tracking errors, TCP velocity).
+    pub fn diagnostics(&self) -> &ImpedanceDiagnostics {
+        &self.diagnostics
+    }
+
+    /// The setpoint of the last cycle.
+    pub fn last_setpoint(&self) -> &Setpoint {
+        &self.last_setpoint
+    }
+
+    /// The setpoint the arm holds between motions.
+    pub fn hold_setpoint(&self) -> &Setpoint {
+        &self.hold
+    }
+
+    /// True while a press runs.
+    pub fn pressing(&self) -> bool {
+        matches!(self.motion, Motion::Press { .. })
+    }
+
+    /// True while no segment is running.
+    pub fn idle(&self) -> bool {
+        matches!(self.motion, Motion::Hold)
+    }
+
+    /// Take back a finished segment buffer (for reuse off the control thread).
+    pub fn take_returned_buffer(&mut self) -> Option<Box<SetpointBuffer>> {
+        self.returned.take()
+    }
+
+    /// Start following `buffer`. Refused (buffer handed back) while stopped
+    /// or busy.
+    pub fn start_follow(&mut self, buffer: Box<SetpointBuffer>, contact: bool) -> Result<(), Box<SetpointBuffer>> {
+        if self.stopped.is_some() || !self.idle() || buffer.is_empty() {
+            return Err(buffer);
+        }
+        self.begin_segment();
+        self.motion = Motion::Follow { buffer, index: 0, contact };
+        Ok(())
+    }
+
+    /// Start a press from the hold pose. `false` when refused.
+    pub fn start_press(&mut self, params: PressParams) -> bool {
+        if self.stopped.is_some() || !self.idle() {
+            return false;
+        }
+        self.begin_segment();
+        self.motion = Motion::Press {
+            params,
+            elapsed_s: 0.0,
+            start_z_m: self.hold.position_m[2],
+            on_board_s: 0.0,
+            board_reached: false,
+            releasing_s: None,
+        };
+        true
+    }
+
+    /// Stop now and hold where the arm is.
+    pub fn request_stop(&mut self) {
+        self.stop(StopReason::Requested);
+    }
+
+    /// Clear a stop (after the operator or supervisor decided it is safe):
+    /// hold where the arm is now.
+    pub fn reset(&mut self) {
+        self.stopped = None;
+        self.initialised = false;
+    }
+
+    fn begin_segment(&mut self) {
+        self.segment_max_force_n = 0.0;
+        self.segment_min_z_m = f64::INFINITY;
+    }
+
+    fn stop(&mut self, reason: StopReason) {
+        if self.stopped.is_none() {
+            self.stopped = Some(reason);
+        }
+        self.finish_motion();
+        // Hold where the arm is, not where it was going.
+        self.hold = Setpoint::at_rest(&self.current_pose);
+        self.impedance.reset_integral();
+    }
+
+    fn finish_motion(&mut self) {
+        let old = core::mem::replace(&mut self.motion, Motion::Hold);
+        if let Motion::Follow { buffer, .. } = old {
+            self.returned = Some(buffer);
+        }
+    }
+
+    /// One cycle: the torque command answering `state`, and what happened.
+    pub fn cycle(&mut self, state: &RobotState) -> (TorqueCommand, CycleEvent) {
+        let q = state.q_rad;
+        let dq = state.dq_rad_s;
+        let m = self.model.update(&q, &dq);
+        self.current_pose = m.o_t_ee;
+        if !self.initialised {
+            // First cycle (or after a reset): hold the current pose, start the
+            // limiter from what the robot last applied.
+            self.hold = Setpoint::at_rest(&m.o_t_ee);
+            self.limiter.reset_to(&JointVector::from(state.tau_j_d_nm));
+            self.initialised = true;
+        }
+        let mut event = CycleEvent::None;
+        if self.stopped.is_none() && state.has_errors() {
+            self.stop(StopReason::RobotError { flags: state.error_flags });
+            event = CycleEvent::Stopped(StopReason::RobotError { flags: state.error_flags });
+        }
+
+        let f_ext = Vector3::new(state.o_f_ext_hat_k[0], state.o_f_ext_hat_k[1], state.o_f_ext_hat_k[2]);
+        let tcp = m.o_t_ee.translation.vector;
+        self.segment_max_force_n = self.segment_max_force_n.max(f_ext.norm());
+        self.segment_min_z_m = self.segment_min_z_m.min(tcp.z);
+
+        // The setpoint, the feed-forward wrench and the z stiffness of this cycle.
+        let mut stiffness = self.impedance.gains().translational_stiffness_n_m;
+        let mut wrench_ff = Vector6::zeros();
+        let mut contact_phase = false;
+        let mut integrate = true;
+        let mut done: Option<SegmentOutcome> = None;
+        let hold = self.hold;
+        let sp = match &mut self.motion {
+            Motion::Hold => hold,
+            Motion::Follow { buffer, index, contact } => {
+                contact_phase = *contact;
+                let sp = buffer.at(*index).copied().unwrap_or(hold);
+                *index += 1;
+                if *index >= buffer.len() {
+                    done = Some(SegmentOutcome {
+                        final_setpoint: sp,
+                        board_reached: false,
+                        max_force_n: 0.0,
+                        min_tcp_z_m: 0.0,
+                        contact_not_reached: false,
+                    });
+                }
+                sp
+            }
+            Motion::Press { params, elapsed_s, start_z_m, on_board_s, board_reached, releasing_s } => {
+                contact_phase = true;
+                integrate = false;
+                *elapsed_s += CONTROL_PERIOD_S;
+                let floor = (params.board_z_m - 0.01).max(*start_z_m - params.max_travel_m);
+                let mut sp = hold;
+                sp.position_m[2] = (*start_z_m - params.down_speed_m_s * *elapsed_s).max(floor);
+                stiffness[2] = params.stiffness_z_n_m;
+                let ramp_up = if params.ramp_s > 0.0 { (*elapsed_s / params.ramp_s).min(1.0) } else { 1.0 };
+                // Ramp down as fast as up, so the force does not vanish in one
+                // cycle under a blade that is still on the board.
+                let ramp_down = match releasing_s {
+                    Some(t) if params.ramp_s > 0.0 => (1.0 - *t / (0.5 * params.ramp_s)).max(0.0),
+                    Some(_) => 0.0,
+                    None => 1.0,
+                };
+                // The feed-forward is the force on the environment: down.
+                wrench_ff[2] = -params.force_n * ramp_up * ramp_down;
+                let vz = m.zero_jacobian_ee.row(2).dot(&JointVector::from(dq).transpose());
+                let on_board = tcp.z <= params.board_z_m + params.board_tolerance_m && vz.abs() < 0.02;
+                if on_board {
+                    *on_board_s += CONTROL_PERIOD_S;
+                    if *on_board_s >= 0.03 {
+                        *board_reached = true;
+                    }
+                } else {
+                    *on_board_s = 0.0;
+                }
+                let out_of_travel = tcp.z <= *start_z_m - params.max_travel_m + 0.002 && vz.abs() < 0.01;
+                let dwell_over = *board_reached && *on_board_s >= params.dwell_s;
+                if releasing_s.is_none() && (dwell_over || out_of_travel || *elapsed_s >= params.timeout_s) {
+                    *releasing_s = Some(0.0);
+                }
+                if let Some(t) = releasing_s {
+                    *t += CONTROL_PERIOD_S;
+                }
+                if releasing_s.is_some_and(|t| t >= 0.5 * params.ramp_s) {
+                    // Hold where the blade ended, at the press height.
+                    let mut end = Setpoint::at_rest(&m.o_t_ee);
+                    end.orientation_xyzw = hold.orientation_xyzw;
+                    done = Some(SegmentOutcome {
+                        final_setpoint: end,
+                        board_reached: *board_reached,
+                        max_force_n: 0.0,
+                        min_tcp_z_m: 0.0,
+                        contact_not_reached: !*board_reached,
+                    });
+                }
+                sp
+            }
+        };
+        let mut sp = sp;
+        self.guards.clamp_setpoint(&mut sp);
+
+        if self.stopped.is_none()
+            && let Some(v) = self.guards.check(&tcp, &self.diagnostics.tcp_velocity_m_s, &f_ext, contact_phase)
+        {
+            self.stop(StopReason::Guard(v));
+            event = CycleEvent::Stopped(StopReason::Guard(v));
+            sp = self.hold;
+            stiffness = self.impedance.gains().translational_stiffness_n_m;
+            wrench_ff = Vector6::zeros();
+            done = None;
+        }
+        if let Some(mut outcome) = done {
+            outcome.max_force_n = self.segment_max_force_n;
+            outcome.min_tcp_z_m = self.segment_min_z_m;
+            self.hold = outcome.final_setpoint;
+            self.hold.velocity_m_s = [0.0; 3];
+            self.hold.angular_velocity_rad_s = [0.0; 3];
+            self.hold.acceleration_m_s2 = [0.0; 3];
+            self.finish_motion();
+            event = CycleEvent::SegmentDone(outcome);
+        }
+
+        let input = ImpedanceInput {
+            q_rad: &q,
+            dq_rad_s: &dq,
+            setpoint: &sp,
+            wrench_ff,
+            translational_stiffness_n_m: stiffness,
+            integrate,
+        };
+        let (tau, diag) = self.impedance.torque(&m, &input);
+        self.diagnostics = diag;
+        self.last_setpoint = sp;
+        let tau = tau + self.guards.joint_limit_torque(&q, &dq);
+        let tau = self.limiter.apply(&tau);
+        (TorqueCommand::new(tau.into(), state.sequence), event)
+    }
+}

@@ -1,0 +1,143 @@
+//! Controller and plant in one process, in simulated time: the control core,
+//! the skill executor and the lockstep backend stepped together,
+//! deterministically and faster than real time. The tests, the benchmarks
+//! and `robochop demo --lockstep` run on this.
+
+use robochop_hil::plant::Plant;
+use robochop_shared::messages::{RobotState, SkillFailure, SkillState, TorqueCommand};
+
+use crate::backend::RobotBackend;
+use crate::backend::lockstep::LockstepBackend;
+use crate::config::ControllerConfig;
+use crate::control::impedance::ImpedanceDiagnostics;
+use crate::control_core::{ControlCore, CycleEvent};
+use crate::executor::{SkillExecutor, SkillResult};
+use crate::skills::{SkillContext, SkillPlan};
+use crate::trajectory::Setpoint;
+
+/// What one cycle looked like, for tests and recorders.
+#[derive(Debug, Clone, Copy)]
+pub struct CycleView<'a> {
+    /// The state the command answered.
+    pub state: &'a RobotState,
+    /// The command sent.
+    pub command: &'a TorqueCommand,
+    /// The setpoint tracked.
+    pub setpoint: &'a Setpoint,
+    /// Tracking errors and TCP velocity.
+    pub diagnostics: &'a ImpedanceDiagnostics,
+    /// The event of this cycle.
+    pub event: &'a CycleEvent,
+    /// A press is running (the setpoint is a force, not a path).
+    pub pressing: bool,
+}
+
+/// The lockstep rig.
+pub struct LockstepRig {
+    backend: LockstepBackend,
+    core: ControlCore,
+    executor: SkillExecutor,
+    context: SkillContext,
+}
+
+impl LockstepRig {
+    /// A rig controlling `plant` with `config`.
+    pub fn new(plant: Plant, config: &ControllerConfig) -> Self {
+        Self {
+            backend: LockstepBackend::new(plant),
+            core: ControlCore::new(config.model(), &config.control, config.posture()),
+            executor: SkillExecutor::new(),
+            context: config.skill_context(),
+        }
+    }
+
+    /// The plant (ground truth: for scoring and assertions only).
+    pub fn plant(&self) -> &Plant {
+        self.backend.plant()
+    }
+
+    /// The plant, mutable (camera captures, test set-up).
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        self.backend.plant_mut()
+    }
+
+    /// The control core.
+    pub fn core(&self) -> &ControlCore {
+        &self.core
+    }
+
+    /// The control core, mutable (reset after a stop).
+    pub fn core_mut(&mut self) -> &mut ControlCore {
+        &mut self.core
+    }
+
+    /// Skill context (board calibration, skill settings).
+    pub fn context(&self) -> &SkillContext {
+        &self.context
+    }
+
+    /// Simulated time, seconds.
+    pub fn time_s(&self) -> f64 {
+        self.backend.time_s()
+    }
+
+    /// One control cycle; `view` sees it. Returns a finished skill's result.
+    pub fn cycle(&mut self, mut view: impl FnMut(&CycleView<'_>)) -> Option<SkillResult> {
+        // The lockstep backend never fails; a real link error is a stop.
+        let state = match self.backend.read_state() {
+            Ok(s) => s,
+            Err(_) => self.backend.plant().state(),
+        };
+        let (command, event) = self.core.cycle(&state);
+        let _ = self.backend.write_command(&command);
+        view(&CycleView {
+            state: &state,
+            command: &command,
+            setpoint: self.core.last_setpoint(),
+            diagnostics: self.core.diagnostics(),
+            event: &event,
+            pressing: self.core.pressing(),
+        });
+        let result = self.executor.service(&mut self.core, &event);
+        let _ = self.backend.wait_next_cycle();
+        result
+    }
+
+    /// Run `plan` to its end (or `timeout_s` of simulated time), calling
+    /// `view` every cycle.
+    pub fn run(&mut self, plan: SkillPlan, timeout_s: f64, mut view: impl FnMut(&CycleView<'_>)) -> SkillResult {
+        let kind = plan.kind;
+        self.executor.start(plan);
+        // Kick off the first segment.
+        let _ = self.executor.service(&mut self.core, &CycleEvent::None);
+        let t_end = self.time_s() + timeout_s;
+        while self.time_s() < t_end {
+            if let Some(r) = self.cycle(&mut view) {
+                return r;
+            }
+        }
+        self.core.request_stop();
+        let mut r = self.executor.cancel().unwrap_or(SkillResult {
+            kind,
+            state: SkillState::Failed,
+            failure: SkillFailure::Timeout,
+            detail: String::new(),
+            board_reached: false,
+            max_force_n: 0.0,
+            min_tcp_z_m: 0.0,
+            segments_done: 0,
+        });
+        r.state = SkillState::Failed;
+        r.failure = SkillFailure::Timeout;
+        r.detail = format!("did not finish within {timeout_s:.1} s");
+        r
+    }
+
+    /// Hold still for `duration_s` of simulated time.
+    pub fn settle(&mut self, duration_s: f64) {
+        let t_end = self.time_s() + duration_s;
+        while self.time_s() < t_end {
+            self.cycle(|_| {});
+        }
+    }
+}

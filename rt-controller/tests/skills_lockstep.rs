@@ -1,0 +1,214 @@
+//! The controller against the plant in lockstep: tracking of every skill in
+//! free space with a perturbed plant, a real cut, a push and a reflex.
+
+use robochop_hil::arm::ArmConfig;
+use robochop_hil::board_world::{FailureModes, WorldConfig};
+use robochop_hil::plant::{Plant, PlantConfig};
+use robochop_hil::scene::SceneSpec;
+use robochop_rt::config::ControllerConfig;
+use robochop_rt::lockstep::{CycleView, LockstepRig};
+use robochop_rt::skills::{self, SegmentSpec, SkillPlan};
+use robochop_shared::food::FoodClass;
+use robochop_shared::limits::{DTAU_MAX_NM_S, TAU_MAX_NM};
+use robochop_shared::messages::{SkillFailure, SkillKind, SkillState};
+
+fn scene(toml: &str) -> SceneSpec {
+    SceneSpec::from_toml_str(toml).expect("test scene parses")
+}
+
+/// A perturbed plant (link masses +-10 %, tool 0.1 kg heavier than the
+/// controller thinks, friction on) with no failure modes.
+fn rig(scene_toml: &str) -> LockstepRig {
+    let plant_config = PlantConfig {
+        arm: ArmConfig::perturbed(),
+        world: WorldConfig { failure_modes: FailureModes::none(), ..WorldConfig::default() },
+        ..PlantConfig::default()
+    };
+    let plant = Plant::new(plant_config, &scene(scene_toml)).expect("plant");
+    let mut rig = LockstepRig::new(plant, &ControllerConfig::default());
+    rig.settle(0.3);
+    rig
+}
+
+const EMPTY: &str = "object = []\n";
+
+/// Tracking statistics over the cycles that follow a planned path.
+#[derive(Default)]
+struct Tracking {
+    sum_sq_pos: f64,
+    sum_sq_rot: f64,
+    n: usize,
+    max_tau_ratio: f64,
+    max_dtau_nm: f64,
+    last_tau: Option<[f64; 7]>,
+}
+
+impl Tracking {
+    fn observe(&mut self, v: &CycleView<'_>) {
+        if !v.pressing {
+            self.sum_sq_pos += v.diagnostics.position_error_m.norm_squared();
+            self.sum_sq_rot += v.diagnostics.orientation_error_rad.powi(2);
+            self.n += 1;
+        }
+        let tau = v.command.tau_nm;
+        for i in 0..7 {
+            self.max_tau_ratio = self.max_tau_ratio.max(tau[i].abs() / TAU_MAX_NM[i]);
+        }
+        if let Some(prev) = self.last_tau {
+            for i in 0..7 {
+                self.max_dtau_nm = self.max_dtau_nm.max((tau[i] - prev[i]).abs());
+            }
+        }
+        self.last_tau = Some(tau);
+    }
+
+    fn rms_pos_mm(&self) -> f64 {
+        (self.sum_sq_pos / self.n.max(1) as f64).sqrt() * 1000.0
+    }
+
+    fn rms_rot_deg(&self) -> f64 {
+        (self.sum_sq_rot / self.n.max(1) as f64).sqrt().to_degrees()
+    }
+
+    fn assert_within_robot_limits(&self) {
+        assert!(self.max_tau_ratio <= 1.0 + 1e-9, "torque above tau_max: {:.3} of it", self.max_tau_ratio);
+        assert!(self.max_dtau_nm <= DTAU_MAX_NM_S * 0.001 + 1e-9, "torque rate {:.3} Nm per cycle", self.max_dtau_nm);
+    }
+}
+
+fn run(rig: &mut LockstepRig, plan: SkillPlan, tracking: &mut Tracking) -> robochop_rt::executor::SkillResult {
+    rig.run(plan, 30.0, |v| tracking.observe(v))
+}
+
+#[test]
+fn every_skill_tracks_its_path_in_free_space() {
+    let mut rig = rig(EMPTY);
+    let ctx = *rig.context();
+    let plans = [
+        ("observe", skills::observe(&ctx)),
+        ("cut approach and lift", {
+            // The cut's moves without the press: free space.
+            let mut p = skills::cut(&ctx, [0.05, -0.04], 0.6);
+            p.segments.retain(|s| !matches!(s, SegmentSpec::Press(_)));
+            p
+        }),
+        ("push", skills::push(&ctx, [0.10, 0.10], [0.04, 0.14])),
+        ("disturb", skills::disturb(&ctx, [-0.05, 0.0], -0.4)),
+        ("home", skills::home(&ctx, &ControllerConfig::default().model())),
+    ];
+    for (name, plan) in plans {
+        let mut t = Tracking::default();
+        let r = run(&mut rig, plan, &mut t);
+        assert_eq!(r.state, SkillState::Done, "{name}: {r:?}");
+        eprintln!("{name}: RMS position error {:.3} mm, orientation {:.3} deg over {} cycles", t.rms_pos_mm(), t.rms_rot_deg(), t.n);
+        assert!(t.rms_pos_mm() < 2.0, "{name}: RMS position error {:.2} mm", t.rms_pos_mm());
+        assert!(t.rms_rot_deg() < 1.0, "{name}: RMS orientation error {:.2} deg", t.rms_rot_deg());
+        t.assert_within_robot_limits();
+    }
+}
+
+const APPLE_AT_CENTRE: &str = r#"
+[[object]]
+food = "apple"
+fraction = 1.0
+x_m = 0.0
+y_m = 0.0
+yaw_deg = 0.0
+"#;
+
+#[test]
+fn a_cut_reaches_the_board_with_the_set_force_and_splits_the_apple() {
+    let mut rig = rig(APPLE_AT_CENTRE);
+    let ctx = *rig.context();
+    let before = rig.plant().truth().count(FoodClass::Apple);
+    let mut t = Tracking::default();
+    let mut max_press_force: f64 = 0.0;
+    let r = rig.run(skills::cut(&ctx, [0.0, 0.0], 0.0), 30.0, |v| {
+        t.observe(v);
+        if v.pressing {
+            max_press_force = max_press_force.max(v.state.o_f_ext_hat_k[2]);
+        }
+    });
+    assert_eq!(r.state, SkillState::Done, "{r:?}");
+    assert!(r.board_reached, "the blade reached the board");
+    let after = rig.plant().truth().count(FoodClass::Apple);
+    assert_eq!((before, after), (1, 2), "the plant split the apple");
+    let set = ctx.config.press.force_n;
+    assert!(max_press_force > 0.8 * set && max_press_force < 1.3 * set, "pressed with {max_press_force:.0} N (set {set} N)");
+    t.assert_within_robot_limits();
+}
+
+const CUCUMBER_ACROSS: &str = r#"
+[[object]]
+food = "cucumber"
+fraction = 1.0
+x_m = 0.0
+y_m = 0.0
+yaw_deg = 0.0
+"#;
+
+#[test]
+fn a_push_moves_the_object_by_the_commanded_distance() {
+    let mut rig = rig(CUCUMBER_ACROSS);
+    let ctx = *rig.context();
+    let y0 = rig.plant().truth().pieces[0].centroid_board_m[1];
+    let radius = robochop_hil::produce::FoodDimensions::of(FoodClass::Cucumber).thickness_m.0 / 2.0;
+    // Start 1.5 cm beside the cucumber's skin, push 6 cm along +y.
+    let start_y = y0 - radius - 0.015;
+    let end_y = start_y + 0.06;
+    let r = rig.run(skills::push(&ctx, [0.0, start_y], [0.0, end_y]), 30.0, |_| {});
+    assert_eq!(r.state, SkillState::Done, "{r:?}");
+    let y1 = rig.plant().truth().pieces[0].centroid_board_m[1];
+    // The blade is in contact for the push minus the gap and half its thickness.
+    let expected = 0.06 - 0.015 - 0.001;
+    let moved = y1 - y0;
+    assert!((moved - expected).abs() < 0.01, "moved {:.1} mm, commanded {:.1} mm", moved * 1e3, expected * 1e3);
+}
+
+#[test]
+fn an_unexpected_obstacle_stops_the_arm_quickly_below_the_force_cap() {
+    let mut rig = rig(APPLE_AT_CENTRE);
+    let ctx = *rig.context();
+    // A free-space move (no contact planned) straight down into the apple.
+    let plan = SkillPlan {
+        kind: SkillKind::Home,
+        segments: vec![
+            SegmentSpec::MoveTo { pose: ctx.blade_pose([0.0, 0.0], 0.15, 0.0), limits: ctx.config.free_limits, contact: false },
+            SegmentSpec::MoveTo { pose: ctx.blade_pose([0.0, 0.0], 0.01, 0.0), limits: ctx.config.free_limits, contact: false },
+        ],
+    };
+    let mut first_contact_s = None;
+    let mut stopped_s = None;
+    let mut max_force: f64 = 0.0;
+    let mut max_speed_late: f64 = 0.0;
+    let mut watch = |v: &CycleView<'_>| {
+        let f = v.state.o_f_ext_hat_k[2].abs();
+        max_force = max_force.max(f);
+        let speed = v.diagnostics.tcp_velocity_m_s.norm();
+        if first_contact_s.is_none() && f > 5.0 {
+            first_contact_s = Some(v.state.time_s);
+        }
+        if let Some(t0) = first_contact_s {
+            // Stopped: the blade no longer advances into the obstacle.
+            if stopped_s.is_none() && v.diagnostics.tcp_velocity_m_s.z > -0.001 {
+                stopped_s = Some(v.state.time_s);
+            }
+            if v.state.time_s > t0 + 0.5 {
+                max_speed_late = max_speed_late.max(speed);
+            }
+        }
+    };
+    let r = rig.run(plan, 20.0, &mut watch);
+    assert_eq!(r.state, SkillState::Failed, "{r:?}");
+    assert_eq!(r.failure, SkillFailure::Reflex, "{r:?}");
+    // Keep holding for a while: the arm stays stopped.
+    for _ in 0..500 {
+        rig.cycle(&mut watch);
+    }
+    let contact = first_contact_s.expect("the blade touched the apple");
+    let stop = stopped_s.expect("the arm stopped");
+    assert!(stop - contact < 0.05, "stopped {:.0} ms after contact", (stop - contact) * 1e3);
+    assert!(max_force < 60.0, "peak force {max_force:.0} N");
+    assert!(max_speed_late < 0.01, "holds still: {max_speed_late} m/s");
+    assert_eq!(rig.plant().truth().count(FoodClass::Apple), 1, "nothing was cut");
+}

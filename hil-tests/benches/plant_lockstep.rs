@@ -11,7 +11,10 @@ use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
 use robochop_shared::messages::TorqueCommand;
 
 fn ten_object_scene() -> SceneSpec {
-    let config = RandomSceneConfig { object_count: (10, 10), ..RandomSceneConfig::default() };
+    let config = RandomSceneConfig {
+        object_count: (10, 10),
+        ..RandomSceneConfig::default()
+    };
     SceneSpec::random(7, &config)
 }
 
@@ -39,13 +42,21 @@ criterion_group! {
 fn target_dir() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("target"))
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("..")
+                .join("target")
+        })
 }
 
 fn main() {
     benches();
     Criterion::default().configure_from_args().final_summary();
-    let path = target_dir().join("criterion").join("plant_lockstep_cycle").join("new").join("estimates.json");
+    let path = target_dir()
+        .join("criterion")
+        .join("plant_lockstep_cycle")
+        .join("new")
+        .join("estimates.json");
     let median_ns = std::fs::read_to_string(path)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())

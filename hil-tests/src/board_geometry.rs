@@ -47,7 +47,10 @@ impl BoardGeometry {
         let [x, y, z] = self.origin_in_base_m;
         Isometry3::from_parts(
             Translation3::new(x, y, z),
-            UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), self.yaw_in_base_deg.to_radians()),
+            UnitQuaternion::from_axis_angle(
+                &nalgebra::Vector3::z_axis(),
+                self.yaw_in_base_deg.to_radians(),
+            ),
         )
     }
 

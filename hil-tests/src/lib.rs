@@ -3,12 +3,12 @@
 
 pub mod arm;
 pub mod board_geometry;
-pub mod produce;
 pub mod board_world;
-pub mod scene;
-pub mod truth;
 pub mod camera;
 pub mod dataset;
 pub mod plant;
 pub mod plant_sim;
+pub mod produce;
+pub mod scene;
+pub mod truth;
 pub mod wall_clock;

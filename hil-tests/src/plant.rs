@@ -149,7 +149,10 @@ impl Plant {
         let contact = self.world.step(CONTROL_PERIOD_S, Some(&blade));
         let base_r_board = self.config.board.base_t_board().rotation;
         let f = contact.force_on_blade_board_n;
-        let wrench = TcpWrench { force_n: base_r_board * Vector3::new(f[0], f[1], f[2]), moment_nm: Vector3::zeros() };
+        let wrench = TcpWrench {
+            force_n: base_r_board * Vector3::new(f[0], f[1], f[2]),
+            moment_nm: Vector3::zeros(),
+        };
         self.arm.step(command, &wrench);
         self.events.extend(contact.cuts.iter().copied());
         self.last_contact = contact;
@@ -169,7 +172,11 @@ impl Plant {
                 .world
                 .pieces()
                 .iter()
-                .map(|p| RenderPiece { id: p.id.0, shape: p.shape.clone(), pose_board: p.pose_board })
+                .map(|p| RenderPiece {
+                    id: p.id.0,
+                    shape: p.shape.clone(),
+                    pose_board: p.pose_board,
+                })
                 .collect(),
         }
     }
@@ -187,8 +194,14 @@ impl Plant {
         header.sequence = self.frame_sequence;
         FrameRequest {
             scene: self.render_scene(),
-            board_t_camera: self.config.camera.board_t_camera(&self.config.board, &base_t_flange),
-            variation: Variation { seed: self.config.seed ^ self.frame_sequence, ..Variation::default() },
+            board_t_camera: self
+                .config
+                .camera
+                .board_t_camera(&self.config.board, &base_t_flange),
+            variation: Variation {
+                seed: self.config.seed ^ self.frame_sequence,
+                ..Variation::default()
+            },
             header,
         }
     }
@@ -197,8 +210,16 @@ impl Plant {
     pub fn capture(&mut self) -> CameraFrame<'_> {
         let request = self.frame_request();
         let k = self.config.camera.intrinsics;
-        let render = self.renderer.render(&request.scene, &request.board_t_camera, &k, &request.variation);
-        CameraFrame { header: request.header, render }
+        let render = self.renderer.render(
+            &request.scene,
+            &request.board_t_camera,
+            &k,
+            &request.variation,
+        );
+        CameraFrame {
+            header: request.header,
+            render,
+        }
     }
 }
 

@@ -31,11 +31,18 @@ pub struct PlantSimOptions {
     pub duration_s: Option<f64>,
     /// Camera frames per second; 0 publishes frames on request only.
     pub frame_rate_hz: f64,
+    /// SCHED_FIFO priority of the 1 kHz loop (tried, not required).
+    pub fifo_priority: i32,
 }
 
 impl Default for PlantSimOptions {
     fn default() -> Self {
-        Self { instance: robochop_shared::services::DEFAULT_INSTANCE.to_string(), duration_s: None, frame_rate_hz: 30.0 }
+        Self {
+            instance: robochop_shared::services::DEFAULT_INSTANCE.to_string(),
+            duration_s: None,
+            frame_rate_hz: 30.0,
+            fifo_priority: 90,
+        }
     }
 }
 
@@ -77,20 +84,33 @@ pub enum PlantSimError {
 
 /// Run the plant until `stop` is set, a shutdown request arrives, or the
 /// duration runs out.
-pub fn run(mut plant: Plant, options: &PlantSimOptions, stop: &AtomicBool) -> Result<PlantSimReport, PlantSimError> {
+pub fn run(
+    mut plant: Plant,
+    options: &PlantSimOptions,
+    stop: &AtomicBool,
+) -> Result<PlantSimReport, PlantSimError> {
     let node = ipc::node("plant-sim")?;
     let state_pub = ipc::robot_state(&node, &options.instance)?
         .publisher_builder()
         .create()
-        .map_err(|e| IpcError { what: "robot state publisher".into(), detail: format!("{e:?}") })?;
+        .map_err(|e| IpcError {
+            what: "robot state publisher".into(),
+            detail: format!("{e:?}"),
+        })?;
     let command_sub = ipc::torque_command(&node, &options.instance)?
         .subscriber_builder()
         .create()
-        .map_err(|e| IpcError { what: "torque command subscriber".into(), detail: format!("{e:?}") })?;
+        .map_err(|e| IpcError {
+            what: "torque command subscriber".into(),
+            detail: format!("{e:?}"),
+        })?;
     let control_sub = ipc::plant_control(&node, &options.instance)?
         .subscriber_builder()
         .create()
-        .map_err(|e| IpcError { what: "plant control subscriber".into(), detail: format!("{e:?}") })?;
+        .map_err(|e| IpcError {
+            what: "plant control subscriber".into(),
+            detail: format!("{e:?}"),
+        })?;
 
     let frames_published = Arc::new(AtomicU64::new(0));
     let camera = CameraThread::start(
@@ -105,7 +125,16 @@ pub fn run(mut plant: Plant, options: &PlantSimOptions, stop: &AtomicBool) -> Re
     let mut ignore_commands = 0u64;
     let mut frame_delay_s = 0.0;
     let mut noise_rad = 0.0;
-    let frame_every = if options.frame_rate_hz > 0.0 { (1000.0 / options.frame_rate_hz).round().max(1.0) as u64 } else { 0 };
+    let frame_every = if options.frame_rate_hz > 0.0 {
+        (1000.0 / options.frame_rate_hz).round().max(1.0) as u64
+    } else {
+        0
+    };
+    // The robot's own 1 kHz loop is hard real time; so is its stand-in's,
+    // where the system allows it (below the controller's default of 99).
+    if let Err(why) = crate::wall_clock::try_fifo_priority(options.fifo_priority) {
+        eprintln!("plant-sim: running without SCHED_FIFO ({why})");
+    }
     let start_ns = monotonic_ns();
     let mut timer = PeriodicTimer::new(Duration::from_millis(1));
     let mut shutdown = false;
@@ -172,7 +201,10 @@ pub fn run(mut plant: Plant, options: &PlantSimOptions, stop: &AtomicBool) -> Re
         report.max_wakeup_latency_us = report.max_wakeup_latency_us.max(late_ns as f64 / 1000.0);
     }
     report.overruns = timer.overruns();
-    report.final_mode = format!("{:?}", plant.state().robot_mode().unwrap_or(RobotMode::Idle));
+    report.final_mode = format!(
+        "{:?}",
+        plant.state().robot_mode().unwrap_or(RobotMode::Idle)
+    );
     report.sim_time_s = plant.time_s();
     camera.stop();
     report.frames_published = frames_published.load(Ordering::Relaxed);
@@ -186,7 +218,11 @@ struct CameraThread {
 }
 
 impl CameraThread {
-    fn start(instance: String, intrinsics: CameraIntrinsics, published: Arc<AtomicU64>) -> Result<Self, PlantSimError> {
+    fn start(
+        instance: String,
+        intrinsics: CameraIntrinsics,
+        published: Arc<AtomicU64>,
+    ) -> Result<Self, PlantSimError> {
         // One frame in flight: a request made while the renderer is busy is
         // dropped, like a camera that cannot go faster.
         let (sender, receiver) = mpsc::sync_channel::<(FrameRequest, f64)>(1);
@@ -200,7 +236,10 @@ impl CameraThread {
                         .publisher_builder()
                         .initial_max_slice_len(MAX_FRAME_BYTES)
                         .create()
-                        .map_err(|e| IpcError { what: "camera frame publisher".into(), detail: format!("{e:?}") })?;
+                        .map_err(|e| IpcError {
+                            what: "camera frame publisher".into(),
+                            detail: format!("{e:?}"),
+                        })?;
                     Ok((node, publisher))
                 };
                 let (_node, publisher) = match setup() {
@@ -215,11 +254,18 @@ impl CameraThread {
                 };
                 let mut renderer = Renderer::new();
                 for (request, delay_s) in receiver {
-                    let out = renderer.render(&request.scene, &request.board_t_camera, &intrinsics, &request.variation);
+                    let out = renderer.render(
+                        &request.scene,
+                        &request.board_t_camera,
+                        &intrinsics,
+                        &request.variation,
+                    );
                     if delay_s > 0.0 {
                         thread::sleep(Duration::from_secs_f64(delay_s));
                     }
-                    let Ok(mut sample) = publisher.loan_slice_uninit(out.rgb.len()) else { continue };
+                    let Ok(mut sample) = publisher.loan_slice_uninit(out.rgb.len()) else {
+                        continue;
+                    };
                     *sample.user_header_mut() = request.header;
                     let sample = sample.write_from_slice(&out.rgb);
                     if sample.send().is_ok() {
@@ -229,9 +275,14 @@ impl CameraThread {
             })
             .map_err(|e| PlantSimError::Camera(e.to_string()))?;
         match ready_rx.recv() {
-            Ok(Ok(())) => Ok(Self { sender: Some(sender), handle: Some(handle) }),
+            Ok(Ok(())) => Ok(Self {
+                sender: Some(sender),
+                handle: Some(handle),
+            }),
             Ok(Err(e)) => Err(PlantSimError::Camera(e)),
-            Err(_) => Err(PlantSimError::Camera("camera thread ended during start-up".into())),
+            Err(_) => Err(PlantSimError::Camera(
+                "camera thread ended during start-up".into(),
+            )),
         }
     }
 

@@ -41,7 +41,11 @@ impl WholeShape {
     pub fn max_radius_m(&self) -> f64 {
         match *self {
             WholeShape::Sphere { radius_m } => radius_m,
-            WholeShape::Capsule { radius_neg_m, radius_pos_m, .. } => radius_neg_m.max(radius_pos_m),
+            WholeShape::Capsule {
+                radius_neg_m,
+                radius_pos_m,
+                ..
+            } => radius_neg_m.max(radius_pos_m),
         }
     }
 
@@ -60,7 +64,11 @@ impl WholeShape {
     pub fn radius_at_m(&self, x_m: f64) -> f64 {
         match *self {
             WholeShape::Sphere { radius_m } => radius_m,
-            WholeShape::Capsule { half_length_m, radius_neg_m, radius_pos_m } => {
+            WholeShape::Capsule {
+                half_length_m,
+                radius_neg_m,
+                radius_pos_m,
+            } => {
                 let t = ((x_m / half_length_m.max(1e-9)) * 0.5 + 0.5).clamp(0.0, 1.0);
                 radius_neg_m + (radius_pos_m - radius_neg_m) * t
             }
@@ -100,17 +108,29 @@ impl WholeShape {
                     [radius_m * a.cos(), radius_m * a.sin()]
                 })
                 .collect(),
-            WholeShape::Capsule { half_length_m, radius_neg_m, radius_pos_m } => {
+            WholeShape::Capsule {
+                half_length_m,
+                radius_neg_m,
+                radius_pos_m,
+            } => {
                 // Two half circles joined by straight (possibly tapered) sides.
                 let half = n / 2;
                 let mut pts = Vec::with_capacity(2 * (half + 1));
                 for i in 0..=half {
-                    let a = -core::f64::consts::FRAC_PI_2 + core::f64::consts::PI * i as f64 / half as f64;
-                    pts.push([half_length_m + radius_pos_m * a.cos(), radius_pos_m * a.sin()]);
+                    let a = -core::f64::consts::FRAC_PI_2
+                        + core::f64::consts::PI * i as f64 / half as f64;
+                    pts.push([
+                        half_length_m + radius_pos_m * a.cos(),
+                        radius_pos_m * a.sin(),
+                    ]);
                 }
                 for i in 0..=half {
-                    let a = core::f64::consts::FRAC_PI_2 + core::f64::consts::PI * i as f64 / half as f64;
-                    pts.push([-half_length_m + radius_neg_m * a.cos(), radius_neg_m * a.sin()]);
+                    let a = core::f64::consts::FRAC_PI_2
+                        + core::f64::consts::PI * i as f64 / half as f64;
+                    pts.push([
+                        -half_length_m + radius_neg_m * a.cos(),
+                        radius_neg_m * a.sin(),
+                    ]);
                 }
                 pts
             }
@@ -122,7 +142,11 @@ impl WholeShape {
         use core::f64::consts::PI;
         match *self {
             WholeShape::Sphere { radius_m } => 4.0 / 3.0 * PI * radius_m.powi(3),
-            WholeShape::Capsule { half_length_m, radius_neg_m, radius_pos_m } => {
+            WholeShape::Capsule {
+                half_length_m,
+                radius_neg_m,
+                radius_pos_m,
+            } => {
                 let (a, b) = (radius_neg_m, radius_pos_m);
                 let frustum = PI * 2.0 * half_length_m * (a * a + a * b + b * b) / 3.0;
                 frustum + 2.0 / 3.0 * PI * (a.powi(3) + b.powi(3))
@@ -162,7 +186,10 @@ impl HalfPlane {
 
     /// The other side of the same plane.
     pub fn flipped(&self) -> HalfPlane {
-        HalfPlane { normal: [-self.normal[0], -self.normal[1]], offset_m: -self.offset_m }
+        HalfPlane {
+            normal: [-self.normal[0], -self.normal[1]],
+            offset_m: -self.offset_m,
+        }
     }
 }
 
@@ -183,17 +210,27 @@ pub const FOOTPRINT_SEGMENTS: usize = 48;
 impl PieceShape {
     /// A whole, uncut object.
     pub fn whole(food: FoodClass, whole: WholeShape) -> PieceShape {
-        PieceShape { food, whole, cuts: Vec::new() }
+        PieceShape {
+            food,
+            whole,
+            cuts: Vec::new(),
+        }
     }
 
     /// True when the local point (x, y) is on the kept side of every cut.
     pub fn keeps(&self, local_xy_m: [f64; 2]) -> bool {
-        self.cuts.iter().all(|c| c.signed_distance_m(local_xy_m) <= 0.0)
+        self.cuts
+            .iter()
+            .all(|c| c.signed_distance_m(local_xy_m) <= 0.0)
     }
 
     /// Height of the top surface at a local point, `None` outside the piece.
     pub fn top_height_m(&self, local_xy_m: [f64; 2]) -> Option<f64> {
-        if self.keeps(local_xy_m) { self.whole.top_height_m(local_xy_m) } else { None }
+        if self.keeps(local_xy_m) {
+            self.whole.top_height_m(local_xy_m)
+        } else {
+            None
+        }
     }
 
     /// Convex footprint polygon in the local frame, counter-clockwise: the
@@ -236,7 +273,11 @@ impl PieceShape {
 
     /// Split along a vertical line (local frame) into the two sides.
     /// Returns `None` if the line misses the piece (one side would be empty).
-    pub fn split(&self, point_m: [f64; 2], line_angle_rad: f64) -> Option<(PieceShape, PieceShape)> {
+    pub fn split(
+        &self,
+        point_m: [f64; 2],
+        line_angle_rad: f64,
+    ) -> Option<(PieceShape, PieceShape)> {
         let normal = [-line_angle_rad.sin(), line_angle_rad.cos()];
         let offset_m = normal[0] * point_m[0] + normal[1] * point_m[1];
         let a_side = HalfPlane { normal, offset_m };
@@ -290,7 +331,9 @@ pub fn polygon_centroid(poly: &[[f64; 2]]) -> [f64; 2] {
     }
     let a = polygon_area_m2(poly);
     if a.abs() < 1e-12 {
-        let (sx, sy) = poly.iter().fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
+        let (sx, sy) = poly
+            .iter()
+            .fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
         return [sx / n as f64, sy / n as f64];
     }
     let (mut cx, mut cy) = (0.0, 0.0);
@@ -321,27 +364,49 @@ impl FoodDimensions {
     /// Dimensions for a food.
     pub const fn of(food: FoodClass) -> FoodDimensions {
         match food {
-            FoodClass::Apple => FoodDimensions { length_m: (0.065, 0.085), thickness_m: (0.065, 0.085), density_kg_m3: 787.0 },
+            FoodClass::Apple => FoodDimensions {
+                length_m: (0.065, 0.085),
+                thickness_m: (0.065, 0.085),
+                density_kg_m3: 787.0,
+            },
             // Shorter than the longest supermarket cucumbers so that one fits
             // on the 0.35 m x 0.50 m board with room to push.
-            FoodClass::Cucumber => FoodDimensions { length_m: (0.14, 0.20), thickness_m: (0.036, 0.046), density_kg_m3: 950.0 },
-            FoodClass::Carrot => FoodDimensions { length_m: (0.15, 0.20), thickness_m: (0.024, 0.034), density_kg_m3: 1000.0 },
+            FoodClass::Cucumber => FoodDimensions {
+                length_m: (0.14, 0.20),
+                thickness_m: (0.036, 0.046),
+                density_kg_m3: 950.0,
+            },
+            FoodClass::Carrot => FoodDimensions {
+                length_m: (0.15, 0.20),
+                thickness_m: (0.024, 0.034),
+                density_kg_m3: 1000.0,
+            },
         }
     }
 
     /// The whole solid for a given overall length and thickness.
     pub fn shape(food: FoodClass, length_m: f64, thickness_m: f64) -> WholeShape {
         match food {
-            FoodClass::Apple => WholeShape::Sphere { radius_m: 0.5 * length_m.max(thickness_m) },
+            FoodClass::Apple => WholeShape::Sphere {
+                radius_m: 0.5 * length_m.max(thickness_m),
+            },
             FoodClass::Cucumber => {
                 let r = 0.5 * thickness_m;
-                WholeShape::Capsule { half_length_m: (0.5 * length_m - r).max(0.0), radius_neg_m: r, radius_pos_m: r }
+                WholeShape::Capsule {
+                    half_length_m: (0.5 * length_m - r).max(0.0),
+                    radius_neg_m: r,
+                    radius_pos_m: r,
+                }
             }
             FoodClass::Carrot => {
                 // Tapers to about a third of its thickness at the tip (+x).
                 let r = 0.5 * thickness_m;
                 let tip = r * 0.35;
-                WholeShape::Capsule { half_length_m: (0.5 * length_m - 0.5 * (r + tip)).max(0.0), radius_neg_m: r, radius_pos_m: tip }
+                WholeShape::Capsule {
+                    half_length_m: (0.5 * length_m - 0.5 * (r + tip)).max(0.0),
+                    radius_neg_m: r,
+                    radius_pos_m: tip,
+                }
             }
         }
     }
@@ -349,7 +414,11 @@ impl FoodDimensions {
     /// The nominal (mid-range) whole solid of a food.
     pub fn nominal_shape(food: FoodClass) -> WholeShape {
         let d = FoodDimensions::of(food);
-        FoodDimensions::shape(food, 0.5 * (d.length_m.0 + d.length_m.1), 0.5 * (d.thickness_m.0 + d.thickness_m.1))
+        FoodDimensions::shape(
+            food,
+            0.5 * (d.length_m.0 + d.length_m.1),
+            0.5 * (d.thickness_m.0 + d.thickness_m.1),
+        )
     }
 }
 
@@ -368,13 +437,22 @@ pub fn fraction_piece(food: FoodClass, whole: WholeShape, fraction: f64) -> Opti
     match whole {
         WholeShape::Sphere { .. } => {
             // Wedges: 1/2 keeps y >= 0, 1/4 adds x >= 0, 1/8 adds the diagonal.
-            piece.cuts.push(HalfPlane { normal: [0.0, -1.0], offset_m: 0.0 });
+            piece.cuts.push(HalfPlane {
+                normal: [0.0, -1.0],
+                offset_m: 0.0,
+            });
             if fraction < 0.4 {
-                piece.cuts.push(HalfPlane { normal: [-1.0, 0.0], offset_m: 0.0 });
+                piece.cuts.push(HalfPlane {
+                    normal: [-1.0, 0.0],
+                    offset_m: 0.0,
+                });
             }
             if fraction < 0.2 {
                 let s = core::f64::consts::FRAC_1_SQRT_2;
-                piece.cuts.push(HalfPlane { normal: [s, -s], offset_m: 0.0 });
+                piece.cuts.push(HalfPlane {
+                    normal: [s, -s],
+                    offset_m: 0.0,
+                });
             }
         }
         WholeShape::Capsule { .. } => {
@@ -389,9 +467,16 @@ pub fn fraction_piece(food: FoodClass, whole: WholeShape, fraction: f64) -> Opti
             let kept = |x_cut: f64| capsule_volume_below(&whole, x_cut) / total;
             for _ in 0..60 {
                 let mid = 0.5 * (lo + hi);
-                if kept(mid) < fraction { lo = mid } else { hi = mid }
+                if kept(mid) < fraction {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
             }
-            piece.cuts.push(HalfPlane { normal: [1.0, 0.0], offset_m: 0.5 * (lo + hi) });
+            piece.cuts.push(HalfPlane {
+                normal: [1.0, 0.0],
+                offset_m: 0.5 * (lo + hi),
+            });
         }
     }
     Some(piece)
@@ -399,7 +484,12 @@ pub fn fraction_piece(food: FoodClass, whole: WholeShape, fraction: f64) -> Opti
 
 /// Volume of a capsule for local x below `x_cut`, by slicing along x.
 fn capsule_volume_below(whole: &WholeShape, x_cut: f64) -> f64 {
-    let WholeShape::Capsule { half_length_m, radius_neg_m, radius_pos_m } = *whole else {
+    let WholeShape::Capsule {
+        half_length_m,
+        radius_neg_m,
+        radius_pos_m,
+    } = *whole
+    else {
         return 0.0;
     };
     let x0 = -half_length_m - radius_neg_m;
@@ -426,22 +516,41 @@ mod tests {
 
     #[test]
     fn split_areas_add_up() {
-        let apple = PieceShape::whole(FoodClass::Apple, FoodDimensions::nominal_shape(FoodClass::Apple));
+        let apple = PieceShape::whole(
+            FoodClass::Apple,
+            FoodDimensions::nominal_shape(FoodClass::Apple),
+        );
         let whole = apple.footprint_area_m2();
-        let (a, b) = apple.split([0.01, 0.0], 0.3).expect("line crosses the apple");
+        let (a, b) = apple
+            .split([0.01, 0.0], 0.3)
+            .expect("line crosses the apple");
         let sum = a.footprint_area_m2() + b.footprint_area_m2();
         assert!((sum - whole).abs() / whole < 1e-9, "{sum} vs {whole}");
-        assert!(apple.split([0.5, 0.0], core::f64::consts::FRAC_PI_2).is_none(), "a line far away misses");
+        assert!(
+            apple
+                .split([0.5, 0.0], core::f64::consts::FRAC_PI_2)
+                .is_none(),
+            "a line far away misses"
+        );
     }
 
     #[test]
     fn fractions_have_the_right_size() {
         for food in FoodClass::ALL {
             let whole = FoodDimensions::nominal_shape(food);
-            let full = fraction_piece(food, whole, 1.0).expect("whole").footprint_area_m2();
-            let half = fraction_piece(food, whole, 0.5).expect("half").footprint_area_m2();
-            assert!(half < 0.62 * full && half > 0.38 * full, "{food}: {half} of {full}");
-            let eighth = fraction_piece(food, whole, 0.125).expect("eighth").footprint_area_m2();
+            let full = fraction_piece(food, whole, 1.0)
+                .expect("whole")
+                .footprint_area_m2();
+            let half = fraction_piece(food, whole, 0.5)
+                .expect("half")
+                .footprint_area_m2();
+            assert!(
+                half < 0.62 * full && half > 0.38 * full,
+                "{food}: {half} of {full}"
+            );
+            let eighth = fraction_piece(food, whole, 0.125)
+                .expect("eighth")
+                .footprint_area_m2();
             assert!(eighth < half * 0.4, "{food}");
             assert!(fraction_piece(food, whole, 0.3).is_none());
         }

@@ -11,7 +11,10 @@ use std::time::Duration;
 const NS_PER_S: i64 = 1_000_000_000;
 
 fn now() -> libc::timespec {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
     unsafe {
         libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
@@ -24,12 +27,32 @@ fn to_ns(ts: &libc::timespec) -> i64 {
 }
 
 fn from_ns(ns: i64) -> libc::timespec {
-    libc::timespec { tv_sec: ns / NS_PER_S, tv_nsec: ns % NS_PER_S }
+    libc::timespec {
+        tv_sec: ns / NS_PER_S,
+        tv_nsec: ns % NS_PER_S,
+    }
 }
 
 /// Monotonic time in nanoseconds.
 pub fn monotonic_ns() -> i64 {
     to_ns(&now())
+}
+
+/// Ask for SCHED_FIFO at `priority` for the calling thread, as the real
+/// robot's own controller runs hard real time. Returns why not, if refused
+/// (no privileges, no RT kernel support); the plant then runs as a normal
+/// thread, which is fine on an idle machine.
+pub fn try_fifo_priority(priority: i32) -> Result<(), String> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` is a valid sched_param; pid 0 is the calling thread.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error().to_string())
+    }
 }
 
 /// A fixed-period timer.
@@ -44,7 +67,11 @@ impl PeriodicTimer {
     /// A timer whose first deadline is one period from now.
     pub fn new(period: Duration) -> Self {
         let period_ns = i64::try_from(period.as_nanos()).unwrap_or(i64::MAX).max(1);
-        Self { period_ns, next_ns: monotonic_ns() + period_ns, overruns: 0 }
+        Self {
+            period_ns,
+            next_ns: monotonic_ns() + period_ns,
+            overruns: 0,
+        }
     }
 
     /// Cycles whose deadline had already passed when the timer was waited on.
@@ -66,7 +93,12 @@ impl PeriodicTimer {
         loop {
             // SAFETY: `deadline` is a valid timespec; a null remainder is allowed with TIMER_ABSTIME.
             let rc = unsafe {
-                libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &deadline, std::ptr::null_mut())
+                libc::clock_nanosleep(
+                    libc::CLOCK_MONOTONIC,
+                    libc::TIMER_ABSTIME,
+                    &deadline,
+                    std::ptr::null_mut(),
+                )
             };
             if rc != libc::EINTR {
                 break;

@@ -9,7 +9,10 @@ fn zero_command(seq: u64) -> TorqueCommand {
 }
 
 fn max_abs_diff(a: &[f64; 7], b: &[f64; 7]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -27,7 +30,11 @@ fn zero_torque_leaves_the_arm_still_with_gravity_compensation() {
 
 #[test]
 fn without_compensation_the_arm_falls_and_stops_at_its_limits() {
-    let config = ArmConfig { gravity_compensation: false, brake_on_joint_limit: false, ..ArmConfig::default() };
+    let config = ArmConfig {
+        gravity_compensation: false,
+        brake_on_joint_limit: false,
+        ..ArmConfig::default()
+    };
     let mut arm = ArmPlant::new(config);
     let q0 = arm.q_rad();
     let mut max_speed: f64 = 0.0;
@@ -35,9 +42,15 @@ fn without_compensation_the_arm_falls_and_stops_at_its_limits() {
         arm.step(Some(&zero_command(k)), &TcpWrench::default());
         let q = arm.q_rad();
         let dq = arm.dq_rad_s();
-        assert!(q.iter().chain(dq.iter()).all(|v| v.is_finite()), "blew up at cycle {k}");
+        assert!(
+            q.iter().chain(dq.iter()).all(|v| v.is_finite()),
+            "blew up at cycle {k}"
+        );
         for i in 0..7 {
-            assert!(q[i] >= Q_MIN_RAD[i] - 1e-9 && q[i] <= Q_MAX_RAD[i] + 1e-9, "joint {i} beyond its stop");
+            assert!(
+                q[i] >= Q_MIN_RAD[i] - 1e-9 && q[i] <= Q_MAX_RAD[i] + 1e-9,
+                "joint {i} beyond its stop"
+            );
         }
         max_speed = max_speed.max(dq.iter().fold(0.0_f64, |m, v| m.max(v.abs())));
     }
@@ -45,15 +58,23 @@ fn without_compensation_the_arm_falls_and_stops_at_its_limits() {
     assert!(max_abs_diff(&q, &q0) > 0.5, "the arm fell");
     assert!(max_speed < 20.0, "speeds stay physical: {max_speed}");
     let final_speed = arm.dq_rad_s().iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    assert!(final_speed < 0.05, "the arm came to rest: {final_speed} rad/s");
-    let at_limit = (0..7).filter(|&i| (q[i] - Q_MIN_RAD[i]).abs() < 1e-6 || (q[i] - Q_MAX_RAD[i]).abs() < 1e-6).count();
+    assert!(
+        final_speed < 0.05,
+        "the arm came to rest: {final_speed} rad/s"
+    );
+    let at_limit = (0..7)
+        .filter(|&i| (q[i] - Q_MIN_RAD[i]).abs() < 1e-6 || (q[i] - Q_MAX_RAD[i]).abs() < 1e-6)
+        .count();
     assert!(at_limit >= 1, "resting against a limit: {q:?}");
     assert!(arm.state().has_error(robot_errors::JOINT_LIMIT));
 }
 
 #[test]
 fn hitting_a_limit_brakes_the_robot_with_a_reflex() {
-    let config = ArmConfig { gravity_compensation: false, ..ArmConfig::default() };
+    let config = ArmConfig {
+        gravity_compensation: false,
+        ..ArmConfig::default()
+    };
     let mut arm = ArmPlant::new(config);
     let mut stopped_at = None;
     for k in 0..5000 {
@@ -88,7 +109,10 @@ fn twenty_missed_commands_stop_the_arm() {
     assert!(arm.state().has_error(robot_errors::COMMUNICATION));
     assert!(arm.command_success_rate() <= 0.8 + 1e-12);
     // Further commands are ignored until recovery.
-    arm.step(Some(&TorqueCommand::new([5.0; 7], 99)), &TcpWrench::default());
+    arm.step(
+        Some(&TorqueCommand::new([5.0; 7], 99)),
+        &TcpWrench::default(),
+    );
     assert!(arm.applied_torque_nm().iter().all(|t| *t == 0.0));
 }
 
@@ -103,7 +127,10 @@ fn torques_are_saturated_and_rate_limited() {
         let tau = arm.applied_torque_nm();
         for i in 0..7 {
             assert!(tau[i].abs() <= TAU_MAX_NM[i] + 1e-12, "cycle {k} joint {i}");
-            assert!((tau[i] - prev[i]).abs() <= step_nm + 1e-12, "rate at cycle {k} joint {i}");
+            assert!(
+                (tau[i] - prev[i]).abs() <= step_nm + 1e-12,
+                "rate at cycle {k} joint {i}"
+            );
         }
         prev = tau;
         if arm.mode() != RobotMode::Move {
@@ -130,11 +157,20 @@ fn same_inputs_give_the_same_trajectory() {
 fn a_contact_force_pushes_the_tcp() {
     let mut arm = ArmPlant::new(ArmConfig::default());
     let z0 = arm.o_t_ee().translation.vector.z;
-    let push_up = TcpWrench { force_n: nalgebra::Vector3::new(0.0, 0.0, 20.0), ..Default::default() };
+    let push_up = TcpWrench {
+        force_n: nalgebra::Vector3::new(0.0, 0.0, 20.0),
+        ..Default::default()
+    };
     for k in 0..100 {
         arm.step(Some(&zero_command(k)), &push_up);
     }
-    assert!(arm.o_t_ee().translation.vector.z > z0 + 1e-3, "an upward force lifts the blade");
+    assert!(
+        arm.o_t_ee().translation.vector.z > z0 + 1e-3,
+        "an upward force lifts the blade"
+    );
     let est = arm.state().o_f_ext_hat_k;
-    assert!((est[2] - 20.0).abs() < 1.0, "the wrench estimate follows: {est:?}");
+    assert!(
+        (est[2] - 20.0).abs() < 1.0,
+        "the wrench estimate follows: {est:?}"
+    );
 }

@@ -6,16 +6,29 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use robochop_shared::ipc;
-use robochop_shared::messages::{PlantControl, PlantControlKind, RobotMode, TorqueCommand, Validate};
+use robochop_shared::messages::{
+    PlantControl, PlantControlKind, RobotMode, TorqueCommand, Validate,
+};
 
 /// A plant-sim child process that is killed when the test ends.
 struct PlantSim(Child);
 
 impl PlantSim {
-    fn start(instance: &str, seconds: f64) -> PlantSim {
+    fn start(instance: &str, seconds: f64, missed_commands_limit: u32) -> PlantSim {
         let child = Command::new(env!("CARGO_BIN_EXE_plant-sim"))
-            .args(["--instance", instance, "--seconds", &seconds.to_string(), "--fps", "0"])
-            .args(["--scene", concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml")])
+            .args([
+                "--instance",
+                instance,
+                "--seconds",
+                &seconds.to_string(),
+                "--fps",
+                "0",
+            ])
+            .args([
+                "--scene",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml"),
+            ])
+            .args(["--missed-commands-limit", &missed_commands_limit.to_string()])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -37,10 +50,22 @@ fn unique_instance(test: &str) -> String {
 
 /// Read state for `duration`, answering every state with a zero torque
 /// command while `answer` says so; returns (states seen, last mode).
-fn run_client(instance: &str, duration: Duration, mut answer: impl FnMut(f64) -> bool) -> (u64, Vec<RobotMode>) {
+fn run_client(
+    instance: &str,
+    duration: Duration,
+    mut answer: impl FnMut(f64) -> bool,
+) -> (u64, Vec<RobotMode>) {
     let node = ipc::node("plant-sim-test").expect("node");
-    let state_sub = ipc::robot_state(&node, instance).expect("service").subscriber_builder().create().expect("sub");
-    let cmd_pub = ipc::torque_command(&node, instance).expect("service").publisher_builder().create().expect("pub");
+    let state_sub = ipc::robot_state(&node, instance)
+        .expect("service")
+        .subscriber_builder()
+        .create()
+        .expect("sub");
+    let cmd_pub = ipc::torque_command(&node, instance)
+        .expect("service")
+        .publisher_builder()
+        .create()
+        .expect("pub");
     let start = Instant::now();
     let mut seen = 0;
     let mut last_seq = 0;
@@ -73,50 +98,78 @@ fn run_client(instance: &str, duration: Duration, mut answer: impl FnMut(f64) ->
 #[test]
 fn another_process_reads_the_state_at_1khz() {
     let instance = unique_instance("rate");
-    let _sim = PlantSim::start(&instance, 4.0);
+    // The client here is not real-time; this test is about the rate, so a
+    // scheduler stall of the client must not trip the watchdog.
+    let _sim = PlantSim::start(&instance, 4.0, 500);
     // Give the process time to start and create its services.
     std::thread::sleep(Duration::from_millis(700));
     let (seen, modes) = run_client(&instance, Duration::from_secs(2), |_| true);
     // 2 s at 1 kHz: allow for start-up and a loaded CI machine.
     assert!(seen > 1200, "only {seen} states in 2 s");
-    assert!(modes.contains(&RobotMode::Move), "commands were taken: {modes:?}");
-    assert!(!modes.contains(&RobotMode::CommunicationError), "no spurious watchdog: {modes:?}");
+    assert!(
+        modes.contains(&RobotMode::Move),
+        "commands were taken: {modes:?}"
+    );
+    assert!(
+        !modes.contains(&RobotMode::CommunicationError),
+        "no spurious watchdog: {modes:?}"
+    );
 }
 
 #[test]
 fn commands_stopping_trips_the_communication_watchdog() {
     let instance = unique_instance("watchdog");
-    let _sim = PlantSim::start(&instance, 4.0);
+    let _sim = PlantSim::start(&instance, 4.0, 20);
     std::thread::sleep(Duration::from_millis(700));
     // Answer for 1 s, then go silent.
     let (_, modes) = run_client(&instance, Duration::from_millis(1600), |t| t < 1.0);
     assert!(modes.contains(&RobotMode::Move), "{modes:?}");
-    assert_eq!(modes.last(), Some(&RobotMode::CommunicationError), "{modes:?}");
+    assert_eq!(
+        modes.last(),
+        Some(&RobotMode::CommunicationError),
+        "{modes:?}"
+    );
 }
 
 #[test]
 fn frames_come_on_request_and_ignored_commands_count_as_missed() {
     let instance = unique_instance("frames");
-    let _sim = PlantSim::start(&instance, 4.0);
+    let _sim = PlantSim::start(&instance, 4.0, 20);
     std::thread::sleep(Duration::from_millis(700));
     let node = ipc::node("plant-sim-test-frames").expect("node");
-    let frame_sub = ipc::camera_frame(&node, &instance).expect("service").subscriber_builder().create().expect("sub");
-    let control = ipc::plant_control(&node, &instance).expect("service").publisher_builder().create().expect("pub");
-    control.send_copy(PlantControl::new(PlantControlKind::RequestFrame, 0, 0.0)).expect("send");
+    let frame_sub = ipc::camera_frame(&node, &instance)
+        .expect("service")
+        .subscriber_builder()
+        .create()
+        .expect("sub");
+    let control = ipc::plant_control(&node, &instance)
+        .expect("service")
+        .publisher_builder()
+        .create()
+        .expect("pub");
+    control
+        .send_copy(PlantControl::new(PlantControlKind::RequestFrame, 0, 0.0))
+        .expect("send");
     let start = Instant::now();
     let mut frame = None;
     while start.elapsed() < Duration::from_secs(2) && frame.is_none() {
         if let Ok(Some(sample)) = frame_sub.receive() {
             let header = *sample.user_header();
-            header.validate_payload(sample.payload().len()).expect("header matches the pixels");
-            let mean = sample.payload().iter().map(|&b| b as f64).sum::<f64>() / sample.payload().len() as f64;
+            header
+                .validate_payload(sample.payload().len())
+                .expect("header matches the pixels");
+            let mean = sample.payload().iter().map(|&b| b as f64).sum::<f64>()
+                / sample.payload().len() as f64;
             frame = Some((header, mean));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
     let (header, mean) = frame.expect("a frame arrived");
     assert_eq!((header.width, header.height), (640, 480));
-    assert!(mean > 20.0 && mean < 235.0, "an image, not a blank: mean {mean}");
+    assert!(
+        mean > 20.0 && mean < 235.0,
+        "an image, not a blank: mean {mean}"
+    );
 
     // Lost commands (the plant ignores what arrives) trip the watchdog too.
     let mut sent = false;
@@ -134,7 +187,7 @@ fn frames_come_on_request_and_ignored_commands_count_as_missed() {
 #[ignore = "runs for a minute; run by hand: cargo test -p robochop-hil --test plant_sim_process -- --ignored"]
 fn plant_sim_runs_for_a_minute_at_1khz() {
     let instance = unique_instance("minute");
-    let _sim = PlantSim::start(&instance, 62.0);
+    let _sim = PlantSim::start(&instance, 62.0, 500);
     std::thread::sleep(Duration::from_millis(700));
     let (seen, modes) = run_client(&instance, Duration::from_secs(60), |_| true);
     eprintln!("states read in 60 s: {seen}; modes {modes:?}");

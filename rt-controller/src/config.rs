@@ -28,12 +28,14 @@ pub enum BackendConfig {
 
 impl Default for BackendConfig {
     fn default() -> Self {
-        BackendConfig::PlantSim { instance: robochop_shared::services::DEFAULT_INSTANCE.into() }
+        BackendConfig::PlantSim {
+            instance: robochop_shared::services::DEFAULT_INSTANCE.into(),
+        }
     }
 }
 
 /// Everything the controller is configured with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
     /// Real-time thread settings.
@@ -50,6 +52,24 @@ pub struct ControllerConfig {
     pub nullspace_posture_rad: Option<[f64; 7]>,
     /// Robot backend.
     pub backend: BackendConfig,
+    /// Cycles without robot state after which the controller stops the arm
+    /// (default 20, the robot's own rule for missed commands).
+    pub state_timeout_cycles: u64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            realtime: RealtimeConfig::default(),
+            control: CoreConfig::default(),
+            skills: SkillConfig::default(),
+            board: BoardGeometry::default(),
+            blade: BladeSpec::default(),
+            nullspace_posture_rad: None,
+            backend: BackendConfig::default(),
+            state_timeout_cycles: crate::backend::iceoryx::STATE_TIMEOUT_CYCLES,
+        }
+    }
 }
 
 /// A configuration file that could not be used.
@@ -87,41 +107,69 @@ impl ControllerConfig {
     /// Read and check a configuration file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: p.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: p.clone(),
+            source,
+        })?;
         Self::from_toml_str(&text, &p)
     }
 
     /// Parse and check TOML text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let config: ControllerConfig =
-            toml::from_str(text).map_err(|e| ConfigError::Parse { path: origin.into(), message: e.to_string() })?;
+        let config: ControllerConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: origin.into(),
+            message: e.to_string(),
+        })?;
         config.check(origin)?;
         Ok(config)
     }
 
     fn check(&self, origin: &str) -> Result<(), ConfigError> {
-        let bad = |field: &'static str, message: String| ConfigError::Invalid { path: origin.into(), field, message };
+        let bad = |field: &'static str, message: String| ConfigError::Invalid {
+            path: origin.into(),
+            field,
+            message,
+        };
         let g = &self.control.gains;
-        if g.translational_stiffness_n_m.iter().chain(g.rotational_stiffness_nm_rad.iter()).any(|k| !(k.is_finite() && *k >= 0.0)) {
-            return Err(bad("control.gains", "stiffnesses must be finite and not negative".into()));
+        if g.translational_stiffness_n_m
+            .iter()
+            .chain(g.rotational_stiffness_nm_rad.iter())
+            .any(|k| !(k.is_finite() && *k >= 0.0))
+        {
+            return Err(bad(
+                "control.gains",
+                "stiffnesses must be finite and not negative".into(),
+            ));
         }
         if !(g.damping_ratio.is_finite() && g.damping_ratio > 0.0) {
-            return Err(bad("control.gains.damping_ratio", format!("{} must be positive", g.damping_ratio)));
+            return Err(bad(
+                "control.gains.damping_ratio",
+                format!("{} must be positive", g.damping_ratio),
+            ));
         }
         let f = self.skills.press.force_n;
         if !(f.is_finite() && f > 0.0 && f <= self.control.guards.contact_force_limit_n) {
             return Err(bad(
                 "skills.press.force_n",
-                format!("{f} N must be positive and below the contact force limit {} N", self.control.guards.contact_force_limit_n),
+                format!(
+                    "{f} N must be positive and below the contact force limit {} N",
+                    self.control.guards.contact_force_limit_n
+                ),
             ));
         }
         if !(self.blade.length_m > 0.0 && self.blade.mass_kg >= 0.0 && self.blade.reach_m > 0.0) {
-            return Err(bad("blade", "length and reach must be positive, mass not negative".into()));
+            return Err(bad(
+                "blade",
+                "length and reach must be positive, mass not negative".into(),
+            ));
         }
         if let Some(q) = &self.nullspace_posture_rad
             && !robochop_shared::limits::within_joint_limits(q)
         {
-            return Err(bad("nullspace_posture_rad", "outside the joint limits".into()));
+            return Err(bad(
+                "nullspace_posture_rad",
+                "outside the joint limits".into(),
+            ));
         }
         Ok(())
     }
@@ -139,7 +187,10 @@ impl ControllerConfig {
 
     /// What skills need.
     pub fn skill_context(&self) -> SkillContext {
-        SkillContext { board: self.board, config: self.skills }
+        SkillContext {
+            board: self.board,
+            config: self.skills,
+        }
     }
 }
 
@@ -157,13 +208,23 @@ mod tests {
 
     #[test]
     fn bad_files_name_the_problem() {
-        let e = ControllerConfig::from_toml_str("[control.gains]\ndamping_ratio = -1.0\n", "c.toml").unwrap_err();
+        let e =
+            ControllerConfig::from_toml_str("[control.gains]\ndamping_ratio = -1.0\n", "c.toml")
+                .unwrap_err();
         assert!(e.to_string().contains("damping_ratio"), "{e}");
         let e = ControllerConfig::from_toml_str("[control]\nfoo = 1\n", "c.toml").unwrap_err();
-        assert!(e.to_string().contains("foo") && e.to_string().contains("line"), "{e}");
-        let e = ControllerConfig::from_toml_str("[skills.press]\nforce_n = 900.0\n", "c.toml").unwrap_err();
+        assert!(
+            e.to_string().contains("foo") && e.to_string().contains("line"),
+            "{e}"
+        );
+        let e = ControllerConfig::from_toml_str("[skills.press]\nforce_n = 900.0\n", "c.toml")
+            .unwrap_err();
         assert!(e.to_string().contains("force_n"), "{e}");
-        let e = ControllerConfig::from_toml_str("[backend]\nkind = \"carrier-pigeon\"\n", "c.toml").unwrap_err();
-        assert!(e.to_string().contains("carrier-pigeon") || e.to_string().contains("variant"), "{e}");
+        let e = ControllerConfig::from_toml_str("[backend]\nkind = \"carrier-pigeon\"\n", "c.toml")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("carrier-pigeon") || e.to_string().contains("variant"),
+            "{e}"
+        );
     }
 }

@@ -4,7 +4,8 @@
 //! press with a set force), keeps the setpoint inside the workspace, checks
 //! the guards, runs the impedance law and the torque limits. It never
 //! allocates, locks or blocks: it is the body of the 1 kHz loop. Segment
-//! buffers are handed in as `Box`es and handed back when done, so the
+//! buffers (their storage allocated once, off the control thread) are handed
+//! in by move and handed back when done, so the
 //! control thread never frees one either.
 
 use nalgebra::{Isometry3, Vector3, Vector6};
@@ -15,8 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::impedance::ImpedanceDiagnostics;
 use crate::control::{
-    CartesianImpedance, GuardConfig, GuardViolation, Guards, ImpedanceGains, ImpedanceInput, TorqueLimiter,
-    TorqueLimitsConfig,
+    CartesianImpedance, GuardConfig, GuardViolation, Guards, ImpedanceGains, ImpedanceInput,
+    TorqueLimiter, TorqueLimitsConfig,
 };
 use crate::trajectory::{Setpoint, SetpointBuffer};
 
@@ -43,6 +44,12 @@ pub struct PressParams {
     pub stiffness_z_n_m: f64,
     /// The TCP within this distance of the board counts as on the board, metres.
     pub board_tolerance_m: f64,
+    /// Fastest descent before the brake acts, m/s: when the flesh gives way
+    /// (or nothing is under the blade) the set force would otherwise drive
+    /// the blade into the board at speed.
+    pub max_descent_m_s: f64,
+    /// Damping of that brake, N s/m.
+    pub brake_damping_n_s_m: f64,
 }
 
 impl Default for PressParams {
@@ -57,6 +64,8 @@ impl Default for PressParams {
             timeout_s: 6.0,
             stiffness_z_n_m: 300.0,
             board_tolerance_m: 0.003,
+            max_descent_m_s: 0.02,
+            brake_damping_n_s_m: 3000.0,
         }
     }
 }
@@ -69,7 +78,7 @@ pub enum Motion {
     /// Follow a planned segment, one setpoint per cycle.
     Follow {
         /// The setpoints.
-        buffer: Box<SetpointBuffer>,
+        buffer: SetpointBuffer,
         /// Cycle index into the buffer.
         index: usize,
         /// Contact is expected (higher force limit), e.g. a push.
@@ -155,12 +164,16 @@ pub struct ControlCore {
     motion: Motion,
     hold: Setpoint,
     stopped: Option<StopReason>,
-    returned: Option<Box<SetpointBuffer>>,
+    returned: Option<SetpointBuffer>,
     segment_max_force_n: f64,
     segment_min_z_m: f64,
     diagnostics: ImpedanceDiagnostics,
     last_setpoint: Setpoint,
     current_pose: Isometry3<f64>,
+    /// The arm holds while touching something (after a press, a contact
+    /// move, or a stop in contact): the contact force limit applies until the
+    /// external force has dropped, so lifting off is not a "collision".
+    hold_in_contact: bool,
     initialised: bool,
 }
 
@@ -181,6 +194,7 @@ impl ControlCore {
             diagnostics: ImpedanceDiagnostics::default(),
             last_setpoint: Setpoint::default(),
             current_pose: Isometry3::identity(),
+            hold_in_contact: false,
             initialised: false,
         }
     }
@@ -221,18 +235,26 @@ impl ControlCore {
     }
 
     /// Take back a finished segment buffer (for reuse off the control thread).
-    pub fn take_returned_buffer(&mut self) -> Option<Box<SetpointBuffer>> {
+    pub fn take_returned_buffer(&mut self) -> Option<SetpointBuffer> {
         self.returned.take()
     }
 
     /// Start following `buffer`. Refused (buffer handed back) while stopped
     /// or busy.
-    pub fn start_follow(&mut self, buffer: Box<SetpointBuffer>, contact: bool) -> Result<(), Box<SetpointBuffer>> {
+    pub fn start_follow(
+        &mut self,
+        buffer: SetpointBuffer,
+        contact: bool,
+    ) -> Result<(), SetpointBuffer> {
         if self.stopped.is_some() || !self.idle() || buffer.is_empty() {
             return Err(buffer);
         }
         self.begin_segment();
-        self.motion = Motion::Follow { buffer, index: 0, contact };
+        self.motion = Motion::Follow {
+            buffer,
+            index: 0,
+            contact,
+        };
         Ok(())
     }
 
@@ -258,11 +280,18 @@ impl ControlCore {
         self.stop(StopReason::Requested);
     }
 
+    /// Stop now for `reason` (e.g. the watchdog) and hold where the arm is.
+    pub fn stop_now(&mut self, reason: StopReason) {
+        self.stop(reason);
+    }
+
     /// Clear a stop (after the operator or supervisor decided it is safe):
     /// hold where the arm is now.
     pub fn reset(&mut self) {
         self.stopped = None;
         self.initialised = false;
+        // The arm may be resting on produce; contact limits until it is not.
+        self.hold_in_contact = true;
     }
 
     fn begin_segment(&mut self) {
@@ -273,6 +302,12 @@ impl ControlCore {
     fn stop(&mut self, reason: StopReason) {
         if self.stopped.is_none() {
             self.stopped = Some(reason);
+        }
+        if matches!(
+            self.motion,
+            Motion::Press { .. } | Motion::Follow { contact: true, .. }
+        ) {
+            self.hold_in_contact = true;
         }
         self.finish_motion();
         // Hold where the arm is, not where it was going.
@@ -302,11 +337,19 @@ impl ControlCore {
         }
         let mut event = CycleEvent::None;
         if self.stopped.is_none() && state.has_errors() {
-            self.stop(StopReason::RobotError { flags: state.error_flags });
-            event = CycleEvent::Stopped(StopReason::RobotError { flags: state.error_flags });
+            self.stop(StopReason::RobotError {
+                flags: state.error_flags,
+            });
+            event = CycleEvent::Stopped(StopReason::RobotError {
+                flags: state.error_flags,
+            });
         }
 
-        let f_ext = Vector3::new(state.o_f_ext_hat_k[0], state.o_f_ext_hat_k[1], state.o_f_ext_hat_k[2]);
+        let f_ext = Vector3::new(
+            state.o_f_ext_hat_k[0],
+            state.o_f_ext_hat_k[1],
+            state.o_f_ext_hat_k[2],
+        );
         let tcp = m.o_t_ee.translation.vector;
         self.segment_max_force_n = self.segment_max_force_n.max(f_ext.norm());
         self.segment_min_z_m = self.segment_min_z_m.min(tcp.z);
@@ -314,13 +357,25 @@ impl ControlCore {
         // The setpoint, the feed-forward wrench and the z stiffness of this cycle.
         let mut stiffness = self.impedance.gains().translational_stiffness_n_m;
         let mut wrench_ff = Vector6::zeros();
-        let mut contact_phase = false;
+        let contact_phase;
         let mut integrate = true;
         let mut done: Option<SegmentOutcome> = None;
         let hold = self.hold;
+        if self.hold_in_contact
+            && f_ext.norm() < 0.5 * self.guards.config().free_space_force_limit_n
+        {
+            self.hold_in_contact = false;
+        }
         let sp = match &mut self.motion {
-            Motion::Hold => hold,
-            Motion::Follow { buffer, index, contact } => {
+            Motion::Hold => {
+                contact_phase = self.hold_in_contact;
+                hold
+            }
+            Motion::Follow {
+                buffer,
+                index,
+                contact,
+            } => {
                 contact_phase = *contact;
                 let sp = buffer.at(*index).copied().unwrap_or(hold);
                 *index += 1;
@@ -335,7 +390,14 @@ impl ControlCore {
                 }
                 sp
             }
-            Motion::Press { params, elapsed_s, start_z_m, on_board_s, board_reached, releasing_s } => {
+            Motion::Press {
+                params,
+                elapsed_s,
+                start_z_m,
+                on_board_s,
+                board_reached,
+                releasing_s,
+            } => {
                 contact_phase = true;
                 integrate = false;
                 *elapsed_s += CONTROL_PERIOD_S;
@@ -343,7 +405,11 @@ impl ControlCore {
                 let mut sp = hold;
                 sp.position_m[2] = (*start_z_m - params.down_speed_m_s * *elapsed_s).max(floor);
                 stiffness[2] = params.stiffness_z_n_m;
-                let ramp_up = if params.ramp_s > 0.0 { (*elapsed_s / params.ramp_s).min(1.0) } else { 1.0 };
+                let ramp_up = if params.ramp_s > 0.0 {
+                    (*elapsed_s / params.ramp_s).min(1.0)
+                } else {
+                    1.0
+                };
                 // Ramp down as fast as up, so the force does not vanish in one
                 // cycle under a blade that is still on the board.
                 let ramp_down = match releasing_s {
@@ -351,10 +417,16 @@ impl ControlCore {
                     Some(_) => 0.0,
                     None => 1.0,
                 };
-                // The feed-forward is the force on the environment: down.
-                wrench_ff[2] = -params.force_n * ramp_up * ramp_down;
-                let vz = m.zero_jacobian_ee.row(2).dot(&JointVector::from(dq).transpose());
-                let on_board = tcp.z <= params.board_z_m + params.board_tolerance_m && vz.abs() < 0.02;
+                let vz = m
+                    .zero_jacobian_ee
+                    .row(2)
+                    .dot(&JointVector::from(dq).transpose());
+                // The feed-forward is the force on the environment: down,
+                // less the brake when the blade descends too fast.
+                let brake = params.brake_damping_n_s_m * (-vz - params.max_descent_m_s).max(0.0);
+                wrench_ff[2] = (-params.force_n * ramp_up * ramp_down + brake).min(0.0);
+                let on_board =
+                    tcp.z <= params.board_z_m + params.board_tolerance_m && vz.abs() < 0.02;
                 if on_board {
                     *on_board_s += CONTROL_PERIOD_S;
                     if *on_board_s >= 0.03 {
@@ -363,9 +435,12 @@ impl ControlCore {
                 } else {
                     *on_board_s = 0.0;
                 }
-                let out_of_travel = tcp.z <= *start_z_m - params.max_travel_m + 0.002 && vz.abs() < 0.01;
+                let out_of_travel =
+                    tcp.z <= *start_z_m - params.max_travel_m + 0.002 && vz.abs() < 0.01;
                 let dwell_over = *board_reached && *on_board_s >= params.dwell_s;
-                if releasing_s.is_none() && (dwell_over || out_of_travel || *elapsed_s >= params.timeout_s) {
+                if releasing_s.is_none()
+                    && (dwell_over || out_of_travel || *elapsed_s >= params.timeout_s)
+                {
                     *releasing_s = Some(0.0);
                 }
                 if let Some(t) = releasing_s {
@@ -390,9 +465,15 @@ impl ControlCore {
         self.guards.clamp_setpoint(&mut sp);
 
         if self.stopped.is_none()
-            && let Some(v) = self.guards.check(&tcp, &self.diagnostics.tcp_velocity_m_s, &f_ext, contact_phase)
+            && let Some(v) = self.guards.check(
+                &tcp,
+                &self.diagnostics.tcp_velocity_m_s,
+                &f_ext,
+                contact_phase,
+            )
         {
             self.stop(StopReason::Guard(v));
+            self.hold_in_contact = contact_phase;
             event = CycleEvent::Stopped(StopReason::Guard(v));
             sp = self.hold;
             stiffness = self.impedance.gains().translational_stiffness_n_m;
@@ -400,6 +481,7 @@ impl ControlCore {
             done = None;
         }
         if let Some(mut outcome) = done {
+            self.hold_in_contact = contact_phase;
             outcome.max_force_n = self.segment_max_force_n;
             outcome.min_tcp_z_m = self.segment_min_z_m;
             self.hold = outcome.final_setpoint;

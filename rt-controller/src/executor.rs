@@ -7,9 +7,10 @@ use std::collections::VecDeque;
 
 use robochop_shared::messages::{SkillFailure, SkillKind, SkillState};
 
-use crate::control_core::{ControlCore, CycleEvent, StopReason};
 use crate::control::GuardViolation;
+use crate::control_core::{ControlCore, CycleEvent, PressParams, StopReason};
 use crate::skills::{SegmentSpec, SkillPlan};
+use crate::trajectory::Setpoint;
 use crate::trajectory::{CartesianPlanner, PlanError, SetpointBuffer};
 
 /// How a skill ended.
@@ -33,10 +34,53 @@ pub struct SkillResult {
     pub segments_done: usize,
 }
 
+/// What the executor needs from the control core: the core itself in
+/// lockstep, or its proxy on the supervisor thread when the core runs on the
+/// real-time thread.
+pub trait CoreLink {
+    /// The setpoint the arm holds between motions.
+    fn hold_setpoint(&self) -> Setpoint;
+    /// True while no segment runs.
+    fn idle(&self) -> bool;
+    /// Start following a planned segment; refused (handed back) when busy or stopped.
+    fn start_follow(&mut self, buffer: SetpointBuffer, contact: bool)
+    -> Result<(), SetpointBuffer>;
+    /// Start a press from the hold pose; `false` when refused.
+    fn start_press(&mut self, params: PressParams) -> bool;
+    /// A finished segment buffer, for reuse.
+    fn take_returned_buffer(&mut self) -> Option<SetpointBuffer>;
+}
+
+impl CoreLink for ControlCore {
+    fn hold_setpoint(&self) -> Setpoint {
+        *ControlCore::hold_setpoint(self)
+    }
+
+    fn idle(&self) -> bool {
+        ControlCore::idle(self)
+    }
+
+    fn start_follow(
+        &mut self,
+        buffer: SetpointBuffer,
+        contact: bool,
+    ) -> Result<(), SetpointBuffer> {
+        ControlCore::start_follow(self, buffer, contact)
+    }
+
+    fn start_press(&mut self, params: PressParams) -> bool {
+        ControlCore::start_press(self, params)
+    }
+
+    fn take_returned_buffer(&mut self) -> Option<SetpointBuffer> {
+        ControlCore::take_returned_buffer(self)
+    }
+}
+
 /// The executor.
 pub struct SkillExecutor {
     planner: CartesianPlanner,
-    spares: Vec<Box<SetpointBuffer>>,
+    spares: Vec<SetpointBuffer>,
     queue: VecDeque<SegmentSpec>,
     current: Option<SkillResult>,
 }
@@ -52,7 +96,7 @@ impl SkillExecutor {
     pub fn new() -> Self {
         Self {
             planner: CartesianPlanner::new(),
-            spares: vec![Box::new(SetpointBuffer::new()), Box::new(SetpointBuffer::new())],
+            spares: vec![SetpointBuffer::new(), SetpointBuffer::new()],
             queue: VecDeque::new(),
             current: None,
         }
@@ -80,7 +124,7 @@ impl SkillExecutor {
 
     /// Give the executor the event of the last cycle and let it start the
     /// next segment. Returns the skill's result when it has ended.
-    pub fn service(&mut self, core: &mut ControlCore, event: &CycleEvent) -> Option<SkillResult> {
+    pub fn service(&mut self, core: &mut impl CoreLink, event: &CycleEvent) -> Option<SkillResult> {
         if let Some(buf) = core.take_returned_buffer() {
             self.spares.push(buf);
         }
@@ -99,7 +143,11 @@ impl SkillExecutor {
             }
             CycleEvent::Stopped(reason) => {
                 let (failure, detail) = describe_stop(reason);
-                current.state = if failure == SkillFailure::None { SkillState::Cancelled } else { SkillState::Failed };
+                current.state = if failure == SkillFailure::None {
+                    SkillState::Cancelled
+                } else {
+                    SkillState::Failed
+                };
                 current.failure = failure;
                 current.detail = detail;
                 self.queue.clear();
@@ -112,7 +160,11 @@ impl SkillExecutor {
         }
         let Some(next) = self.queue.pop_front() else {
             let mut done = self.current.take()?;
-            done.state = if done.failure == SkillFailure::None { SkillState::Done } else { SkillState::Failed };
+            done.state = if done.failure == SkillFailure::None {
+                SkillState::Done
+            } else {
+                SkillState::Failed
+            };
             return Some(done);
         };
         if let Err(e) = self.start_segment(core, next) {
@@ -126,10 +178,18 @@ impl SkillExecutor {
         None
     }
 
-    fn start_segment(&mut self, core: &mut ControlCore, spec: SegmentSpec) -> Result<(), PlanError> {
+    fn start_segment(
+        &mut self,
+        core: &mut impl CoreLink,
+        spec: SegmentSpec,
+    ) -> Result<(), PlanError> {
         match spec {
-            SegmentSpec::MoveTo { pose, limits, contact } => {
-                let mut buf = self.spares.pop().unwrap_or_else(|| Box::new(SetpointBuffer::new()));
+            SegmentSpec::MoveTo {
+                pose,
+                limits,
+                contact,
+            } => {
+                let mut buf = self.spares.pop().unwrap_or_default();
                 let from = core.hold_setpoint().pose();
                 if let Err(e) = self.planner.plan_into(&from, &pose, &limits, &mut buf) {
                     self.spares.push(buf);
@@ -160,17 +220,26 @@ impl SkillExecutor {
 /// requested stop, which cancels rather than fails).
 pub fn describe_stop(reason: &StopReason) -> (SkillFailure, String) {
     match reason {
-        StopReason::Guard(GuardViolation::ForceReflex { force_n }) => {
-            (SkillFailure::Reflex, format!("unexpected contact: {force_n:.0} N external force"))
-        }
-        StopReason::Guard(GuardViolation::Workspace) => {
-            (SkillFailure::WorkspaceViolation, "the blade left the workspace box".into())
-        }
-        StopReason::Guard(GuardViolation::Speed { speed_m_s }) => {
-            (SkillFailure::Reflex, format!("TCP speed {speed_m_s:.2} m/s above the limit"))
-        }
-        StopReason::RobotError { flags } => (SkillFailure::Reflex, format!("the robot reported errors 0x{flags:x}")),
-        StopReason::StateTimeout => (SkillFailure::Communication, "robot state stopped arriving".into()),
+        StopReason::Guard(GuardViolation::ForceReflex { force_n }) => (
+            SkillFailure::Reflex,
+            format!("unexpected contact: {force_n:.0} N external force"),
+        ),
+        StopReason::Guard(GuardViolation::Workspace) => (
+            SkillFailure::WorkspaceViolation,
+            "the blade left the workspace box".into(),
+        ),
+        StopReason::Guard(GuardViolation::Speed { speed_m_s }) => (
+            SkillFailure::Reflex,
+            format!("TCP speed {speed_m_s:.2} m/s above the limit"),
+        ),
+        StopReason::RobotError { flags } => (
+            SkillFailure::Reflex,
+            format!("the robot reported errors 0x{flags:x}"),
+        ),
+        StopReason::StateTimeout => (
+            SkillFailure::Communication,
+            "robot state stopped arriving".into(),
+        ),
         StopReason::Requested => (SkillFailure::None, "stop requested".into()),
     }
 }

@@ -10,12 +10,15 @@
 //! - [`backend`]: robot I/O (plant in lockstep, plant-sim over iceoryx2).
 
 pub mod backend;
-pub mod control;
 pub mod config;
+pub mod control;
 pub mod control_core;
+pub mod control_thread;
 pub mod executor;
 pub mod lockstep;
+pub mod loop_bench;
 pub mod skills;
+pub mod supervisor;
 pub mod trajectory;
 
 pub mod rt;

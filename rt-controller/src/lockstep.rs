@@ -105,7 +105,12 @@ impl LockstepRig {
 
     /// Run `plan` to its end (or `timeout_s` of simulated time), calling
     /// `view` every cycle.
-    pub fn run(&mut self, plan: SkillPlan, timeout_s: f64, mut view: impl FnMut(&CycleView<'_>)) -> SkillResult {
+    pub fn run(
+        &mut self,
+        plan: SkillPlan,
+        timeout_s: f64,
+        mut view: impl FnMut(&CycleView<'_>),
+    ) -> SkillResult {
         let kind = plan.kind;
         self.executor.start(plan);
         // Kick off the first segment.

@@ -30,6 +30,16 @@ use robochop_rt::rt::handoff::{Latest, command_channel, mailbox_with, telemetry_
 use robochop_rt::rt::latency::{LatencyStats, latency_intervals};
 use robochop_rt::rt::periodic::{CycleClock, PeriodicClock, SimulatedClock, monotonic_ns};
 
+/// The violation counter is global, and the negative controls violate on
+/// purpose: tests in this binary take this lock so they never overlap.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 #[global_allocator]
 static ALLOCATOR: AllocDisabler = AllocDisabler;
 
@@ -51,6 +61,7 @@ pub fn assert_no_alloc_in<F: FnOnce() -> R, R>(f: F) -> R {
 
 #[test]
 fn negative_control_guard_catches_an_allocation() {
+    let _serial = serial();
     let before = violation_count();
     let caught = std::panic::catch_unwind(|| {
         assert_no_alloc_in(|| {
@@ -73,6 +84,7 @@ fn negative_control_guard_catches_an_allocation() {
 
 #[test]
 fn guard_passes_allocation_free_code() {
+    let _serial = serial();
     let x = assert_no_alloc_in(|| (0..1000u64).map(black_box).sum::<u64>());
     assert_eq!(x, 499_500);
 }
@@ -91,6 +103,7 @@ struct Sample {
 
 #[test]
 fn rt_cycle_primitives_do_not_allocate() {
+    let _serial = serial();
     const CYCLES: u64 = 5_000;
 
     // Start-up: everything that allocates.
@@ -177,6 +190,7 @@ fn rt_cycle_primitives_do_not_allocate() {
 
 #[test]
 fn periodic_clock_wait_does_not_allocate() {
+    let _serial = serial();
     let mut clock = PeriodicClock::new(Duration::from_micros(200)).expect("200 us");
     let mut stats = LatencyStats::new();
     assert_no_alloc_in(|| {
@@ -187,4 +201,73 @@ fn periodic_clock_wait_does_not_allocate() {
         }
     });
     assert_eq!(stats.wakeup_summary().count, 50);
+}
+
+/// The control loop body itself: model update, impedance law, guards,
+/// torque limits and setpoint sampling, through a planned segment, its end,
+/// the start of the next one and a press, thousands of cycles. Only the
+/// plant (which stands in for the robot's own computer) runs outside the
+/// guard.
+#[test]
+fn control_core_cycle_does_not_allocate() {
+    let _serial = serial();
+    use robochop_hil::plant::{Plant, PlantConfig};
+    use robochop_hil::scene::SceneSpec;
+    use robochop_rt::config::ControllerConfig;
+    use robochop_rt::control_core::{ControlCore, CycleEvent};
+    use robochop_rt::trajectory::{CartesianPlanner, SetpointBuffer};
+
+    let config = ControllerConfig::default();
+    let ctx = config.skill_context();
+    let mut plant = Plant::new(PlantConfig::default(), &SceneSpec::default()).expect("plant");
+    let mut core = ControlCore::new(config.model(), &config.control, config.posture());
+    let start = plant.arm().o_t_ee();
+    let above = ctx.blade_pose([0.05, 0.05], 0.06, 0.5);
+    let back = ctx.blade_pose([0.0, 0.0], 0.2, 0.0);
+    let mut planner = CartesianPlanner::new();
+    let mut first = SetpointBuffer::new();
+    planner
+        .plan_into(&start, &above, &config.skills.free_limits, &mut first)
+        .expect("plans");
+    let mut second = Some(SetpointBuffer::new());
+    if let Some(b) = second.as_mut() {
+        planner
+            .plan_into(&above, &back, &config.skills.free_limits, b)
+            .expect("plans");
+    }
+    let press = ctx.press();
+    assert!(core.start_follow(first, false).is_ok());
+    let before = violation_count();
+    let mut segments = 0;
+    let mut returned = Vec::with_capacity(4);
+    for _ in 0..6000 {
+        let state = plant.state();
+        let (command, event) = assert_no_alloc_in(|| {
+            let (command, event) = core.cycle(&state);
+            // Segment hand-over inside the guard too: starting the next
+            // motion moves a Box, it does not allocate.
+            if let CycleEvent::SegmentDone(_) = event {
+                if segments == 1 {
+                    if let Some(b) = second.take() {
+                        let _ = core.start_follow(b, true);
+                    }
+                } else if segments == 0 {
+                    core.start_press(press);
+                }
+            }
+            (command, event)
+        });
+        if let CycleEvent::SegmentDone(_) = event {
+            segments += 1;
+            if let Some(b) = core.take_returned_buffer() {
+                returned.push(b);
+            }
+        }
+        plant.step(Some(&command));
+    }
+    assert_eq!(violation_count(), before, "the control cycle allocated");
+    assert!(
+        segments >= 3,
+        "the run went through a move, a press and a move ({segments})"
+    );
 }

@@ -21,7 +21,10 @@ fn scene(toml: &str) -> SceneSpec {
 fn rig(scene_toml: &str) -> LockstepRig {
     let plant_config = PlantConfig {
         arm: ArmConfig::perturbed(),
-        world: WorldConfig { failure_modes: FailureModes::none(), ..WorldConfig::default() },
+        world: WorldConfig {
+            failure_modes: FailureModes::none(),
+            ..WorldConfig::default()
+        },
         ..PlantConfig::default()
     };
     let plant = Plant::new(plant_config, &scene(scene_toml)).expect("plant");
@@ -71,12 +74,24 @@ impl Tracking {
     }
 
     fn assert_within_robot_limits(&self) {
-        assert!(self.max_tau_ratio <= 1.0 + 1e-9, "torque above tau_max: {:.3} of it", self.max_tau_ratio);
-        assert!(self.max_dtau_nm <= DTAU_MAX_NM_S * 0.001 + 1e-9, "torque rate {:.3} Nm per cycle", self.max_dtau_nm);
+        assert!(
+            self.max_tau_ratio <= 1.0 + 1e-9,
+            "torque above tau_max: {:.3} of it",
+            self.max_tau_ratio
+        );
+        assert!(
+            self.max_dtau_nm <= DTAU_MAX_NM_S * 0.001 + 1e-9,
+            "torque rate {:.3} Nm per cycle",
+            self.max_dtau_nm
+        );
     }
 }
 
-fn run(rig: &mut LockstepRig, plan: SkillPlan, tracking: &mut Tracking) -> robochop_rt::executor::SkillResult {
+fn run(
+    rig: &mut LockstepRig,
+    plan: SkillPlan,
+    tracking: &mut Tracking,
+) -> robochop_rt::executor::SkillResult {
     rig.run(plan, 30.0, |v| tracking.observe(v))
 }
 
@@ -94,15 +109,31 @@ fn every_skill_tracks_its_path_in_free_space() {
         }),
         ("push", skills::push(&ctx, [0.10, 0.10], [0.04, 0.14])),
         ("disturb", skills::disturb(&ctx, [-0.05, 0.0], -0.4)),
-        ("home", skills::home(&ctx, &ControllerConfig::default().model())),
+        (
+            "home",
+            skills::home(&ctx, &ControllerConfig::default().model()),
+        ),
     ];
     for (name, plan) in plans {
         let mut t = Tracking::default();
         let r = run(&mut rig, plan, &mut t);
         assert_eq!(r.state, SkillState::Done, "{name}: {r:?}");
-        eprintln!("{name}: RMS position error {:.3} mm, orientation {:.3} deg over {} cycles", t.rms_pos_mm(), t.rms_rot_deg(), t.n);
-        assert!(t.rms_pos_mm() < 2.0, "{name}: RMS position error {:.2} mm", t.rms_pos_mm());
-        assert!(t.rms_rot_deg() < 1.0, "{name}: RMS orientation error {:.2} deg", t.rms_rot_deg());
+        eprintln!(
+            "{name}: RMS position error {:.3} mm, orientation {:.3} deg over {} cycles",
+            t.rms_pos_mm(),
+            t.rms_rot_deg(),
+            t.n
+        );
+        assert!(
+            t.rms_pos_mm() < 2.0,
+            "{name}: RMS position error {:.2} mm",
+            t.rms_pos_mm()
+        );
+        assert!(
+            t.rms_rot_deg() < 1.0,
+            "{name}: RMS orientation error {:.2} deg",
+            t.rms_rot_deg()
+        );
         t.assert_within_robot_limits();
     }
 }
@@ -134,7 +165,10 @@ fn a_cut_reaches_the_board_with_the_set_force_and_splits_the_apple() {
     let after = rig.plant().truth().count(FoodClass::Apple);
     assert_eq!((before, after), (1, 2), "the plant split the apple");
     let set = ctx.config.press.force_n;
-    assert!(max_press_force > 0.8 * set && max_press_force < 1.3 * set, "pressed with {max_press_force:.0} N (set {set} N)");
+    assert!(
+        max_press_force > 0.8 * set && max_press_force < 1.3 * set,
+        "pressed with {max_press_force:.0} N (set {set} N)"
+    );
     t.assert_within_robot_limits();
 }
 
@@ -152,17 +186,29 @@ fn a_push_moves_the_object_by_the_commanded_distance() {
     let mut rig = rig(CUCUMBER_ACROSS);
     let ctx = *rig.context();
     let y0 = rig.plant().truth().pieces[0].centroid_board_m[1];
-    let radius = robochop_hil::produce::FoodDimensions::of(FoodClass::Cucumber).thickness_m.0 / 2.0;
+    let radius = robochop_hil::produce::FoodDimensions::of(FoodClass::Cucumber)
+        .thickness_m
+        .0
+        / 2.0;
     // Start 1.5 cm beside the cucumber's skin, push 6 cm along +y.
     let start_y = y0 - radius - 0.015;
     let end_y = start_y + 0.06;
-    let r = rig.run(skills::push(&ctx, [0.0, start_y], [0.0, end_y]), 30.0, |_| {});
+    let r = rig.run(
+        skills::push(&ctx, [0.0, start_y], [0.0, end_y]),
+        30.0,
+        |_| {},
+    );
     assert_eq!(r.state, SkillState::Done, "{r:?}");
     let y1 = rig.plant().truth().pieces[0].centroid_board_m[1];
     // The blade is in contact for the push minus the gap and half its thickness.
     let expected = 0.06 - 0.015 - 0.001;
     let moved = y1 - y0;
-    assert!((moved - expected).abs() < 0.01, "moved {:.1} mm, commanded {:.1} mm", moved * 1e3, expected * 1e3);
+    assert!(
+        (moved - expected).abs() < 0.01,
+        "moved {:.1} mm, commanded {:.1} mm",
+        moved * 1e3,
+        expected * 1e3
+    );
 }
 
 #[test]
@@ -173,8 +219,16 @@ fn an_unexpected_obstacle_stops_the_arm_quickly_below_the_force_cap() {
     let plan = SkillPlan {
         kind: SkillKind::Home,
         segments: vec![
-            SegmentSpec::MoveTo { pose: ctx.blade_pose([0.0, 0.0], 0.15, 0.0), limits: ctx.config.free_limits, contact: false },
-            SegmentSpec::MoveTo { pose: ctx.blade_pose([0.0, 0.0], 0.01, 0.0), limits: ctx.config.free_limits, contact: false },
+            SegmentSpec::MoveTo {
+                pose: ctx.blade_pose([0.0, 0.0], 0.15, 0.0),
+                limits: ctx.config.free_limits,
+                contact: false,
+            },
+            SegmentSpec::MoveTo {
+                pose: ctx.blade_pose([0.0, 0.0], 0.01, 0.0),
+                limits: ctx.config.free_limits,
+                contact: false,
+            },
         ],
     };
     let mut first_contact_s = None;
@@ -207,8 +261,16 @@ fn an_unexpected_obstacle_stops_the_arm_quickly_below_the_force_cap() {
     }
     let contact = first_contact_s.expect("the blade touched the apple");
     let stop = stopped_s.expect("the arm stopped");
-    assert!(stop - contact < 0.05, "stopped {:.0} ms after contact", (stop - contact) * 1e3);
+    assert!(
+        stop - contact < 0.05,
+        "stopped {:.0} ms after contact",
+        (stop - contact) * 1e3
+    );
     assert!(max_force < 60.0, "peak force {max_force:.0} N");
     assert!(max_speed_late < 0.01, "holds still: {max_speed_late} m/s");
-    assert_eq!(rig.plant().truth().count(FoodClass::Apple), 1, "nothing was cut");
+    assert_eq!(
+        rig.plant().truth().count(FoodClass::Apple),
+        1,
+        "nothing was cut"
+    );
 }

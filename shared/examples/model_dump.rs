@@ -13,7 +13,10 @@ fn main() {
     let blade = PandaModel::with_tool(Tool::blade(&BladeDimensions::default()));
     for (n, line) in std::io::stdin().lock().lines().enumerate() {
         let Ok(line) = line else { break };
-        let v: Vec<f64> = line.split_whitespace().filter_map(|t| t.parse().ok()).collect();
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
         if v.len() != 15 {
             eprintln!("line {}: expected 15 numbers, got {}", n + 1, v.len());
             std::process::exit(2);
@@ -32,9 +35,16 @@ fn main() {
         println!(
             "{{\"ee_pos\": {:?}, \"ee_quat_wxyz\": {:?}, \"jac\": {:?}, \"mass\": {:?}, \"coriolis\": {:?}, \"gravity\": {:?}}}",
             pose.translation.vector.as_slice(),
-            [pose.rotation.w, pose.rotation.i, pose.rotation.j, pose.rotation.k],
+            [
+                pose.rotation.w,
+                pose.rotation.i,
+                pose.rotation.j,
+                pose.rotation.k
+            ],
             (0..6).map(row).collect::<Vec<_>>(),
-            (0..7).map(|r| (0..7).map(|c| mass[(r, c)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            (0..7)
+                .map(|r| (0..7).map(|c| mass[(r, c)]).collect::<Vec<_>>())
+                .collect::<Vec<_>>(),
             c.as_slice(),
             g.as_slice(),
         );

@@ -39,7 +39,10 @@ pub struct IpcError {
 
 impl IpcError {
     fn new(what: impl Into<String>, detail: impl core::fmt::Debug) -> Self {
-        Self { what: what.into(), detail: std::format!("{detail:?}") }
+        Self {
+            what: what.into(),
+            detail: std::format!("{detail:?}"),
+        }
     }
 }
 
@@ -47,7 +50,11 @@ impl IpcError {
 /// install their own SIGINT/SIGTERM handling), and dead nodes of earlier
 /// crashed processes are cleaned up so their services can be reused.
 pub fn node(name: &str) -> Result<Node<Service>, IpcError> {
-    let node_name = NodeName::new(name).map_err(|e| IpcError::new(std::format!("node name {name:?}"), e))?;
+    // iceoryx2 warns on stderr that no config file was found; the defaults
+    // are what the project uses, so only errors are worth printing.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    let node_name =
+        NodeName::new(name).map_err(|e| IpcError::new(std::format!("node name {name:?}"), e))?;
     let node = NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -58,7 +65,8 @@ pub fn node(name: &str) -> Result<Node<Service>, IpcError> {
 }
 
 fn name(instance: &str, topic: &str) -> Result<ServiceName, IpcError> {
-    let s = services::service_name(instance, topic).map_err(|e| IpcError::new("service name", e))?;
+    let s =
+        services::service_name(instance, topic).map_err(|e| IpcError::new("service name", e))?;
     ServiceName::new(s.as_str()).map_err(|e| IpcError::new(std::format!("service name {s}"), e))
 }
 
@@ -110,7 +118,10 @@ topic_fn!(
 );
 
 /// Camera frames: a byte slice with a [`FrameHeader`] user header.
-pub fn camera_frame(node: &Node<Service>, instance: &str) -> Result<Topic<[u8], FrameHeader>, IpcError> {
+pub fn camera_frame(
+    node: &Node<Service>,
+    instance: &str,
+) -> Result<Topic<[u8], FrameHeader>, IpcError> {
     let n = name(instance, services::CAMERA_FRAME)?;
     node.service_builder(&n)
         .publish_subscribe::<[u8]>()
@@ -134,7 +145,11 @@ pub fn describe(instance: &str) -> String {
         services::PLANT_CONTROL,
     ]
     .iter()
-    .map(|t| services::service_name(instance, t).map(|s| s.as_str().to_string()).unwrap_or_default())
+    .map(|t| {
+        services::service_name(instance, t)
+            .map(|s| s.as_str().to_string())
+            .unwrap_or_default()
+    })
     .collect::<std::vec::Vec<_>>()
     .join(", ")
 }

@@ -41,7 +41,9 @@ pub enum ServiceNameError {
 pub fn valid_instance(instance: &str) -> bool {
     !instance.is_empty()
         && instance.len() <= 64
-        && instance.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        && instance
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
 }
 
 /// `robochop/<instance>/<topic>`.
@@ -63,9 +65,18 @@ mod tests {
 
     #[test]
     fn names_are_namespaced() {
-        assert_eq!(service_name("main", ROBOT_STATE).as_deref(), Ok("robochop/main/robot_state"));
-        assert_eq!(service_name("", ROBOT_STATE), Err(ServiceNameError::BadInstance));
-        assert_eq!(service_name("a/b", ROBOT_STATE), Err(ServiceNameError::BadInstance));
+        assert_eq!(
+            service_name("main", ROBOT_STATE).as_deref(),
+            Ok("robochop/main/robot_state")
+        );
+        assert_eq!(
+            service_name("", ROBOT_STATE),
+            Err(ServiceNameError::BadInstance)
+        );
+        assert_eq!(
+            service_name("a/b", ROBOT_STATE),
+            Err(ServiceNameError::BadInstance)
+        );
         let long = core::str::from_utf8(&[b'x'; 65]).expect("ascii");
         assert!(service_name(long, ROBOT_STATE).is_err());
         assert!(service_name(&long[..64], ROBOT_STATE).is_ok());

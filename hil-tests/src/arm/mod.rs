@@ -12,9 +12,12 @@ mod friction;
 
 use nalgebra::{Vector3, Vector6};
 use robochop_shared::limits::{
-    CONTROL_PERIOD_S, DTAU_MAX_NM_S, MAX_MISSED_COMMANDS, Q_HOME_RAD, Q_MAX_RAD, Q_MIN_RAD, TAU_MAX_NM,
+    CONTROL_PERIOD_S, DTAU_MAX_NM_S, MAX_MISSED_COMMANDS, Q_HOME_RAD, Q_MAX_RAD, Q_MIN_RAD,
+    TAU_MAX_NM,
 };
-use robochop_shared::messages::{RobotMode, RobotState, TorqueCommand, robot_errors as error_flags};
+use robochop_shared::messages::{
+    RobotMode, RobotState, TorqueCommand, robot_errors as error_flags,
+};
 use robochop_shared::model::{BladeDimensions, Frame, JointVector, PandaModel, Tool};
 use serde::{Deserialize, Serialize};
 
@@ -48,6 +51,9 @@ pub struct ArmConfig {
     pub wrench_filter_hz: f64,
     /// Initial joint positions, radians.
     pub q_initial_rad: [f64; 7],
+    /// Consecutive cycles without a command after which the arm stops with
+    /// a communication error (the robot's rule: 20).
+    pub missed_commands_limit: u32,
 }
 
 /// Blade dimensions as configuration (metres, kilograms).
@@ -67,14 +73,24 @@ pub struct BladeSpec {
 impl Default for BladeSpec {
     fn default() -> Self {
         let d = BladeDimensions::default();
-        Self { length_m: d.length_m, thickness_m: d.thickness_m, reach_m: d.reach_m, mass_kg: d.mass_kg }
+        Self {
+            length_m: d.length_m,
+            thickness_m: d.thickness_m,
+            reach_m: d.reach_m,
+            mass_kg: d.mass_kg,
+        }
     }
 }
 
 impl BladeSpec {
     /// As the model's blade dimensions.
     pub fn dimensions(&self) -> BladeDimensions {
-        BladeDimensions { length_m: self.length_m, thickness_m: self.thickness_m, reach_m: self.reach_m, mass_kg: self.mass_kg }
+        BladeDimensions {
+            length_m: self.length_m,
+            thickness_m: self.thickness_m,
+            reach_m: self.reach_m,
+            mass_kg: self.mass_kg,
+        }
     }
 }
 
@@ -92,6 +108,7 @@ impl Default for ArmConfig {
             brake_on_joint_limit: true,
             wrench_filter_hz: 30.0,
             q_initial_rad: Q_HOME_RAD,
+            missed_commands_limit: MAX_MISSED_COMMANDS,
         }
     }
 }
@@ -151,7 +168,8 @@ impl ArmPlant {
         let mut true_tool = configured_tool;
         true_tool.mass_kg += config.unmodelled_tool_mass_kg;
         let nominal = PandaModel::with_tool(configured_tool);
-        let true_model = PandaModel::with_tool(true_tool).with_scaled_link_masses(&config.link_mass_scale);
+        let true_model =
+            PandaModel::with_tool(true_tool).with_scaled_link_masses(&config.link_mass_scale);
         let q = JointVector::from(config.q_initial_rad);
         Self {
             true_model,
@@ -244,7 +262,9 @@ impl ArmPlant {
 
     /// Twist of the TCP (linear m/s, angular rad/s), base frame.
     pub fn tcp_twist(&self) -> Vector6<f64> {
-        self.true_model.zero_jacobian(Frame::EndEffector, &self.q.into()) * self.dq
+        self.true_model
+            .zero_jacobian(Frame::EndEffector, &self.q.into())
+            * self.dq
     }
 
     /// Advance one 1 ms command cycle. `command` is `None` when no command
@@ -264,7 +284,10 @@ impl ArmPlant {
             }
             None => {
                 self.missed_in_a_row += 1;
-                if self.missed_in_a_row >= MAX_MISSED_COMMANDS && !self.braked() && self.mode == RobotMode::Move {
+                if self.missed_in_a_row >= self.config.missed_commands_limit.max(1)
+                    && !self.braked()
+                    && self.mode == RobotMode::Move
+                {
                     self.mode = RobotMode::CommunicationError;
                     self.error_flags |= error_flags::COMMUNICATION;
                 }
@@ -302,15 +325,21 @@ impl ArmPlant {
             contact.moment_nm.z,
         );
         let tau_contact = j.transpose() * wrench;
-        let g_comp =
-            if self.config.gravity_compensation { self.robot_model.gravity(&q) } else { JointVector::zeros() };
+        let g_comp = if self.config.gravity_compensation {
+            self.robot_model.gravity(&q)
+        } else {
+            JointVector::zeros()
+        };
         let mut tau_f = JointVector::zeros();
         if let Some(f) = &self.config.friction {
             for i in 0..7 {
                 tau_f[i] = f.torque_nm(i, dq[i]);
             }
         }
-        let rhs = self.tau_applied + g_comp - self.true_model.coriolis(&q, &dq) - self.true_model.gravity(&q) - tau_f
+        let rhs = self.tau_applied + g_comp
+            - self.true_model.coriolis(&q, &dq)
+            - self.true_model.gravity(&q)
+            - tau_f
             + tau_contact;
         let mut mass = self.true_model.mass(&q);
         for i in 0..7 {
@@ -355,7 +384,11 @@ impl ArmPlant {
         let max_step = DTAU_MAX_NM_S * CONTROL_PERIOD_S;
         let mut out = *tau;
         for i in 0..7 {
-            let t = if out[i].is_finite() { out[i] } else { self.tau_applied[i] };
+            let t = if out[i].is_finite() {
+                out[i]
+            } else {
+                self.tau_applied[i]
+            };
             let sat = t.clamp(-TAU_MAX_NM[i], TAU_MAX_NM[i]);
             if sat != t {
                 self.error_flags |= error_flags::TORQUE_LIMIT;
@@ -369,7 +402,8 @@ impl ArmPlant {
     /// The robot's external wrench estimate: the true contact wrench seen
     /// through a first-order filter, as a momentum observer would report it.
     fn update_wrench_estimate(&mut self, contact: &TcpWrench) {
-        let alpha = 1.0 - (-core::f64::consts::TAU * self.config.wrench_filter_hz * CONTROL_PERIOD_S).exp();
+        let alpha =
+            1.0 - (-core::f64::consts::TAU * self.config.wrench_filter_hz * CONTROL_PERIOD_S).exp();
         // O_F_ext_hat_K is the wrench the environment exerts on the robot.
         let w = Vector6::new(
             contact.force_n.x,
@@ -390,18 +424,20 @@ impl ArmPlant {
     /// The robot state message for this cycle.
     pub fn state(&self) -> RobotState {
         let q: [f64; 7] = self.q.into();
-        let mut s = RobotState::default();
-        s.q_rad = q;
-        s.dq_rad_s = self.dq.into();
-        s.tau_j_nm = self.tau_measured.into();
-        s.tau_j_d_nm = self.tau_applied.into();
-        s.o_t_ee = self.true_model.pose_column_major(Frame::EndEffector, &q);
-        s.o_f_ext_hat_k = self.wrench_estimate.into();
-        s.time_s = self.time_s;
-        s.sequence = self.sequence;
+        let mut s = RobotState {
+            q_rad: q,
+            dq_rad_s: self.dq.into(),
+            tau_j_nm: self.tau_measured.into(),
+            tau_j_d_nm: self.tau_applied.into(),
+            o_t_ee: self.true_model.pose_column_major(Frame::EndEffector, &q),
+            o_f_ext_hat_k: self.wrench_estimate.into(),
+            time_s: self.time_s,
+            sequence: self.sequence,
+            error_flags: self.error_flags,
+            control_command_success_rate: self.command_success_rate() as f32,
+            ..RobotState::default()
+        };
         s.set_robot_mode(self.mode);
-        s.error_flags = self.error_flags;
-        s.control_command_success_rate = self.command_success_rate() as f32;
         s
     }
 }

@@ -33,6 +33,11 @@ struct Args {
     /// Camera frames per second (0: only on request).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
+    /// Cycles without a command before the arm stops with a communication
+    /// error. The robot's rule is 20 (the default); tests on machines without
+    /// real-time guarantees raise it so a scheduler stall is not a failure.
+    #[arg(long, default_value_t = robochop_shared::limits::MAX_MISSED_COMMANDS)]
+    missed_commands_limit: u32,
     /// Print the run report as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -41,28 +46,41 @@ struct Args {
 fn main() -> Result<()> {
     let args = Args::parse();
     if !robochop_shared::services::valid_instance(&args.instance) {
-        anyhow::bail!("--instance {:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'", args.instance);
+        anyhow::bail!(
+            "--instance {:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'",
+            args.instance
+        );
     }
     let mut config = match &args.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<PlantConfig>(&text).with_context(|| format!("in plant config {}", path.display()))?
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            toml::from_str::<PlantConfig>(&text)
+                .with_context(|| format!("in plant config {}", path.display()))?
         }
         None => PlantConfig::default(),
     };
     if args.config.is_none() {
         config.seed = args.seed;
     }
+    config.arm.missed_commands_limit = args.missed_commands_limit;
     let scene = match &args.scene {
-        Some(path) => SceneSpec::from_file(path).with_context(|| format!("in scene file {}", path.display()))?,
+        Some(path) => SceneSpec::from_file(path)
+            .with_context(|| format!("in scene file {}", path.display()))?,
         None => SceneSpec::random(args.seed, &Default::default()),
     };
     let plant = Plant::new(config, &scene).context("building the plant")?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop)).context("installing the signal handler")?;
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("installing the signal handler")?;
     }
-    let options = PlantSimOptions { instance: args.instance.clone(), duration_s: args.seconds, frame_rate_hz: args.fps };
+    let options = PlantSimOptions {
+        instance: args.instance.clone(),
+        duration_s: args.seconds,
+        frame_rate_hz: args.fps,
+        ..PlantSimOptions::default()
+    };
     eprintln!(
         "plant-sim: {} objects on the board, services {} at 1 kHz",
         scene.objects.len(),
@@ -71,7 +89,11 @@ fn main() -> Result<()> {
     let report = plant_sim::run(plant, &options, &stop)?;
     eprintln!(
         "plant-sim: {} cycles, {} overruns, {} commands, {} frames, mode {}",
-        report.cycles, report.overruns, report.commands_received, report.frames_published, report.final_mode
+        report.cycles,
+        report.overruns,
+        report.commands_received,
+        report.frames_published,
+        report.final_mode
     );
     if args.json {
         println!("{}", serde_json::to_string(&report)?);

@@ -10,10 +10,12 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::Node;
 
 use super::{BackendError, RobotBackend};
-use crate::rt::periodic::{CycleClock, PeriodicClock};
+use crate::rt::periodic::{CycleClock, CycleTiming, PeriodicClock};
 
-/// How many cycles without a new state count as the link being down.
-pub const STATE_TIMEOUT_CYCLES: u64 = 5;
+/// Default number of cycles without a new state that count as the link
+/// being down: the robot itself stops after 20 missed commands, so waiting
+/// longer is moot on a real arm.
+pub const STATE_TIMEOUT_CYCLES: u64 = 20;
 
 /// iceoryx2 backend.
 pub struct IceoryxBackend {
@@ -21,14 +23,16 @@ pub struct IceoryxBackend {
     state_sub: Subscriber<Service, RobotState, ()>,
     command_pub: Publisher<Service, TorqueCommand, ()>,
     clock: PeriodicClock,
+    timing: CycleTiming,
     last: Option<RobotState>,
     cycles_without_state: u64,
+    state_timeout_cycles: u64,
     invalid: u64,
 }
 
 impl IceoryxBackend {
     /// Connect to the robot services of `instance`.
-    pub fn connect(instance: &str) -> Result<Self, BackendError> {
+    pub fn connect(instance: &str, state_timeout_cycles: u64) -> Result<Self, BackendError> {
         let clock = PeriodicClock::new(std::time::Duration::from_millis(1))
             .map_err(|e| BackendError::Transport(format!("clock: {e}")))?;
         let t = |e: ipc::IpcError| BackendError::Transport(e.to_string());
@@ -48,8 +52,16 @@ impl IceoryxBackend {
             state_sub,
             command_pub,
             clock,
+            timing: CycleTiming {
+                tick: 0,
+                deadline_s: 0.0,
+                dt_s: 0.0,
+                wakeup_latency_ns: 0,
+                missed: 0,
+            },
             last: None,
             cycles_without_state: 0,
+            state_timeout_cycles: state_timeout_cycles.max(1),
             invalid: 0,
         })
     }
@@ -62,6 +74,16 @@ impl IceoryxBackend {
     /// The periodic clock (overruns, latencies).
     pub fn clock(&self) -> &PeriodicClock {
         &self.clock
+    }
+
+    /// Deadlines missed so far.
+    pub fn clock_overruns(&self) -> u64 {
+        self.clock.overruns()
+    }
+
+    /// How the last wait for the cycle went.
+    pub fn last_timing(&self) -> CycleTiming {
+        self.timing
     }
 }
 
@@ -83,17 +105,22 @@ impl RobotBackend for IceoryxBackend {
             self.cycles_without_state += 1;
         }
         match self.last {
-            Some(s) if self.cycles_without_state < STATE_TIMEOUT_CYCLES => Ok(s),
-            _ => Err(BackendError::StateTimeout { cycles: self.cycles_without_state }),
+            Some(s) if self.cycles_without_state < self.state_timeout_cycles => Ok(s),
+            _ => Err(BackendError::StateTimeout {
+                cycles: self.cycles_without_state,
+            }),
         }
     }
 
     fn write_command(&mut self, command: &TorqueCommand) -> Result<(), BackendError> {
-        self.command_pub.send_copy(*command).map(|_| ()).map_err(|e| BackendError::Transport(format!("{e:?}")))
+        self.command_pub
+            .send_copy(*command)
+            .map(|_| ())
+            .map_err(|e| BackendError::Transport(format!("{e:?}")))
     }
 
     fn wait_next_cycle(&mut self) -> Result<(), BackendError> {
-        self.clock.wait_next();
+        self.timing = self.clock.wait_next();
         Ok(())
     }
 

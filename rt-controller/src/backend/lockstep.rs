@@ -16,7 +16,10 @@ pub struct LockstepBackend {
 impl LockstepBackend {
     /// Drive `plant`.
     pub fn new(plant: Plant) -> Self {
-        Self { plant, command: None }
+        Self {
+            plant,
+            command: None,
+        }
     }
 
     /// The plant (ground truth for tests and scoring, never for control).

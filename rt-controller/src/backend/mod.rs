@@ -20,6 +20,9 @@ pub enum BackendError {
         /// Cycles waited.
         cycles: u64,
     },
+    /// No robot state has arrived yet (the robot side is not up).
+    #[error("no robot state yet")]
+    NotConnected,
     /// The transport failed.
     #[error("robot link: {0}")]
     Transport(String),

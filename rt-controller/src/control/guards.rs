@@ -64,11 +64,14 @@ impl Default for GuardConfig {
     /// pressing blade aims just below it) up to 0.8 m.
     fn default() -> Self {
         Self {
-            workspace: WorkspaceBox { min_m: [0.2375, -0.3375, -0.005], max_m: [0.7875, 0.3625, 0.8] },
+            workspace: WorkspaceBox {
+                min_m: [0.2375, -0.3375, -0.005],
+                max_m: [0.7875, 0.3625, 0.8],
+            },
             workspace_tolerance_m: 0.03,
             max_tcp_speed_m_s: 0.6,
             free_space_force_limit_n: 30.0,
-            contact_force_limit_n: 170.0,
+            contact_force_limit_n: 220.0,
             joint_limit_zone_rad: 0.12,
             joint_limit_stiffness_nm_rad: 60.0,
         }
@@ -128,11 +131,19 @@ impl Guards {
         contact_phase: bool,
     ) -> Option<GuardViolation> {
         let force_n = external_force_n.norm();
-        let limit = if contact_phase { self.config.contact_force_limit_n } else { self.config.free_space_force_limit_n };
+        let limit = if contact_phase {
+            self.config.contact_force_limit_n
+        } else {
+            self.config.free_space_force_limit_n
+        };
         if force_n > limit {
             return Some(GuardViolation::ForceReflex { force_n });
         }
-        if !self.config.workspace.contains(tcp_position_m, self.config.workspace_tolerance_m) {
+        if !self
+            .config
+            .workspace
+            .contains(tcp_position_m, self.config.workspace_tolerance_m)
+        {
             return Some(GuardViolation::Workspace);
         }
         let speed_m_s = tcp_velocity_m_s.norm();
@@ -174,10 +185,19 @@ mod tests {
         let p = Vector3::new(0.5, 0.0, 0.2);
         let v = Vector3::zeros();
         let f = Vector3::new(0.0, 0.0, 60.0);
-        assert!(matches!(g.check(&p, &v, &f, false), Some(GuardViolation::ForceReflex { .. })));
+        assert!(matches!(
+            g.check(&p, &v, &f, false),
+            Some(GuardViolation::ForceReflex { .. })
+        ));
         assert_eq!(g.check(&p, &v, &f, true), None);
-        assert_eq!(g.check(&Vector3::new(1.2, 0.0, 0.2), &v, &Vector3::zeros(), false), Some(GuardViolation::Workspace));
-        assert!(matches!(g.check(&p, &Vector3::new(1.0, 0.0, 0.0), &Vector3::zeros(), false), Some(GuardViolation::Speed { .. })));
+        assert_eq!(
+            g.check(&Vector3::new(1.2, 0.0, 0.2), &v, &Vector3::zeros(), false),
+            Some(GuardViolation::Workspace)
+        );
+        assert!(matches!(
+            g.check(&p, &Vector3::new(1.0, 0.0, 0.0), &Vector3::zeros(), false),
+            Some(GuardViolation::Speed { .. })
+        ));
     }
 
     #[test]
@@ -194,9 +214,11 @@ mod tests {
     #[test]
     fn setpoints_are_clamped_into_the_box() {
         let g = Guards::new(GuardConfig::default());
-        let mut sp = Setpoint::default();
-        sp.position_m = [0.5, 0.0, -0.5];
-        sp.velocity_m_s = [0.0, 0.0, -0.1];
+        let mut sp = Setpoint {
+            position_m: [0.5, 0.0, -0.5],
+            velocity_m_s: [0.0, 0.0, -0.1],
+            ..Setpoint::default()
+        };
         g.clamp_setpoint(&mut sp);
         assert_eq!(sp.position_m[2], -0.005);
         assert_eq!(sp.velocity_m_s, [0.0; 3]);

@@ -99,7 +99,12 @@ pub struct CartesianImpedance {
 impl CartesianImpedance {
     /// A law with `gains`, a null-space posture and the control period.
     pub fn new(gains: ImpedanceGains, q_nullspace_rad: [f64; 7], period_s: f64) -> Self {
-        Self { gains, q_nullspace_rad: JointVector::from(q_nullspace_rad), integral_n: Vector3::zeros(), period_s }
+        Self {
+            gains,
+            q_nullspace_rad: JointVector::from(q_nullspace_rad),
+            integral_n: Vector3::zeros(),
+            period_s,
+        }
     }
 
     /// The gains.
@@ -113,7 +118,11 @@ impl CartesianImpedance {
     }
 
     /// The joint torques for this cycle (before limits).
-    pub fn torque(&mut self, m: &ModelUpdate, input: &ImpedanceInput<'_>) -> (JointVector, ImpedanceDiagnostics) {
+    pub fn torque(
+        &mut self,
+        m: &ModelUpdate,
+        input: &ImpedanceInput<'_>,
+    ) -> (JointVector, ImpedanceDiagnostics) {
         let j = &m.zero_jacobian_ee;
         let dq = JointVector::from(*input.dq_rad_s);
         let q = JointVector::from(*input.q_rad);
@@ -135,18 +144,24 @@ impl CartesianImpedance {
 
         // Cartesian inertia Lambda = (J M^-1 J^T)^-1, for damping and feed-forward.
         let lambda = cartesian_inertia(&m.mass, j);
-        let k = stiffness(&input.translational_stiffness_n_m, &self.gains.rotational_stiffness_nm_rad);
+        let k = stiffness(
+            &input.translational_stiffness_n_m,
+            &self.gains.rotational_stiffness_nm_rad,
+        );
         let d = damping(&k, &lambda, self.gains.damping_ratio);
 
         let twist = j * dq;
         let mut twist_d = Vector6::zeros();
         twist_d.fixed_rows_mut::<3>(0).copy_from(&sp.velocity());
-        twist_d.fixed_rows_mut::<3>(3).copy_from(&sp.angular_velocity());
+        twist_d
+            .fixed_rows_mut::<3>(3)
+            .copy_from(&sp.angular_velocity());
 
         if input.integrate && self.gains.integral_gain_per_s > 0.0 {
             // Integrate the restoring force K e, clamped (anti-windup).
             let kp = Vector3::new(k[(0, 0)], k[(1, 1)], k[(2, 2)]);
-            self.integral_n -= kp.component_mul(&e_p) * (self.gains.integral_gain_per_s * self.period_s);
+            self.integral_n -=
+                kp.component_mul(&e_p) * (self.gains.integral_gain_per_s * self.period_s);
             let lim = self.gains.integral_limit_n;
             self.integral_n = self.integral_n.map(|v| v.clamp(-lim, lim));
         }
@@ -179,7 +194,9 @@ impl CartesianImpedance {
 }
 
 fn stiffness(trans: &[f64; 3], rot: &[f64; 3]) -> Matrix6<f64> {
-    Matrix6::from_diagonal(&Vector6::new(trans[0], trans[1], trans[2], rot[0], rot[1], rot[2]))
+    Matrix6::from_diagonal(&Vector6::new(
+        trans[0], trans[1], trans[2], rot[0], rot[1], rot[2],
+    ))
 }
 
 /// D = 2 zeta sqrt(K_ii Lambda_ii) on the diagonal: critical damping of each

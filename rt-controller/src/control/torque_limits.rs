@@ -22,7 +22,11 @@ pub struct TorqueLimitsConfig {
 impl Default for TorqueLimitsConfig {
     fn default() -> Self {
         // A hair inside the robot's rate limit so rounding never trips it.
-        Self { torque_margin: 1.0, rate_limit_nm_s: 0.99 * DTAU_MAX_NM_S, lowpass_cutoff_hz: None }
+        Self {
+            torque_margin: 1.0,
+            rate_limit_nm_s: 0.99 * DTAU_MAX_NM_S,
+            lowpass_cutoff_hz: None,
+        }
     }
 }
 
@@ -46,7 +50,12 @@ impl TorqueLimiter {
             }
             _ => 1.0,
         };
-        Self { config, last: JointVector::zeros(), filtered: JointVector::zeros(), alpha }
+        Self {
+            config,
+            last: JointVector::zeros(),
+            filtered: JointVector::zeros(),
+            alpha,
+        }
     }
 
     /// The last command sent.
@@ -66,7 +75,11 @@ impl TorqueLimiter {
         let max_step = self.config.rate_limit_nm_s * CONTROL_PERIOD_S;
         let mut out = JointVector::zeros();
         for i in 0..7 {
-            let d = if desired[i].is_finite() { desired[i] } else { self.last[i] };
+            let d = if desired[i].is_finite() {
+                desired[i]
+            } else {
+                self.last[i]
+            };
             self.filtered[i] += self.alpha * (d - self.filtered[i]);
             let limit = TAU_MAX_NM[i] * self.config.torque_margin.clamp(0.0, 1.0);
             let sat = self.filtered[i].clamp(-limit, limit);
@@ -105,7 +118,10 @@ mod tests {
 
     #[test]
     fn the_filter_smooths() {
-        let config = TorqueLimitsConfig { lowpass_cutoff_hz: Some(10.0), ..TorqueLimitsConfig::default() };
+        let config = TorqueLimitsConfig {
+            lowpass_cutoff_hz: Some(10.0),
+            ..TorqueLimitsConfig::default()
+        };
         let mut l = TorqueLimiter::new(config);
         let out = l.apply(&JointVector::repeat(0.5));
         assert!(out[0] > 0.0 && out[0] < 0.05, "{}", out[0]);

@@ -23,12 +23,19 @@ pub fn disturb(ctx: &SkillContext, board_xy_m: [f64; 2], angle_rad: f64) -> Skil
     ];
     for turn in c.disturb_turns_deg {
         segments.push(SegmentSpec::MoveTo {
-            pose: ctx.blade_pose(board_xy_m, c.disturb_height_m, angle_rad + turn.to_radians()),
+            pose: ctx.blade_pose(
+                board_xy_m,
+                c.disturb_height_m,
+                angle_rad + turn.to_radians(),
+            ),
             limits: c.contact_limits,
             contact: true,
         });
     }
     let last = angle_rad + c.disturb_turns_deg[1].to_radians();
     segments.push(ctx.lift(board_xy_m, last));
-    SkillPlan { kind: SkillKind::Disturb, segments }
+    SkillPlan {
+        kind: SkillKind::Disturb,
+        segments,
+    }
 }

@@ -119,7 +119,11 @@ impl SkillContext {
     /// Blade pose over the board point `board_xy_m` with the edge `height_m`
     /// above the board and the edge along board direction `yaw_rad`.
     pub fn blade_pose(&self, board_xy_m: [f64; 2], height_m: f64, yaw_rad: f64) -> Isometry3<f64> {
-        let p = self.board.board_to_base(nalgebra::Point3::new(board_xy_m[0], board_xy_m[1], height_m));
+        let p = self.board.board_to_base(nalgebra::Point3::new(
+            board_xy_m[0],
+            board_xy_m[1],
+            height_m,
+        ));
         let yaw_base = fold_blade_yaw(yaw_rad + self.board.yaw_in_base_deg.to_radians());
         Isometry3::from_parts(
             Translation3::new(p.x, p.y, p.z),
@@ -135,7 +139,10 @@ impl SkillContext {
 
     /// The press with the board height filled in from the calibration.
     pub fn press(&self) -> PressParams {
-        PressParams { board_z_m: self.board_z_m(), ..self.config.press }
+        PressParams {
+            board_z_m: self.board_z_m(),
+            ..self.config.press
+        }
     }
 
     /// The observe pose of the TCP, base frame.
@@ -175,7 +182,9 @@ mod tests {
     #[test]
     fn yaw_folding_keeps_the_cut_line() {
         use core::f64::consts::PI;
-        for deg in [-170.0_f64, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0, 270.0] {
+        for deg in [
+            -170.0_f64, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0, 270.0,
+        ] {
             let y = fold_blade_yaw(deg.to_radians());
             assert!(y > -PI / 2.0 - 1e-12 && y <= PI / 2.0 + 1e-12, "{deg}");
             // Same line: the difference is a multiple of 180 degrees.

@@ -11,7 +11,11 @@ use super::{SegmentSpec, SkillContext, SkillPlan};
 pub fn observe(ctx: &SkillContext) -> SkillPlan {
     SkillPlan {
         kind: SkillKind::Observe,
-        segments: vec![SegmentSpec::MoveTo { pose: ctx.observe_pose(), limits: ctx.config.free_limits, contact: false }],
+        segments: vec![SegmentSpec::MoveTo {
+            pose: ctx.observe_pose(),
+            limits: ctx.config.free_limits,
+            contact: false,
+        }],
     }
 }
 
@@ -20,6 +24,10 @@ pub fn home(ctx: &SkillContext, model: &PandaModel) -> SkillPlan {
     let pose: Isometry3<f64> = model.pose(Frame::EndEffector, &Q_HOME_RAD);
     SkillPlan {
         kind: SkillKind::Home,
-        segments: vec![SegmentSpec::MoveTo { pose, limits: ctx.config.free_limits, contact: false }],
+        segments: vec![SegmentSpec::MoveTo {
+            pose,
+            limits: ctx.config.free_limits,
+            contact: false,
+        }],
     }
 }

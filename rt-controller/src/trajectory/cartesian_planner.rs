@@ -8,8 +8,8 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use robochop_shared::limits::{
-    CART_A_MAX_M_S2, CART_DDW_MAX_RAD_S3, CART_DW_MAX_RAD_S2, CART_J_MAX_M_S3, CART_V_MAX_M_S, CART_W_MAX_RAD_S,
-    CONTROL_PERIOD_S,
+    CART_A_MAX_M_S2, CART_DDW_MAX_RAD_S3, CART_DW_MAX_RAD_S2, CART_J_MAX_M_S3, CART_V_MAX_M_S,
+    CART_W_MAX_RAD_S, CONTROL_PERIOD_S,
 };
 use ruckig::{InputParameter, Ruckig, Trajectory};
 use serde::{Deserialize, Serialize};
@@ -59,9 +59,21 @@ impl CartesianLimits {
             ("velocity_m_s", self.velocity_m_s, CART_V_MAX_M_S),
             ("acceleration_m_s2", self.acceleration_m_s2, CART_A_MAX_M_S2),
             ("jerk_m_s3", self.jerk_m_s3, CART_J_MAX_M_S3),
-            ("angular_velocity_rad_s", self.angular_velocity_rad_s, CART_W_MAX_RAD_S),
-            ("angular_acceleration_rad_s2", self.angular_acceleration_rad_s2, CART_DW_MAX_RAD_S2),
-            ("angular_jerk_rad_s3", self.angular_jerk_rad_s3, CART_DDW_MAX_RAD_S3),
+            (
+                "angular_velocity_rad_s",
+                self.angular_velocity_rad_s,
+                CART_W_MAX_RAD_S,
+            ),
+            (
+                "angular_acceleration_rad_s2",
+                self.angular_acceleration_rad_s2,
+                CART_DW_MAX_RAD_S2,
+            ),
+            (
+                "angular_jerk_rad_s3",
+                self.angular_jerk_rad_s3,
+                CART_DDW_MAX_RAD_S3,
+            ),
         ];
         let mut v = [0.0; 6];
         for (i, (name, value, max)) in fields.iter().enumerate() {
@@ -120,7 +132,11 @@ impl Default for CartesianPlanner {
 impl CartesianPlanner {
     /// A planner for 4 synchronised DoF (x, y, z, rotation angle).
     pub fn new() -> Self {
-        Self { ruckig: Ruckig::new_direct_and_offline(4), input: InputParameter::new(4), trajectory: Trajectory::new_direct(4) }
+        Self {
+            ruckig: Ruckig::new_direct_and_offline(4),
+            input: InputParameter::new(4),
+            trajectory: Trajectory::new_direct(4),
+        }
     }
 
     /// Plan from rest at `from` to rest at `to` and write one setpoint per
@@ -136,7 +152,12 @@ impl CartesianPlanner {
         let p0 = from.translation.vector;
         let p1 = to.translation.vector;
         if !(p0.iter().chain(p1.iter()).all(|v| v.is_finite())
-            && from.rotation.coords.iter().chain(to.rotation.coords.iter()).all(|v| v.is_finite()))
+            && from
+                .rotation
+                .coords
+                .iter()
+                .chain(to.rotation.coords.iter())
+                .all(|v| v.is_finite()))
         {
             return Err(PlanError::NonFinitePose);
         }
@@ -152,8 +173,16 @@ impl CartesianPlanner {
         self.input.target_position = vec![p1.x, p1.y, p1.z, angle];
         self.input.target_velocity = vec![0.0; 4];
         self.input.target_acceleration = vec![0.0; 4];
-        let (v, a, j) = (limits.velocity_m_s, limits.acceleration_m_s2, limits.jerk_m_s3);
-        let (w, dw, ddw) = (limits.angular_velocity_rad_s, limits.angular_acceleration_rad_s2, limits.angular_jerk_rad_s3);
+        let (v, a, j) = (
+            limits.velocity_m_s,
+            limits.acceleration_m_s2,
+            limits.jerk_m_s3,
+        );
+        let (w, dw, ddw) = (
+            limits.angular_velocity_rad_s,
+            limits.angular_acceleration_rad_s2,
+            limits.angular_jerk_rad_s3,
+        );
         self.input.max_velocity = vec![v, v, v, w];
         self.input.max_acceleration = vec![a, a, a, dw];
         self.input.max_jerk = vec![j, j, j, ddw];
@@ -164,7 +193,10 @@ impl CartesianPlanner {
         let duration_s = self.trajectory.get_duration();
         let cycles = (duration_s / CONTROL_PERIOD_S).ceil() as usize + 1;
         if cycles > MAX_SETPOINTS {
-            return Err(PlanError::TooLong { duration_s, max_s: MAX_SETPOINTS as f64 * CONTROL_PERIOD_S });
+            return Err(PlanError::TooLong {
+                duration_s,
+                max_s: MAX_SETPOINTS as f64 * CONTROL_PERIOD_S,
+            });
         }
         out.clear();
         for k in 0..cycles {
@@ -196,7 +228,11 @@ impl CartesianPlanner {
 /// The quaternion `q` with the sign that is nearest `reference`.
 fn fix_sign(reference: &[f64; 4], q: &[f64; 4]) -> [f64; 4] {
     let dot: f64 = reference.iter().zip(q).map(|(a, b)| a * b).sum();
-    if dot < 0.0 { [-q[0], -q[1], -q[2], -q[3]] } else { *q }
+    if dot < 0.0 {
+        [-q[0], -q[1], -q[2], -q[3]]
+    } else {
+        *q
+    }
 }
 
 #[cfg(test)]
@@ -240,9 +276,15 @@ mod tests {
     fn bad_limits_are_rejected() {
         let mut planner = CartesianPlanner::new();
         let mut buf = SetpointBuffer::new();
-        let limits = CartesianLimits { velocity_m_s: 0.0, ..CartesianLimits::default() };
+        let limits = CartesianLimits {
+            velocity_m_s: 0.0,
+            ..CartesianLimits::default()
+        };
         let a = pose(0.5, 0.0, 0.4, 0.0);
-        assert_eq!(planner.plan_into(&a, &a, &limits, &mut buf), Err(PlanError::BadLimit("velocity_m_s")));
+        assert_eq!(
+            planner.plan_into(&a, &a, &limits, &mut buf),
+            Err(PlanError::BadLimit("velocity_m_s"))
+        );
     }
 
     #[test]
@@ -250,7 +292,9 @@ mod tests {
         let mut planner = CartesianPlanner::new();
         let mut buf = SetpointBuffer::new();
         let a = pose(0.5, 0.0, 0.4, 0.3);
-        let d = planner.plan_into(&a, &a, &CartesianLimits::default(), &mut buf).expect("plans");
+        let d = planner
+            .plan_into(&a, &a, &CartesianLimits::default(), &mut buf)
+            .expect("plans");
         assert!(d < 1e-6);
         assert_eq!(buf.len(), 1);
     }

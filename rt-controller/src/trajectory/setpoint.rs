@@ -82,7 +82,10 @@ impl Default for SetpointBuffer {
 impl SetpointBuffer {
     /// An empty buffer with room for [`MAX_SETPOINTS`].
     pub fn new() -> Self {
-        Self { points: vec![Setpoint::default(); MAX_SETPOINTS].into_boxed_slice(), len: 0 }
+        Self {
+            points: vec![Setpoint::default(); MAX_SETPOINTS].into_boxed_slice(),
+            len: 0,
+        }
     }
 
     /// Number of setpoints.
@@ -117,7 +120,11 @@ impl SetpointBuffer {
 
     /// The setpoint of cycle `i`, holding the last one after the end.
     pub fn at(&self, i: usize) -> Option<&Setpoint> {
-        if self.len == 0 { None } else { Some(&self.points[i.min(self.len - 1)]) }
+        if self.len == 0 {
+            None
+        } else {
+            Some(&self.points[i.min(self.len - 1)])
+        }
     }
 
     /// The last setpoint.

@@ -49,7 +49,11 @@ impl PlantControl {
 
     /// A request of `kind` with a count and a value.
     pub const fn new(kind: PlantControlKind, count: u64, value: f64) -> Self {
-        Self { count, value, kind: kind.to_u8() }
+        Self {
+            count,
+            value,
+            kind: kind.to_u8(),
+        }
     }
 
     /// The kind, if known.
@@ -82,7 +86,10 @@ mod tests {
         assert_eq!(back.kind(), Some(PlantControlKind::IgnoreCommands));
         let bad = PlantControl { kind: 99, ..m };
         assert!(bad.validate().is_err());
-        let nan = PlantControl { value: f64::NAN, ..m };
+        let nan = PlantControl {
+            value: f64::NAN,
+            ..m
+        };
         assert!(nan.validate().is_err());
     }
 }

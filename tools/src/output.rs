@@ -1,0 +1,44 @@
+//! Output conventions shared by the subcommands.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+/// Bad input (a file, an option): exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+/// The exit code for an error: 2 for bad input, 1 otherwise.
+pub fn exit_code_for(e: &anyhow::Error) -> u8 {
+    if e.chain()
+        .any(|c| c.is::<BadInput>() || c.is::<robochop_hil::scene::SceneError>())
+    {
+        2
+    } else {
+        1
+    }
+}
+
+/// Print `value` as one JSON document on the last line of stdout.
+pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string(value)?);
+    Ok(())
+}
+
+/// Where benchmark figures go: `target/bench/` of the workspace (or
+/// `$CARGO_TARGET_DIR/bench`), created if needed.
+pub fn bench_dir() -> anyhow::Result<PathBuf> {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("target"));
+    let dir = target.join("bench");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
+}
+
+/// Write `value` as pretty JSON to `path`.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+}

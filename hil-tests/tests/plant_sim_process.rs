@@ -28,7 +28,10 @@ impl PlantSim {
                 "--scene",
                 concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml"),
             ])
-            .args(["--missed-commands-limit", &missed_commands_limit.to_string()])
+            .args([
+                "--missed-commands-limit",
+                &missed_commands_limit.to_string(),
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()

@@ -3,11 +3,11 @@
 //! real-time factor that follows. Figures go to `target/bench/plant_lockstep.json`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group};
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_shared::bench_files;
 use robochop_shared::messages::TorqueCommand;
 
 fn ten_object_scene() -> SceneSpec {
@@ -39,28 +39,11 @@ criterion_group! {
     targets = bench
 }
 
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("..")
-                .join("target")
-        })
-}
-
 fn main() {
     benches();
     Criterion::default().configure_from_args().final_summary();
-    let path = target_dir()
-        .join("criterion")
-        .join("plant_lockstep_cycle")
-        .join("new")
-        .join("estimates.json");
-    let median_ns = std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["median"]["point_estimate"].as_f64());
+    let target = bench_files::target_dir(env!("CARGO_MANIFEST_DIR"));
+    let median_ns = bench_files::criterion_median_ns(&target, "plant_lockstep_cycle");
     let out = serde_json::json!({
         "benchmark": "plant_lockstep",
         "what": "one 1 ms plant cycle: arm forward dynamics (4 substeps) + board world, 10 objects, one core",
@@ -69,12 +52,7 @@ fn main() {
         "real_time_factor": median_ns.map(|ns| 1.0e6 / ns),
         "goal_real_time_factor": 20.0,
     });
-    let dir = target_dir().join("bench");
-    if std::fs::create_dir_all(&dir).is_ok() {
-        let file = dir.join("plant_lockstep.json");
-        match std::fs::write(&file, format!("{out:#}\n")) {
-            Ok(()) => eprintln!("wrote {}", file.display()),
-            Err(e) => eprintln!("could not write {}: {e}", file.display()),
-        }
+    if let Err(e) = bench_files::write(&target, "plant_lockstep", &out) {
+        eprintln!("{e}");
     }
 }

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::arm::{ArmConfig, ArmPlant, TcpWrench};
 use crate::board_geometry::BoardGeometry;
 use crate::board_world::{BladeContact, BladeState, BoardWorld, CutEvent, WorldConfig};
-use crate::camera::{RenderOutput, RenderPiece, RenderScene, Renderer, Variation, WristCamera};
+use crate::camera::{RenderOutput, RenderScene, Renderer, Variation, WristCamera};
 use crate::scene::{SceneError, SceneSpec};
 use crate::truth::GroundTruth;
 
@@ -166,19 +166,7 @@ impl Plant {
 
     /// The scene as the camera would draw it now.
     pub fn render_scene(&self) -> RenderScene {
-        RenderScene {
-            geometry: self.config.board,
-            pieces: self
-                .world
-                .pieces()
-                .iter()
-                .map(|p| RenderPiece {
-                    id: p.id.0,
-                    shape: p.shape.clone(),
-                    pose_board: p.pose_board,
-                })
-                .collect(),
-        }
+        RenderScene::of_world(&self.world)
     }
 
     /// Everything a renderer needs to take a picture from where the arm is

@@ -3,7 +3,6 @@
 //! Figures go to `target/bench/control.json`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use criterion::{Criterion, criterion_group};
@@ -12,6 +11,7 @@ use robochop_hil::scene::SceneSpec;
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::control_core::ControlCore;
 use robochop_rt::trajectory::{CartesianPlanner, SetpointBuffer};
+use robochop_shared::bench_files;
 
 /// A core following a long segment, and a recorded stream of robot states
 /// from the plant along it (so the bench measures the controller alone).
@@ -67,16 +67,6 @@ criterion_group! {
     name = benches;
     config = Criterion::default().measurement_time(std::time::Duration::from_secs(3)).sample_size(50);
     targets = bench
-}
-
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("..")
-                .join("target")
-        })
 }
 
 /// Percentiles of every single cycle's compute time (criterion reports
@@ -137,15 +127,8 @@ fn planning_us() -> serde_json::Value {
 fn main() {
     benches();
     Criterion::default().configure_from_args().final_summary();
-    let path = target_dir()
-        .join("criterion")
-        .join("control_cycle")
-        .join("new")
-        .join("estimates.json");
-    let median_ns = std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["median"]["point_estimate"].as_f64());
+    let target = bench_files::target_dir(env!("CARGO_MANIFEST_DIR"));
+    let median_ns = bench_files::criterion_median_ns(&target, "control_cycle");
     let out = serde_json::json!({
         "benchmark": "control",
         "control_cycle_criterion_median_us": median_ns.map(|ns| ns / 1000.0),
@@ -153,12 +136,7 @@ fn main() {
         "goal": "median under 10 us, p99.9 under 30 us",
         "ruckig_planning": planning_us(),
     });
-    let dir = target_dir().join("bench");
-    if std::fs::create_dir_all(&dir).is_ok() {
-        let file = dir.join("control.json");
-        match std::fs::write(&file, format!("{out:#}\n")) {
-            Ok(()) => eprintln!("wrote {}", file.display()),
-            Err(e) => eprintln!("could not write {}: {e}", file.display()),
-        }
+    if let Err(e) = bench_files::write(&target, "control", &out) {
+        eprintln!("{e}");
     }
 }

@@ -2,11 +2,11 @@
 //! gravity) for random q, dq. Figures go to `target/bench/model_update.json`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use robochop_shared::bench_files;
 use robochop_shared::limits::{Q_MAX_RAD, Q_MIN_RAD};
 use robochop_shared::model::{BladeDimensions, Frame, PandaModel, Tool};
 
@@ -56,33 +56,12 @@ criterion_group! {
     targets = bench
 }
 
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("..")
-                .join("target")
-        })
-}
-
-/// Median estimate (ns) criterion stored for a benchmark id.
-fn median_ns(id: &str) -> Option<f64> {
-    let path = target_dir()
-        .join("criterion")
-        .join(id)
-        .join("new")
-        .join("estimates.json");
-    let text = std::fs::read_to_string(path).ok()?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    v["median"]["point_estimate"].as_f64()
-}
-
 fn main() {
     benches();
     Criterion::default().configure_from_args().final_summary();
-    let separate = median_ns("model_update_separate_calls");
-    let fused = median_ns("model_update_fused");
+    let target = bench_files::target_dir(env!("CARGO_MANIFEST_DIR"));
+    let separate = bench_files::criterion_median_ns(&target, "model_update_separate_calls");
+    let fused = bench_files::criterion_median_ns(&target, "model_update_fused");
     let out = serde_json::json!({
         "benchmark": "model_update",
         "what": "pose + zero Jacobian + mass + Coriolis + gravity of the Panda with the blade, random q, dq",
@@ -90,12 +69,7 @@ fn main() {
         "median_us_fused": fused.map(|ns| ns / 1000.0),
         "goal_median_us": 5.0,
     });
-    let dir = target_dir().join("bench");
-    if std::fs::create_dir_all(&dir).is_ok() {
-        let path = dir.join("model_update.json");
-        match std::fs::write(&path, format!("{out:#}\n")) {
-            Ok(()) => eprintln!("wrote {}", path.display()),
-            Err(e) => eprintln!("could not write {}: {e}", path.display()),
-        }
+    if let Err(e) = bench_files::write(&target, "model_update", &out) {
+        eprintln!("{e}");
     }
 }

@@ -9,6 +9,8 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+#[cfg(feature = "std")]
+pub mod bench_files;
 pub mod codec;
 pub mod fixed_vec;
 pub mod food;

@@ -54,6 +54,25 @@ pub struct RenderScene {
     pub pieces: Vec<RenderPiece>,
 }
 
+impl RenderScene {
+    /// What the camera sees of a board world: its geometry and every piece
+    /// as it lies now, in the world's order (instance `k + 1` is piece `k`).
+    pub fn of_world(world: &crate::board_world::BoardWorld) -> RenderScene {
+        RenderScene {
+            geometry: *world.geometry(),
+            pieces: world
+                .pieces()
+                .iter()
+                .map(|p| RenderPiece {
+                    id: p.id.0,
+                    shape: p.shape.clone(),
+                    pose_board: p.pose_board,
+                })
+                .collect(),
+        }
+    }
+}
+
 /// Per-frame lighting and sensor variation, so a data set (and the vision
 /// tests) do not see one lighting only.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

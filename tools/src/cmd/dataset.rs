@@ -9,7 +9,7 @@ use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use robochop_hil::board_world::{BoardWorld, WorldConfig};
-use robochop_hil::camera::RenderPiece;
+use robochop_hil::camera::RenderScene;
 use robochop_hil::dataset::{DatasetOptions, write_dataset};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
 
@@ -68,15 +68,7 @@ pub fn run(args: &DatasetArgs) -> Result<ExitCode> {
             let scene = SceneSpec::random(image_seed, &scene_config);
             // Settle the scene in the world first, as the board would hold it.
             match BoardWorld::from_scene(&scene, geometry, WorldConfig::default(), image_seed) {
-                Ok(world) => world
-                    .pieces()
-                    .iter()
-                    .map(|p| RenderPiece {
-                        id: p.id.0,
-                        shape: p.shape.clone(),
-                        pose_board: p.pose_board,
-                    })
-                    .collect(),
+                Ok(world) => RenderScene::of_world(&world).pieces,
                 Err(_) => Vec::new(),
             }
         },

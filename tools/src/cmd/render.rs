@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::{BoardWorld, WorldConfig};
-use robochop_hil::camera::{self, RenderPiece, RenderScene, Renderer, Variation, WristCamera};
+use robochop_hil::camera::{self, RenderScene, Renderer, Variation, WristCamera};
 use robochop_hil::scene::SceneSpec;
 use serde::Serialize;
 
@@ -64,18 +64,7 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
         .with_context(|| format!("in scene file {}", args.scene.display()))?;
     let geometry = BoardGeometry::default();
     let world = BoardWorld::from_scene(&scene, geometry, WorldConfig::default(), args.seed)?;
-    let render_scene = RenderScene {
-        geometry,
-        pieces: world
-            .pieces()
-            .iter()
-            .map(|p| RenderPiece {
-                id: p.id.0,
-                shape: p.shape.clone(),
-                pose_board: p.pose_board,
-            })
-            .collect(),
-    };
+    let render_scene = RenderScene::of_world(&world);
     let cam = WristCamera::default();
     let board_t_camera = cam.board_t_camera(&geometry, &camera::default_observe_flange_pose_base());
     let variation = if args.seed == 0 {

@@ -6,6 +6,7 @@
 
 mod cmd;
 mod output;
+mod plots;
 
 use std::process::ExitCode;
 
@@ -27,6 +28,12 @@ enum Command {
     Dataset(cmd::dataset::DatasetArgs),
     /// Latency and speed benchmarks.
     Bench(cmd::bench::BenchArgs),
+    /// Check this machine for real-time operation: kernel, limits, CPUs,
+    /// shared memory, ONNX Runtime, models, configuration files.
+    Doctor(cmd::doctor::DoctorArgs),
+    /// The sending process of `bench ipc` (started by it, not by hand).
+    #[command(hide = true)]
+    BenchIpcPeer(cmd::bench_ipc::PeerArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +42,8 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd::render::run(&a),
         Command::Dataset(a) => cmd::dataset::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
+        Command::Doctor(a) => cmd::doctor::run(&a),
+        Command::BenchIpcPeer(a) => cmd::bench_ipc::peer(&a),
     };
     match result {
         Ok(code) => code,

@@ -1,13 +1,19 @@
 //! `robochop bench ...`: benchmarks that write their figures to files.
+//!
+//! Each writes its JSON and a PNG plot under `target/bench/` (or
+//! `$CARGO_TARGET_DIR/bench/`); `--json` also prints the JSON as the last
+//! line of stdout. Nothing here judges the figures: goals are reported.
 
 use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use robochop_rt::loop_bench::{self, LoopBenchOptions};
+use robochop_rt::loop_bench::{self, LoopBenchOptions, LoopBenchReport};
 use robochop_rt::rt::RealtimeConfig;
 
+use super::{bench_ipc, bench_plant};
 use crate::output::{BadInput, bench_dir, print_json, write_json};
+use crate::plots::{self, Panel};
 
 /// Arguments of `robochop bench`.
 #[derive(Debug, Args)]
@@ -22,7 +28,7 @@ enum BenchKind {
     /// and compute time.
     Loop {
         /// Wall-clock duration, seconds.
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
         seconds: f64,
         /// Run a CPU and memory load beside the loop (one thread per core).
         #[arg(long)]
@@ -31,6 +37,43 @@ enum BenchKind {
         #[arg(long)]
         json: bool,
     },
+    /// One-way latency between two processes of a detections message and of
+    /// camera frames: iceoryx2 (polled and event-driven), UDP over loopback,
+    /// Unix socket.
+    Ipc {
+        /// Wall-clock seconds per phase (detections at 1 kHz, frames at
+        /// 200 Hz; ten phases). Default 2.
+        #[arg(long, conflicts_with = "samples", allow_negative_numbers = true)]
+        seconds: Option<f64>,
+        /// Messages per phase instead of a duration.
+        #[arg(long)]
+        samples: Option<u64>,
+        /// Print the report as JSON on the last line of stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Lockstep real-time factor of the plant (arm holding and moving, 10
+    /// objects) and camera frames per second at 640x480 on one core.
+    Plant {
+        /// Wall-clock seconds per phase (three phases).
+        #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+        seconds: f64,
+        /// Print the report as JSON on the last line of stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `--seconds` must be a positive, finite number of at most an hour.
+fn check_seconds(seconds: f64) -> Result<()> {
+    if seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0 {
+        Ok(())
+    } else {
+        Err(BadInput(format!(
+            "--seconds {seconds}: must be a positive number of seconds, at most 3600"
+        ))
+        .into())
+    }
 }
 
 /// Run a benchmark.
@@ -40,57 +83,180 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             seconds,
             load,
             json,
+        } => run_loop(*seconds, *load, *json),
+        BenchKind::Ipc {
+            seconds,
+            samples,
+            json,
         } => {
-            if !(seconds.is_finite() && *seconds > 0.0) {
-                return Err(
-                    BadInput(format!("--seconds {seconds} must be a positive number")).into(),
+            let length = match (seconds, samples) {
+                (_, Some(0)) => {
+                    return Err(BadInput("--samples must be at least 1".into()).into());
+                }
+                (_, Some(n)) => bench_ipc::PhaseLength::Samples(*n),
+                (Some(s), None) => {
+                    check_seconds(*s)?;
+                    bench_ipc::PhaseLength::Seconds(*s)
+                }
+                (None, None) => bench_ipc::PhaseLength::Seconds(2.0),
+            };
+            let (report, panels) = bench_ipc::run(length)?;
+            let g = &report.goals;
+            eprintln!(
+                "goals (reported, not asserted): polled iceoryx2 detections p50 {:.2} us (< 2 us: {}); UDP/iceoryx2 p50 {:.1}x (>= 10x: {}); iceoryx2 frame p50 spread {:.2}x over a {:.1}x range of frame sizes",
+                g.iceoryx2_detections_p50_us,
+                yes_no(g.iceoryx2_detections_p50_under_2us),
+                g.udp_over_iceoryx2_detections_p50,
+                yes_no(g.udp_at_least_10x_iceoryx2),
+                g.iceoryx2_frame_p50_spread,
+                g.frame_bytes_ratio,
+            );
+            if let Some(l) = report.machine.load_average {
+                eprintln!(
+                    "machine: {} CPUs, load average {:.2} {:.2} {:.2}",
+                    report.machine.cpus, l[0], l[1], l[2]
                 );
             }
-            let cores = std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1);
-            let options = LoopBenchOptions {
-                seconds: *seconds,
-                load_threads: if *load { cores } else { 0 },
-                load_memory_bytes: if *load { 256 * 1024 * 1024 } else { 0 },
-                realtime: RealtimeConfig::default(),
-            };
-            eprintln!(
-                "bench loop: {seconds} s at 1 kHz against the in-process plant{}",
-                if *load {
-                    format!(", with {} load threads beside it", options.load_threads)
-                } else {
-                    String::new()
-                }
-            );
-            let report = loop_bench::run(&options)?;
-            for w in &report.warnings {
-                eprintln!("warning: {w}");
+            finish(
+                "ipc",
+                "robochop bench ipc: one-way latency between two processes",
+                &report,
+                &panels,
+                *json,
+            )
+        }
+        BenchKind::Plant { seconds, json } => {
+            check_seconds(*seconds)?;
+            let (report, panels) = bench_plant::run(*seconds)?;
+            for (name, f) in [("holding", &report.holding), ("moving", &report.moving)] {
+                eprintln!(
+                    "arm {name}: {} cycles; plant p50 {:.1} us, controller p50 {:.1} us; real-time factor {:.1} (plant alone {:.1})",
+                    f.cycles,
+                    f.plant_cycle_us.p50_us,
+                    f.controller_cycle_us.p50_us,
+                    f.lockstep_real_time_factor,
+                    f.plant_real_time_factor
+                );
             }
             eprintln!(
-                "cycles {}  overruns {}  wake-up p50/p99/p99.9/max {:.1}/{:.1}/{:.1}/{:.1} us  compute p50/p99/p99.9/max {:.1}/{:.1}/{:.1}/{:.1} us",
-                report.cycles,
-                report.overruns,
-                report.wakeup_latency_us.p50,
-                report.wakeup_latency_us.p99,
-                report.wakeup_latency_us.p999,
-                report.wakeup_latency_us.max,
-                report.compute_us.p50,
-                report.compute_us.p99,
-                report.compute_us.p999,
-                report.compute_us.max,
+                "render {}x{}: median {:.2} ms, {:.1} fps (one thread, {} frames)",
+                report.render.width,
+                report.render.height,
+                report.render.frame_us.p50_us / 1000.0,
+                report.render.fps,
+                report.render.frames
             );
-            let file = bench_dir()?.join(if *load {
-                "loop_load.json"
-            } else {
-                "loop_idle.json"
-            });
-            write_json(&file, &report)?;
-            eprintln!("wrote {}", file.display());
-            if *json {
-                print_json(&report)?;
-            }
-            Ok(ExitCode::SUCCESS)
+            finish(
+                "plant",
+                "robochop bench plant: lockstep speed and render rate",
+                &report,
+                &panels,
+                *json,
+            )
         }
     }
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b { "yes" } else { "no" }
+}
+
+/// Writes `<name>.json` and `<name>.png` and prints the JSON if asked.
+fn finish<T: serde::Serialize>(
+    name: &str,
+    title: &str,
+    report: &T,
+    panels: &[Panel],
+    json: bool,
+) -> Result<ExitCode> {
+    let dir = bench_dir()?;
+    let file = dir.join(format!("{name}.json"));
+    write_json(&file, report)?;
+    let png = dir.join(format!("{name}.png"));
+    plots::write_png(&png, title, panels, 1100)?;
+    eprintln!("wrote {} and {}", file.display(), png.display());
+    if json {
+        print_json(report)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_loop(seconds: f64, load: bool, json: bool) -> Result<ExitCode> {
+    check_seconds(seconds)?;
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let options = LoopBenchOptions {
+        seconds,
+        load_threads: if load { cores } else { 0 },
+        load_memory_bytes: if load { 256 * 1024 * 1024 } else { 0 },
+        realtime: RealtimeConfig::default(),
+    };
+    eprintln!(
+        "bench loop: {seconds} s at 1 kHz against the in-process plant{}",
+        if load {
+            format!(", with {} load threads beside it", options.load_threads)
+        } else {
+            String::new()
+        }
+    );
+    let report = loop_bench::run(&options)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    eprintln!(
+        "cycles {}  overruns {}  wake-up p50/p99/p99.9/max {:.1}/{:.1}/{:.1}/{:.1} us  compute p50/p99/p99.9/max {:.1}/{:.1}/{:.1}/{:.1} us",
+        report.cycles,
+        report.overruns,
+        report.wakeup_latency_us.p50,
+        report.wakeup_latency_us.p99,
+        report.wakeup_latency_us.p999,
+        report.wakeup_latency_us.max,
+        report.compute_us.p50,
+        report.compute_us.p99,
+        report.compute_us.p999,
+        report.compute_us.max,
+    );
+    let stem = if load { "loop_load" } else { "loop_idle" };
+    let dir = bench_dir()?;
+    let file = dir.join(format!("{stem}.json"));
+    write_json(&file, &report)?;
+    let png = dir.join(format!("{stem}.png"));
+    plots::write_png(&png, &loop_title(&report), &loop_panels(&report), 1000)?;
+    eprintln!("wrote {} and {}", file.display(), png.display());
+    if json {
+        print_json(&report)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn loop_title(r: &LoopBenchReport) -> String {
+    format!(
+        "robochop bench loop: {} cycles at {:.0} Hz, {} overruns, {} load threads, {}",
+        r.cycles,
+        r.rate_hz,
+        r.overruns,
+        r.load_threads,
+        if r.preempt_rt {
+            "PREEMPT_RT"
+        } else {
+            "not PREEMPT_RT"
+        }
+    )
+}
+
+/// The loop report carries percentiles, not the histograms, so the plot
+/// shows those: one group per percentile, one bar per figure.
+fn loop_panels(r: &LoopBenchReport) -> Vec<Panel> {
+    let p = |x: &loop_bench::Percentiles| vec![x.p50, x.p99, x.p999, x.max];
+    vec![Panel::Bars {
+        title: "Wake-up latency and compute time per 1 ms cycle".into(),
+        y_label: "microseconds (log scale)".into(),
+        categories: vec!["p50".into(), "p99".into(), "p99.9".into(), "max".into()],
+        series: vec![
+            ("wake-up latency".into(), p(&r.wakeup_latency_us)),
+            ("controller compute".into(), p(&r.compute_us)),
+            ("plant step (not in the budget)".into(), p(&r.plant_step_us)),
+        ],
+    }]
 }

@@ -1,0 +1,259 @@
+//! The `robochop` command from the outside: doctor, bench ipc/plant/loop
+//! output shapes, and bad inputs. No timing is asserted: the figures depend
+//! on the machine; only their shape and sanity are.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_robochop");
+
+/// A fresh folder for one test's bench output (bench writes under
+/// `$CARGO_TARGET_DIR/bench`, so the real target/bench is left alone).
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("robochop-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn robochop(args: &[&str], target: &Path) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .env("CARGO_TARGET_DIR", target)
+        // Run from the workspace root, as people do (models/, .venv).
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("robochop runs")
+}
+
+/// The last line of stdout, parsed as JSON.
+fn last_json(out: &Output) -> Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout.lines().last().unwrap_or_else(|| {
+        panic!(
+            "no stdout; stderr:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
+}
+
+fn assert_percentiles(v: &Value, what: &str) {
+    for key in ["p50_us", "p99_us", "p999_us", "max_us"] {
+        let x = v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{what}.{key} missing in {v}"));
+        assert!(x.is_finite() && x > 0.0, "{what}.{key} = {x}");
+    }
+    let (p50, p99, p999, max) = (
+        v["p50_us"].as_f64().unwrap_or(0.0),
+        v["p99_us"].as_f64().unwrap_or(0.0),
+        v["p999_us"].as_f64().unwrap_or(0.0),
+        v["max_us"].as_f64().unwrap_or(0.0),
+    );
+    assert!(p50 <= p99 && p99 <= p999 && p999 <= max, "{what}: {v}");
+}
+
+#[test]
+fn doctor_json_lists_every_check_with_a_known_status() {
+    let dir = temp_dir("doctor");
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../hil-tests/scenes/cluttered.toml"
+    );
+    let out = robochop(&["doctor", "--json", "--scene", scene], &dir);
+    // Development machines and CI are not real-time workstations: a fail
+    // (exit 1) is an honest answer; bad input (2) or a crash is not.
+    let code = out.status.code();
+    assert!(matches!(code, Some(0 | 1)), "exit {code:?}");
+    let checks = last_json(&out);
+    let checks = checks.as_array().expect("a JSON list");
+    let names: Vec<&str> = checks.iter().filter_map(|c| c["name"].as_str()).collect();
+    for want in [
+        "preempt-rt",
+        "rtprio-limit",
+        "memlock-limit",
+        "cpu-governor",
+        "isolated-cpus",
+        "dev-shm",
+        "iceoryx2-stale",
+        "onnx-runtime",
+        "models",
+        "config-files",
+    ] {
+        assert!(names.contains(&want), "no {want} check in {names:?}");
+    }
+    let mut failed = false;
+    for c in checks {
+        let status = c["status"].as_str().expect("status");
+        assert!(matches!(status, "pass" | "warn" | "fail"), "{c}");
+        assert!(!c["detail"].as_str().unwrap_or("").is_empty(), "{c}");
+        failed |= status == "fail";
+    }
+    assert_eq!(
+        code == Some(1),
+        failed,
+        "exit code must say whether a check failed"
+    );
+    // The given scene was parsed and found valid.
+    let config = checks
+        .iter()
+        .find(|c| c["name"] == "config-files")
+        .expect("config check");
+    assert_eq!(config["status"], "pass", "{config}");
+    // Human lines go to stderr, one per check.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr
+            .lines()
+            .filter(|l| l.starts_with("pass") || l.starts_with("warn") || l.starts_with("fail"))
+            .count()
+            >= checks.len()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn doctor_fails_on_an_invalid_config_file() {
+    let dir = temp_dir("doctor-bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[realtime]\npriority = 400\n").expect("write");
+    let bad = bad.to_string_lossy().into_owned();
+    let out = robochop(&["doctor", "--json", "--config", &bad], &dir);
+    assert_eq!(out.status.code(), Some(1));
+    let checks = last_json(&out);
+    let config = checks
+        .as_array()
+        .and_then(|a| a.iter().find(|c| c["name"] == "config-files"))
+        .expect("config check")
+        .clone();
+    assert_eq!(config["status"], "fail", "{config}");
+    assert!(
+        config["detail"].as_str().unwrap_or("").contains("bad.toml"),
+        "{config}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_ipc_reports_every_transport() {
+    let dir = temp_dir("ipc");
+    let out = robochop(&["bench", "ipc", "--samples", "200", "--json"], &dir);
+    assert!(
+        out.status.success(),
+        "exit {:?}; stderr:\n{}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = last_json(&out);
+    for (transport, messages) in [
+        ("iceoryx2", ["detections", "frame"]),
+        ("iceoryx2_event", ["detections", "frame"]),
+        ("udp", ["detections", "frame"]),
+        ("unix_socket", ["detections", "frame"]),
+    ] {
+        for m in messages {
+            assert_percentiles(&r[transport][m], &format!("{transport}.{m}"));
+            assert!(r[transport][m]["count"].as_u64().unwrap_or(0) > 0);
+        }
+    }
+    let sizes = r["iceoryx2"]["frame_sizes"]
+        .as_array()
+        .expect("frame sizes");
+    assert_eq!(sizes.len(), 3);
+    for s in sizes {
+        assert_percentiles(s, "iceoryx2.frame_sizes[]");
+    }
+    assert!(
+        r["goals"]["udp_over_iceoryx2_detections_p50"]
+            .as_f64()
+            .is_some_and(f64::is_finite)
+    );
+    // The same document went to the file, beside a PNG.
+    let file: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("bench/ipc.json")).expect("ipc.json written"),
+    )
+    .expect("ipc.json is JSON");
+    assert_eq!(file["iceoryx2"]["detections"], r["iceoryx2"]["detections"]);
+    let png = std::fs::read(dir.join("bench/ipc.png")).expect("ipc.png written");
+    assert_eq!(&png[1..4], b"PNG");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_plant_reports_real_time_factors_and_fps() {
+    let dir = temp_dir("plant");
+    let out = robochop(&["bench", "plant", "--seconds", "0.3", "--json"], &dir);
+    assert!(
+        out.status.success(),
+        "stderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = last_json(&out);
+    assert_eq!(r["objects"], 10);
+    for phase in ["holding", "moving"] {
+        for key in ["plant_real_time_factor", "lockstep_real_time_factor"] {
+            let x = r[phase][key].as_f64().unwrap_or(-1.0);
+            assert!(x.is_finite() && x > 0.0, "{phase}.{key} = {x}");
+        }
+        assert!(r[phase]["cycles"].as_u64().unwrap_or(0) > 0);
+    }
+    assert_eq!(r["render"]["width"], 640);
+    assert_eq!(r["render"]["height"], 480);
+    assert!(r["render"]["fps"].as_f64().is_some_and(|f| f > 0.0));
+    assert!(dir.join("bench/plant.json").is_file());
+    assert!(dir.join("bench/plant.png").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_loop_keeps_its_json_shape_and_draws_a_plot() {
+    let dir = temp_dir("loop");
+    let out = robochop(&["bench", "loop", "--seconds", "0.2", "--json"], &dir);
+    assert!(
+        out.status.success(),
+        "stderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = last_json(&out);
+    for key in ["rate_hz", "seconds", "cycles", "overruns"] {
+        assert!(r[key].is_number(), "{key} in {r}");
+    }
+    for group in ["wakeup_latency_us", "compute_us"] {
+        for key in ["p50", "p99", "p999", "max"] {
+            assert!(r[group][key].is_number(), "{group}.{key} in {r}");
+        }
+    }
+    let png = std::fs::read(dir.join("bench/loop_idle.png")).expect("loop_idle.png written");
+    assert_eq!(&png[1..4], b"PNG");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn assert_bad_input(args: &[&str], needle: &str) {
+    let dir = temp_dir("bad");
+    let out = robochop(args, &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: stderr {stderr}");
+    assert!(stderr.contains(needle), "{args:?}: stderr {stderr}");
+    assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_inputs_exit_2_with_a_clear_message() {
+    assert_bad_input(&["bench", "loop", "--seconds", "-1"], "--seconds -1");
+    assert_bad_input(&["bench", "loop", "--seconds", "nan"], "--seconds NaN");
+    assert_bad_input(&["bench", "plant", "--seconds", "0"], "--seconds 0");
+    assert_bad_input(&["bench", "ipc", "--samples", "0"], "--samples");
+    assert_bad_input(
+        &["bench", "ipc", "--samples", "5", "--seconds", "1"],
+        "cannot be used with",
+    );
+    assert_bad_input(
+        &["render", "--scene", "missing.toml", "--out", "x.png"],
+        "missing.toml",
+    );
+    assert_bad_input(&["frobnicate"], "unrecognized subcommand");
+}

@@ -41,7 +41,20 @@ impl PlantSim {
 }
 
 impl Drop for PlantSim {
+    /// SIGTERM first, so plant-sim releases its iceoryx2 resources; SIGKILL
+    /// only if it has not ended within a second.
     fn drop(&mut self) {
+        // SAFETY: kill(2) on our own child's pid with a valid signal number.
+        unsafe {
+            libc::kill(self.0.id() as i32, libc::SIGTERM);
+        }
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(1) {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }

@@ -410,8 +410,8 @@ impl ControlCore {
                 } else {
                     1.0
                 };
-                // Ramp down as fast as up, so the force does not vanish in one
-                // cycle under a blade that is still on the board.
+                // Ramp down over half the ramp-up time, so the force does not
+                // vanish in one cycle under a blade still on the board.
                 let ramp_down = match releasing_s {
                     Some(t) if params.ramp_s > 0.0 => (1.0 - *t / (0.5 * params.ramp_s)).max(0.0),
                     Some(_) => 0.0,

@@ -72,8 +72,18 @@ impl Process {
 }
 
 impl Drop for Process {
+    /// SIGTERM first, so the process releases its iceoryx2 resources; SIGKILL
+    /// only if it has not ended within a second.
     fn drop(&mut self) {
-        let _ = self.0.kill();
+        if let Ok(None) = self.0.try_wait() {
+            self.signal(libc::SIGTERM);
+            if self
+                .wait_timeout(std::time::Duration::from_secs(1))
+                .is_none()
+            {
+                let _ = self.0.kill();
+            }
+        }
         let _ = self.0.wait();
     }
 }

@@ -15,7 +15,7 @@ Example::
 
     .venv/bin/python tools/training/eval_detector.py \\
         --model models/detector/yolov8n-food.onnx \\
-        --data /work/data/heldout_s9001 --out models/detector/heldout_metrics.json
+        --data data/heldout_s9001 --out models/detector/heldout_metrics.json
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ Run it under ``unshare -n`` (no network at all) to prove it.
 Example (the shipped model, see models/detector/MODEL.md)::
 
     .venv/bin/python tools/training/train_detector.py \\
-        --data /work/data/train_s1/data.yaml --out runs/detector \\
+        --data data/train_s1/data.yaml --out runs/detector \\
         --imgsz 320 --epochs 10 --seed 1 --export models/detector/yolov8n-food.onnx
 
 Fine-tuning on your own photos: label them in YOLO format with the same

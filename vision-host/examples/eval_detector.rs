@@ -5,7 +5,7 @@
 //!
 //! ```text
 //! cargo run -p robochop-vision --release --example eval_detector -- \
-//!     --model models/detector/yolov8n-food.onnx --data /work/data/heldout_s9001 [--split val]
+//!     --model models/detector/yolov8n-food.onnx --data data/heldout_s9001 [--split val]
 //! ```
 //!
 //! (AP50 per food, whole and cut, comes from `tools/training/eval_detector.py`;

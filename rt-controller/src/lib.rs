@@ -17,6 +17,7 @@ pub mod control_thread;
 pub mod executor;
 pub mod lockstep;
 pub mod loop_bench;
+pub mod planner;
 pub mod skills;
 pub mod supervisor;
 pub mod trajectory;

@@ -50,13 +50,19 @@ impl FoodClass {
 
     /// Class for a name, case-insensitive, singular or plural.
     pub fn from_name(name: &str) -> Option<FoodClass> {
-        let lower = name.trim();
+        let word = name.trim();
         FoodClass::ALL.into_iter().find(|c| {
             let n = c.name();
-            lower.eq_ignore_ascii_case(n)
-                || (lower.len() == n.len() + 1
-                    && lower[..n.len()].eq_ignore_ascii_case(n)
-                    && lower[n.len()..].eq_ignore_ascii_case("s"))
+            // `get` rather than slicing: a multi-byte character at the cut
+            // must not panic (names come from users).
+            word.eq_ignore_ascii_case(n)
+                || (word.len() == n.len() + 1
+                    && word
+                        .get(..n.len())
+                        .is_some_and(|w| w.eq_ignore_ascii_case(n))
+                    && word
+                        .get(n.len()..)
+                        .is_some_and(|s| s.eq_ignore_ascii_case("s")))
         })
     }
 }
@@ -80,5 +86,8 @@ mod tests {
         assert_eq!(FoodClass::from_name("Cucumbers"), Some(FoodClass::Cucumber));
         assert_eq!(FoodClass::from_name("banana"), None);
         assert_eq!(FoodClass::from_id(7), None);
+        // Multi-byte characters where a plural 's' would be: no panic.
+        assert_eq!(FoodClass::from_name("appl\u{e9}"), None);
+        assert_eq!(FoodClass::from_name("apple\u{e9}"), None);
     }
 }

@@ -31,6 +31,8 @@ enum Command {
     /// Check this machine for real-time operation: kernel, limits, CPUs,
     /// shared memory, ONNX Runtime, models, configuration files.
     Doctor(cmd::doctor::DoctorArgs),
+    /// Show how a one-line goal is understood, as JSON.
+    Parse(cmd::parse::ParseArgs),
     /// The sending process of `bench ipc` (started by it, not by hand).
     #[command(hide = true)]
     BenchIpcPeer(cmd::bench_ipc::PeerArgs),
@@ -43,6 +45,7 @@ fn main() -> ExitCode {
         Command::Dataset(a) => cmd::dataset::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
         Command::Doctor(a) => cmd::doctor::run(&a),
+        Command::Parse(a) => cmd::parse::run(&a),
         Command::BenchIpcPeer(a) => cmd::bench_ipc::peer(&a),
     };
     match result {

@@ -257,3 +257,22 @@ fn bad_inputs_exit_2_with_a_clear_message() {
     );
     assert_bad_input(&["frobnicate"], "unrecognized subcommand");
 }
+
+#[test]
+fn parse_prints_goals_as_json_and_rejects_unknown_foods() {
+    let dir = temp_dir("parse");
+    let out = robochop(&["parse", "cut", "the", "apple", "in", "half"], &dir);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "stderr {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = last_json(&out);
+    assert_eq!(
+        v,
+        serde_json::json!({"goals": [{"food": "apple", "pieces": 2, "style": "even"}]})
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_bad_input(&["parse", "cut", "the", "banana"], "'banana' is not a food");
+}

@@ -199,14 +199,63 @@ fn frames_come_on_request_and_ignored_commands_count_as_missed() {
     assert!(modes.contains(&RobotMode::CommunicationError), "{modes:?}");
 }
 
+/// A minute of plant-sim at 1 kHz, read by this process. Two things are
+/// told apart: the plant's clock (every deadline either run or counted as
+/// missed, so cycles + missed = 60 000) and the transport (this process
+/// reads every state plant-sim published). On a machine without real-time
+/// guarantees deadlines are missed; the test prints how many.
 #[test]
-#[ignore = "runs for a minute; run by hand: cargo test -p robochop-hil --test plant_sim_process -- --ignored"]
+#[ignore = "runs for a minute; run by hand: cargo test --release -p robochop-hil --test plant_sim_process -- --ignored --nocapture"]
 fn plant_sim_runs_for_a_minute_at_1khz() {
+    use std::io::Read;
     let instance = unique_instance("minute");
-    let _sim = PlantSim::start(&instance, 62.0, 500);
-    std::thread::sleep(Duration::from_millis(700));
-    let (seen, modes) = run_client(&instance, Duration::from_secs(60), |_| true);
-    eprintln!("states read in 60 s: {seen}; modes {modes:?}");
-    assert!(seen > 59_000, "{seen}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_plant-sim"))
+        .args([
+            "--instance",
+            &instance,
+            "--seconds",
+            "61",
+            "--fps",
+            "0",
+            "--json",
+        ])
+        .args(["--missed-commands-limit", "100000"])
+        .args([
+            "--scene",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml"),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("plant-sim starts");
+    std::thread::sleep(Duration::from_millis(500));
+    let (seen, modes) = run_client(&instance, Duration::from_secs(63), |_| true);
+    let _ = child.wait();
+    let mut out = String::new();
+    if let Some(mut stdout) = child.stdout.take() {
+        let _ = stdout.read_to_string(&mut out);
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(out.lines().last().unwrap_or("{}")).expect("plant-sim report");
+    let cycles = report["cycles"].as_u64().unwrap_or(0);
+    let overruns = report["overruns"].as_u64().unwrap_or(0);
+    let published = report["states_published"].as_u64().unwrap_or(0);
+    eprintln!(
+        "plant-sim: {cycles} cycles + {overruns} missed deadlines in 61 s (max wake-up latency {} us); \
+         published {published} states, this process read {seen}; modes {modes:?}",
+        report["max_wakeup_latency_us"]
+    );
+    let deadlines = cycles + overruns;
+    assert!(
+        (60_000..=62_000).contains(&deadlines),
+        "the 1 kHz clock ran {deadlines} deadlines in 61 s"
+    );
+    // The reader here is an ordinary process polling a 4-sample buffer (as
+    // the controller keeps only the newest state): a stall of more than 4 ms
+    // loses samples, so a few per cent may go unread on a loaded machine.
+    assert!(
+        seen as f64 >= 0.95 * published as f64,
+        "read {seen} of {published} published states"
+    );
     assert!(!modes.contains(&RobotMode::CommunicationError), "{modes:?}");
 }

@@ -135,6 +135,20 @@ pub struct TcpWrench {
     pub moment_nm: Vector3<f64>,
 }
 
+impl TcpWrench {
+    /// As one 6-vector: force then moment.
+    pub fn as_vector(&self) -> Vector6<f64> {
+        Vector6::new(
+            self.force_n.x,
+            self.force_n.y,
+            self.force_n.z,
+            self.moment_nm.x,
+            self.moment_nm.y,
+            self.moment_nm.z,
+        )
+    }
+}
+
 /// The simulated arm.
 #[derive(Debug, Clone)]
 pub struct ArmPlant {
@@ -316,14 +330,7 @@ impl ArmPlant {
         let q: [f64; 7] = self.q.into();
         let dq: [f64; 7] = self.dq.into();
         let j = self.true_model.zero_jacobian(Frame::EndEffector, &q);
-        let wrench = Vector6::new(
-            contact.force_n.x,
-            contact.force_n.y,
-            contact.force_n.z,
-            contact.moment_nm.x,
-            contact.moment_nm.y,
-            contact.moment_nm.z,
-        );
+        let wrench = contact.as_vector();
         let tau_contact = j.transpose() * wrench;
         let g_comp = if self.config.gravity_compensation {
             self.robot_model.gravity(&q)
@@ -405,14 +412,7 @@ impl ArmPlant {
         let alpha =
             1.0 - (-core::f64::consts::TAU * self.config.wrench_filter_hz * CONTROL_PERIOD_S).exp();
         // O_F_ext_hat_K is the wrench the environment exerts on the robot.
-        let w = Vector6::new(
-            contact.force_n.x,
-            contact.force_n.y,
-            contact.force_n.z,
-            contact.moment_nm.x,
-            contact.moment_nm.y,
-            contact.moment_nm.z,
-        );
+        let w = contact.as_vector();
         self.wrench_estimate += (w - self.wrench_estimate) * alpha;
     }
 

@@ -49,6 +49,14 @@ impl WholeShape {
         }
     }
 
+    /// Half length of a capsule's cylindrical part, metres (0 for a sphere).
+    pub fn half_length_m(&self) -> f64 {
+        match *self {
+            WholeShape::Capsule { half_length_m, .. } => half_length_m,
+            WholeShape::Sphere { .. } => 0.0,
+        }
+    }
+
     /// Height of the top of the whole solid above the board, metres.
     pub fn height_m(&self) -> f64 {
         2.0 * self.max_radius_m()

@@ -364,10 +364,7 @@ pub(crate) fn cucumber_skin(
     seed: u32,
 ) -> Material {
     let (_, phi, r) = capsule_polar(whole, p);
-    let hl = match *whole {
-        WholeShape::Capsule { half_length_m, .. } => half_length_m as f32,
-        WholeShape::Sphere { .. } => 0.0,
-    };
+    let hl = whole.half_length_m() as f32;
     let off = unit(seed) * 40.0;
     let wobble = 1.8 * value2(p.x * 14.0 + off, phi * 1.5, seed);
     let s = (phi * 9.0 + wobble).sin();
@@ -479,10 +476,7 @@ pub(crate) fn carrot_skin(
     seed: u32,
 ) -> Material {
     let (_, phi, r) = capsule_polar(whole, p);
-    let hl = match *whole {
-        WholeShape::Capsule { half_length_m, .. } => half_length_m as f32,
-        WholeShape::Sphere { .. } => 0.0,
-    };
+    let hl = whole.half_length_m() as f32;
     let mut c = scale(
         pal.carrot_skin,
         0.88 + 0.2 * value2(p.x * 30.0, phi * 10.0, seed),

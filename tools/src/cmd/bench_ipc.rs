@@ -512,6 +512,33 @@ fn record(h: &mut Histogram<u64>, sent_ns: u64, now_ns: u64) {
     h.saturating_record(now_ns.saturating_sub(sent_ns).max(1));
 }
 
+/// The polling receiver (what the control thread does): spin on `next`,
+/// which yields (send stamp, warm-up) per sample, until the phase ends.
+/// Returns the samples recorded.
+fn poll_until_done(
+    h: &mut Histogram<u64>,
+    end: &mut Ending,
+    peer: &Peer,
+    mut next: impl FnMut() -> Result<Option<(u64, bool)>>,
+) -> Result<u64> {
+    let mut got = 0u64;
+    let mut spins = 0u32;
+    loop {
+        while let Some((sent, warm)) = next()? {
+            let now = monotonic_ns();
+            if !warm {
+                record(h, sent, now);
+                got += 1;
+            }
+        }
+        spins = spins.wrapping_add(1);
+        if (got >= end.want || spins.is_multiple_of(1024)) && end.check(got, &peer.lines)? {
+            return Ok(got);
+        }
+        std::hint::spin_loop();
+    }
+}
+
 impl Receivers {
     /// Receives one phase; returns the histogram and the lost count.
     fn run(&mut self, phase: &Phase, peer: &Peer) -> Result<(Histogram<u64>, u64)> {
@@ -520,46 +547,24 @@ impl Receivers {
         let mut got = 0u64;
         match (phase.transport, phase.is_frame()) {
             (Transport::IoxPoll, false) => {
-                let mut spins = 0u32;
-                loop {
-                    while let Some(s) = iox(self.det_sub.receive(), "receive detections")? {
-                        let sent = s.payload().frame_sequence;
-                        let warm = s.payload().capture_time_s != 0.0;
-                        let now = monotonic_ns();
-                        if !warm {
-                            record(&mut h, sent, now);
-                            got += 1;
-                        }
-                    }
-                    spins = spins.wrapping_add(1);
-                    if (got >= end.want || spins.is_multiple_of(1024))
-                        && end.check(got, &peer.lines)?
-                    {
-                        break;
-                    }
-                    std::hint::spin_loop();
-                }
+                let sub = &self.det_sub;
+                got = poll_until_done(&mut h, &mut end, peer, || {
+                    Ok(iox(sub.receive(), "receive detections")?.map(|s| {
+                        (
+                            s.payload().frame_sequence,
+                            s.payload().capture_time_s != 0.0,
+                        )
+                    }))
+                })?;
             }
             (Transport::IoxPoll, true) => {
-                let mut spins = 0u32;
-                loop {
-                    while let Some(s) = iox(self.frame_sub.receive(), "receive frame")? {
+                let sub = &self.frame_sub;
+                got = poll_until_done(&mut h, &mut end, peer, || {
+                    Ok(iox(sub.receive(), "receive frame")?.map(|s| {
                         let hdr = s.user_header();
-                        let (sent, warm) = (hdr.sequence, hdr.intrinsics_id != 0);
-                        let now = monotonic_ns();
-                        if !warm {
-                            record(&mut h, sent, now);
-                            got += 1;
-                        }
-                    }
-                    spins = spins.wrapping_add(1);
-                    if (got >= end.want || spins.is_multiple_of(1024))
-                        && end.check(got, &peer.lines)?
-                    {
-                        break;
-                    }
-                    std::hint::spin_loop();
-                }
+                        (hdr.sequence, hdr.intrinsics_id != 0)
+                    }))
+                })?;
             }
             (Transport::IoxEvent, frame) => loop {
                 iox(

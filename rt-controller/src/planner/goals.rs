@@ -79,7 +79,7 @@ pub struct Goal {
 
 /// `FoodClass` serialises as its variant name ("Apple"); goals use the
 /// lower-case prompt name ("apple") so the JSON reads like the prompt.
-mod food_name {
+pub(crate) mod food_name {
     use robochop_shared::food::FoodClass;
     use serde::{Deserialize, Deserializer, Serializer};
 

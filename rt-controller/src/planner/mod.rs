@@ -1,6 +1,21 @@
-//! The task planner: what the person asked for, and (later) the loop that
-//! gets the board there.
+//! The task planner: what the person asked for, and the loop that gets the
+//! board there.
 //!
 //! - [`goals`]: one-line goal text to per-food piece targets.
+//! - [`chop_loop`]: the autonomous loop (Algorithm 1, made robust) over a
+//!   caller's [`chop_loop::LoopIo`].
+//! - [`cut_plan`]: the cut on the largest piece, and the minimum piece size.
+//! - [`collision`]: the blade's footprint against other pieces and walls.
+//! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
+//! - [`run_record`]: every step as JSON-lines events, and their reader.
+//! - [`loop_config`]: the loop's settings.
+//! - [`geometry`]: the plane geometry these share.
 
+pub mod chop_loop;
+pub mod collision;
+pub mod cut_plan;
+pub mod geometry;
 pub mod goals;
+pub mod loop_config;
+pub mod push_plan;
+pub mod run_record;

@@ -1,0 +1,347 @@
+//! Cut planning: which piece to cut, where and at what angle, and whether
+//! the pieces it would leave are big enough.
+//!
+//! - The target is the piece of the food with the largest mask area on the
+//!   board ([`DetectedObject::area_board_m2`]), as in the paper.
+//! - The blade goes through the mask centroid. The cut skill
+//!   ([`crate::skills::cut`]) lays the blade's edge along `angle_rad` in the
+//!   board frame, so for [`CutStyle::Even`] the angle is the longest
+//!   diameter's direction plus 90 degrees (the edge across the piece) and
+//!   for [`CutStyle::Long`] it is the longest diameter's direction (the
+//!   edge along it). The angle is folded to `[0, pi)`: the blade is
+//!   symmetric.
+//! - The two pieces are predicted by splitting the contour polygon at the
+//!   cut line. A cut is refused ([`CutRefusal::PieceTooSmall`]) when either
+//!   piece would fall below [`LoopConfig::min_piece_area_m2`] (area on the
+//!   board, about 300 mask pixels at the default: below it the detector
+//!   misses or merges pieces, so they could not be counted) or
+//!   [`LoopConfig::min_piece_thickness_m`] (thickness across the cut,
+//!   10 mm at the default: twice the 5 mm centroid error vision is held
+//!   to, so an off-centre cut still leaves a piece, and thinner slices
+//!   topple and slip out from under the blade).
+
+use robochop_shared::food::FoodClass;
+use robochop_shared::messages::{DetectedObject, Detections, SkillRequest, fold_axis_angle};
+use serde::{Deserialize, Serialize};
+
+use super::geometry::{
+    EPS_M, centroid_xy, clip_half_plane, dot, object_polygon, signed_area, sub, unit,
+};
+use super::goals::CutStyle;
+use super::loop_config::LoopConfig;
+
+/// Why no cut is planned for a food.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[serde(tag = "refusal", rename_all = "snake_case")]
+pub enum CutRefusal {
+    /// No piece of the food is on the board.
+    #[error("no {food} on the board")]
+    NoObject {
+        /// The food's name.
+        food: String,
+    },
+    /// The cut line through the centroid does not split the outline (a
+    /// degenerate or strongly curved outline).
+    #[error("the cut line through the centroid of object {index} does not split it")]
+    LineMissesObject {
+        /// Index of the target in the detections.
+        index: usize,
+    },
+    /// A piece would be smaller than the configured minimum.
+    #[error(
+        "cutting object {index} would leave a piece of {area_m2:.6} m^2 and {thickness_m:.4} m \
+         thick, below the minimum {min_area_m2:.6} m^2 / {min_thickness_m:.4} m"
+    )]
+    PieceTooSmall {
+        /// Index of the target in the detections.
+        index: usize,
+        /// Area of the smaller predicted piece, m^2.
+        area_m2: f64,
+        /// Thickness across the cut of the thinner predicted piece, m.
+        thickness_m: f64,
+        /// [`LoopConfig::min_piece_area_m2`].
+        min_area_m2: f64,
+        /// [`LoopConfig::min_piece_thickness_m`].
+        min_thickness_m: f64,
+    },
+}
+
+/// One piece a cut is predicted to leave.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PiecePrediction {
+    /// Area on the board, m^2 (the mask area shared by the contour's split).
+    pub area_m2: f64,
+    /// Extent across the cut line, m.
+    pub thickness_m: f64,
+}
+
+/// A planned cut, in the board frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CutPlan {
+    /// The food cut.
+    #[serde(with = "super::goals::food_name")]
+    pub food: FoodClass,
+    /// Index of the target in the [`Detections`] it was planned on.
+    pub target_index: usize,
+    /// The target's mask area, m^2.
+    pub target_area_m2: f64,
+    /// Where the blade goes down: the target's centroid, board frame, m.
+    pub cut_board_xy_m: [f64; 2],
+    /// Direction of the blade's edge in the board frame, rad, `[0, pi)`,
+    /// as [`crate::skills::cut`] reads `angle_rad`.
+    pub angle_rad: f64,
+    /// The style the angle follows.
+    pub style: CutStyle,
+    /// Where the cut line crosses the target's outline: the chord the
+    /// blade cuts, board frame, m (for drawing the planned cut).
+    pub chord_board_m: [[f64; 2]; 2],
+    /// The two predicted pieces (left then right of the edge direction).
+    pub pieces: [PiecePrediction; 2],
+}
+
+impl CutPlan {
+    /// The cut as a skill request.
+    pub fn request(&self, id: u64, force_n: f64) -> SkillRequest {
+        SkillRequest::cut(id, self.cut_board_xy_m, self.angle_rad, force_n)
+    }
+}
+
+/// Index and object of the food's piece with the largest mask area.
+pub fn largest_of(detections: &Detections, food: FoodClass) -> Option<(usize, &DetectedObject)> {
+    detections
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.food_class() == Some(food))
+        .max_by(|(_, a), (_, b)| a.area_board_m2.total_cmp(&b.area_board_m2))
+}
+
+/// How many pieces of `food` the detections hold.
+pub fn count_of(detections: &Detections, food: FoodClass) -> u32 {
+    let n = detections
+        .objects()
+        .iter()
+        .filter(|o| o.food_class() == Some(food))
+        .count();
+    u32::try_from(n).unwrap_or(u32::MAX)
+}
+
+/// The blade edge's direction (board frame, rad, `[0, pi)`) for cutting
+/// `object` in `style`: across its longest diameter (even) or along it
+/// (long). An object without a usable longest diameter falls back to its
+/// principal axis.
+pub fn cut_angle_rad(object: &DetectedObject, style: CutStyle) -> f64 {
+    let [[x0, y0], [x1, y1]] = object.longest_diameter_board_m;
+    let (dx, dy) = (f64::from(x1 - x0), f64::from(y1 - y0));
+    let diameter_rad = if dx.hypot(dy) > EPS_M {
+        dy.atan2(dx)
+    } else {
+        f64::from(object.principal_axis_rad)
+    };
+    let angle = match style {
+        CutStyle::Even => diameter_rad + std::f64::consts::FRAC_PI_2,
+        CutStyle::Long => diameter_rad,
+    };
+    f64::from(fold_axis_angle(angle as f32))
+}
+
+/// Plans the cut of `food` in `style` on the largest piece of it, refusing
+/// it when a piece would fall below the configured minimum (see the module
+/// documentation).
+pub fn plan_cut(
+    detections: &Detections,
+    food: FoodClass,
+    style: CutStyle,
+    config: &LoopConfig,
+) -> Result<CutPlan, CutRefusal> {
+    let (index, object) = largest_of(detections, food).ok_or_else(|| CutRefusal::NoObject {
+        food: food.name().to_owned(),
+    })?;
+    let centre = centroid_xy(object);
+    let angle_rad = cut_angle_rad(object, style);
+    let along = unit(angle_rad);
+    let normal = [-along[1], along[0]];
+    let polygon = object_polygon(object);
+    let halves = [
+        clip_half_plane(&polygon, centre, normal),
+        clip_half_plane(&polygon, centre, [-normal[0], -normal[1]]),
+    ];
+    let areas = halves.each_ref().map(|h| signed_area(h).abs());
+    let total = areas[0] + areas[1];
+    if areas[0] <= EPS_M * EPS_M || areas[1] <= EPS_M * EPS_M || total <= 0.0 {
+        return Err(CutRefusal::LineMissesObject { index });
+    }
+    // The contour is a simplified outline: share the mask's area between
+    // the pieces in the proportion the contour splits.
+    let mask_area = f64::from(object.area_board_m2).max(0.0);
+    let scale = if mask_area > 0.0 {
+        mask_area / total
+    } else {
+        1.0
+    };
+    let pieces: [PiecePrediction; 2] = [0, 1].map(|i| PiecePrediction {
+        area_m2: areas[i] * scale,
+        thickness_m: halves[i]
+            .iter()
+            .map(|p| dot(normal, sub(*p, centre)).abs())
+            .fold(0.0, f64::max),
+    });
+    let area_m2 = pieces[0].area_m2.min(pieces[1].area_m2);
+    let thickness_m = pieces[0].thickness_m.min(pieces[1].thickness_m);
+    if area_m2 < config.min_piece_area_m2 || thickness_m < config.min_piece_thickness_m {
+        return Err(CutRefusal::PieceTooSmall {
+            index,
+            area_m2,
+            thickness_m,
+            min_area_m2: config.min_piece_area_m2,
+            min_thickness_m: config.min_piece_thickness_m,
+        });
+    }
+    // The chord: the extent of the clipped vertices lying on the line.
+    let on_line = |p: &[f64; 2]| dot(normal, sub(*p, centre)).abs() < 1e-7;
+    let (lo, hi) = halves[0]
+        .iter()
+        .filter(|p| on_line(p))
+        .map(|p| dot(along, sub(*p, centre)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
+            (lo.min(t), hi.max(t))
+        });
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 0.0) };
+    let at = |t: f64| [centre[0] + t * along[0], centre[1] + t * along[1]];
+    Ok(CutPlan {
+        food,
+        target_index: index,
+        target_area_m2: mask_area,
+        cut_board_xy_m: centre,
+        angle_rad,
+        style,
+        chord_board_m: [at(lo), at(hi)],
+        pieces,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robochop_shared::fixed_vec::FixedVec;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    /// A rectangle `length` x `width` centred at `c`, long side at `yaw`.
+    fn bar(food: FoodClass, c: [f64; 2], yaw: f64, length: f64, width: f64) -> DetectedObject {
+        let corners = super::super::geometry::oriented_rectangle(c, yaw, length / 2.0, width / 2.0);
+        let u = unit(yaw);
+        let contour: Vec<[f32; 2]> = corners.iter().map(|p| [p[0] as f32, p[1] as f32]).collect();
+        let mut o = DetectedObject {
+            confidence: 0.9,
+            centroid_board_m: [c[0] as f32, c[1] as f32, 0.02],
+            area_board_m2: (length * width) as f32,
+            principal_axis_rad: fold_axis_angle(yaw as f32),
+            longest_diameter_board_m: [
+                [
+                    (c[0] - u[0] * length / 2.0) as f32,
+                    (c[1] - u[1] * length / 2.0) as f32,
+                ],
+                [
+                    (c[0] + u[0] * length / 2.0) as f32,
+                    (c[1] + u[1] * length / 2.0) as f32,
+                ],
+            ],
+            contour_board_m: FixedVec::from_slice(&contour).unwrap(),
+            ..DetectedObject::default()
+        };
+        o.set_food_class(food);
+        o
+    }
+
+    fn scene(objects: &[DetectedObject]) -> Detections {
+        let mut d = Detections::new(1, 0.0);
+        for o in objects {
+            d.push(*o).unwrap();
+        }
+        d
+    }
+
+    fn angle_close(a: f64, b: f64) -> bool {
+        let d = (a - b).rem_euclid(PI);
+        d < 1e-5 || PI - d < 1e-5
+    }
+
+    #[test]
+    fn picks_the_largest_piece_of_the_food() {
+        let d = scene(&[
+            bar(FoodClass::Cucumber, [0.0, 0.1], 0.0, 0.2, 0.04),
+            bar(FoodClass::Apple, [0.05, 0.0], 0.0, 0.06, 0.05),
+            bar(FoodClass::Apple, [-0.05, 0.0], 0.0, 0.08, 0.06),
+        ]);
+        let plan = plan_cut(&d, FoodClass::Apple, CutStyle::Even, &LoopConfig::default()).unwrap();
+        assert_eq!(plan.target_index, 2);
+        assert_eq!(plan.cut_board_xy_m, [-0.05f32 as f64, 0.0]);
+        assert_eq!(count_of(&d, FoodClass::Apple), 2);
+        assert_eq!(
+            plan_cut(
+                &d,
+                FoodClass::Carrot,
+                CutStyle::Even,
+                &LoopConfig::default()
+            ),
+            Err(CutRefusal::NoObject {
+                food: "carrot".into()
+            })
+        );
+    }
+
+    #[test]
+    fn even_cuts_across_and_long_cuts_along_the_longest_diameter() {
+        let yaw = 0.4;
+        let d = scene(&[bar(FoodClass::Cucumber, [0.02, -0.03], yaw, 0.2, 0.04)]);
+        let c = LoopConfig::default();
+        let even = plan_cut(&d, FoodClass::Cucumber, CutStyle::Even, &c).unwrap();
+        assert!(
+            angle_close(even.angle_rad, yaw + FRAC_PI_2),
+            "{}",
+            even.angle_rad
+        );
+        assert!((0.0..PI).contains(&even.angle_rad));
+        // Across a 4 cm wide bar: the chord is its width, the halves 10 cm long.
+        let chord = super::super::geometry::distance(even.chord_board_m[0], even.chord_board_m[1]);
+        assert!((chord - 0.04).abs() < 1e-6, "{chord}");
+        for p in even.pieces {
+            assert!((p.area_m2 - 0.004).abs() < 1e-6);
+            assert!((p.thickness_m - 0.1).abs() < 1e-6);
+        }
+        let long = plan_cut(&d, FoodClass::Cucumber, CutStyle::Long, &c).unwrap();
+        assert!(angle_close(long.angle_rad, yaw), "{}", long.angle_rad);
+        for p in long.pieces {
+            assert!((p.thickness_m - 0.02).abs() < 1e-6);
+        }
+        // The request carries the plan as the cut skill reads it.
+        let r = long.request(7, 80.0);
+        assert_eq!(r.target_board_m, long.cut_board_xy_m);
+        assert_eq!(r.angle_rad, long.angle_rad);
+        assert_eq!(r.force_n, 80.0);
+    }
+
+    #[test]
+    fn refuses_a_cut_that_leaves_too_thin_a_piece() {
+        // A 1.6 cm wide carrot stick cut lengthwise leaves 8 mm halves.
+        let d = scene(&[bar(FoodClass::Carrot, [0.0, 0.0], 1.0, 0.12, 0.016)]);
+        let c = LoopConfig::default();
+        match plan_cut(&d, FoodClass::Carrot, CutStyle::Long, &c) {
+            Err(CutRefusal::PieceTooSmall { thickness_m, .. }) => {
+                assert!((thickness_m - 0.008).abs() < 1e-6)
+            }
+            other => panic!("{other:?}"),
+        }
+        // Across, the halves are 6 cm long but only 9.6 cm^2 / 2 each: fine.
+        assert!(plan_cut(&d, FoodClass::Carrot, CutStyle::Even, &c).is_ok());
+        // With a larger area minimum the same cut is refused.
+        let strict = LoopConfig {
+            min_piece_area_m2: 1e-3,
+            ..c
+        };
+        assert!(matches!(
+            plan_cut(&d, FoodClass::Carrot, CutStyle::Even, &strict),
+            Err(CutRefusal::PieceTooSmall { .. })
+        ));
+    }
+}

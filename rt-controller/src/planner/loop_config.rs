@@ -1,0 +1,214 @@
+//! Settings of the chop loop ([`super::chop_loop`]): forces, margins,
+//! minimum piece size, retry bounds, roll-away tolerance and action budget.
+//!
+//! Every field has a default (see [`LoopConfig::default`]); a TOML or JSON
+//! file may set any subset, and an unknown key is an error, so a typo
+//! cannot silently leave a default in force.
+
+use robochop_shared::model::BladeDimensions;
+use serde::{Deserialize, Serialize};
+
+/// A setting out of its meaningful range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("loop config: {field} = {value} is out of range ({why})")]
+pub struct ConfigError {
+    /// The field.
+    pub field: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// What is allowed.
+    pub why: &'static str,
+}
+
+/// Settings of the chop loop. Defaults are documented per field.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopConfig {
+    /// Press force of a cut, N. Default 90 N: the controller's press
+    /// default, inside the original's 75-100 N.
+    pub cut_force_n: f64,
+    /// Contact force limit sent with a push, N. Default 15 N.
+    pub push_force_n: f64,
+    /// Contact force limit sent with a disturb, N. Default 10 N.
+    pub disturb_force_n: f64,
+    /// Length of the blade's edge, m. Default 0.18 m
+    /// ([`BladeDimensions::default`]).
+    pub blade_length_m: f64,
+    /// Blade thickness, m. Default 0.002 m ([`BladeDimensions::default`]).
+    pub blade_thickness_m: f64,
+    /// Added on every side of the blade's rectangle for the collision check,
+    /// m. Default 0.01 m: twice the 5 mm centroid error vision is held to,
+    /// so a neighbour seen a little off still clears the real blade.
+    pub footprint_margin_m: f64,
+    /// Gap left between a pushed neighbour's outline and the footprint
+    /// (which already has [`LoopConfig::footprint_margin_m`]), m. Default
+    /// 0.01 m: pushes slip, and the piece rolls on a little.
+    pub push_clearance_m: f64,
+    /// How far from the pushed object's outline the blade is lowered, m,
+    /// when the gap allows (else half the gap). Default 0.012 m.
+    pub push_standoff_m: f64,
+    /// Least distance between the walls' inner faces and anything the
+    /// planner places (pushed outlines, the blade's ends, the cut's
+    /// footprint), m. Default 0.015 m.
+    pub wall_clearance_m: f64,
+    /// Smallest piece a cut may leave, by area on the board, m^2. Default
+    /// 3e-4 m^2 (3 cm^2): at the wrist camera's roughly 1 mm per pixel that
+    /// is about 300 mask pixels, the size below which the detector misses
+    /// or merges pieces, so a smaller piece could not be counted.
+    pub min_piece_area_m2: f64,
+    /// Smallest piece a cut may leave, by its thickness across the cut
+    /// line, m. Default 0.01 m: twice vision's 5 mm centroid error, so a cut
+    /// placed that far off still leaves a piece; thinner slices topple and
+    /// slip from under the blade.
+    pub min_piece_thickness_m: f64,
+    /// Disturbs in a row (count stays below the expected one) before the
+    /// goal is reported unreachable. Default 3.
+    pub max_disturbs: u32,
+    /// Cuts in a row that do not reach the board before the goal is
+    /// reported unreachable. Default 2 (so three attempts).
+    pub max_cut_retries: u32,
+    /// Push rounds (push, observe, re-plan) to clear one cut's path before
+    /// the goal is reported unreachable. Default 3.
+    pub max_clear_rounds: u32,
+    /// Times in a row the target may roll away from a cut before the goal
+    /// is reported unreachable. Default 3.
+    pub max_roll_replans: u32,
+    /// After a cut that did not raise the count, the target counts as
+    /// rolled away when no piece of its food lies within this distance of
+    /// the planned centroid, m. Default 0.012 m: stuck halves keep their
+    /// centroid within vision's 5 mm error plus the blade's width, a rolled
+    /// piece has moved at least clear of the blade.
+    pub roll_tolerance_m: f64,
+    /// Failed observations in a row (timeouts, stale or invalid detections)
+    /// before the loop stops with an error. Default 2 retries.
+    pub observe_retries: u32,
+    /// Most actions (observes and skills) of the whole run. Default 120.
+    pub max_actions: u32,
+    /// Step between the push directions tried when the direct one would
+    /// leave the board, degrees. Default 15.
+    pub push_direction_step_deg: f64,
+    /// Largest deviation from the direct push direction (target centroid to
+    /// neighbour centroid), degrees, below 90 so the neighbour still moves
+    /// away from the target. Default 75.
+    pub push_max_deviation_deg: f64,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        let blade = BladeDimensions::default();
+        Self {
+            cut_force_n: 90.0,
+            push_force_n: 15.0,
+            disturb_force_n: 10.0,
+            blade_length_m: blade.length_m,
+            blade_thickness_m: blade.thickness_m,
+            footprint_margin_m: 0.01,
+            push_clearance_m: 0.01,
+            push_standoff_m: 0.012,
+            wall_clearance_m: 0.015,
+            min_piece_area_m2: 3e-4,
+            min_piece_thickness_m: 0.01,
+            max_disturbs: 3,
+            max_cut_retries: 2,
+            max_clear_rounds: 3,
+            max_roll_replans: 3,
+            roll_tolerance_m: 0.012,
+            observe_retries: 2,
+            max_actions: 120,
+            push_direction_step_deg: 15.0,
+            push_max_deviation_deg: 75.0,
+        }
+    }
+}
+
+impl LoopConfig {
+    /// Checks that every length and force is finite and in range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let non_negative = [
+            ("cut_force_n", self.cut_force_n),
+            ("push_force_n", self.push_force_n),
+            ("disturb_force_n", self.disturb_force_n),
+            ("footprint_margin_m", self.footprint_margin_m),
+            ("push_clearance_m", self.push_clearance_m),
+            ("push_standoff_m", self.push_standoff_m),
+            ("wall_clearance_m", self.wall_clearance_m),
+            ("min_piece_area_m2", self.min_piece_area_m2),
+            ("min_piece_thickness_m", self.min_piece_thickness_m),
+            ("roll_tolerance_m", self.roll_tolerance_m),
+        ];
+        for (field, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError {
+                    field,
+                    value,
+                    why: "finite and >= 0",
+                });
+            }
+        }
+        let positive = [
+            ("blade_length_m", self.blade_length_m),
+            ("blade_thickness_m", self.blade_thickness_m),
+            ("cut_force_n", self.cut_force_n),
+            ("push_direction_step_deg", self.push_direction_step_deg),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError {
+                    field,
+                    value,
+                    why: "finite and > 0",
+                });
+            }
+        }
+        let dev = self.push_max_deviation_deg;
+        if !(dev.is_finite() && (0.0..90.0).contains(&dev)) {
+            return Err(ConfigError {
+                field: "push_max_deviation_deg",
+                value: dev,
+                why: "0 <= deviation < 90 degrees",
+            });
+        }
+        if self.max_actions == 0 {
+            return Err(ConfigError {
+                field: "max_actions",
+                value: 0.0,
+                why: "at least 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_partial_files_keep_them() {
+        assert_eq!(LoopConfig::default().validate(), Ok(()));
+        let c: LoopConfig = toml::from_str("max_disturbs = 5\nroll_tolerance_m = 0.02").unwrap();
+        assert_eq!(c.max_disturbs, 5);
+        assert_eq!(c.roll_tolerance_m, 0.02);
+        assert_eq!(c.cut_force_n, LoopConfig::default().cut_force_n);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_refused() {
+        assert!(toml::from_str::<LoopConfig>("max_disturb = 5").is_err());
+        let c = LoopConfig {
+            footprint_margin_m: -0.01,
+            ..LoopConfig::default()
+        };
+        assert_eq!(c.validate().map_err(|e| e.field), Err("footprint_margin_m"));
+        let c = LoopConfig {
+            push_max_deviation_deg: 90.0,
+            ..LoopConfig::default()
+        };
+        assert!(c.validate().is_err());
+        let c = LoopConfig {
+            blade_length_m: f64::NAN,
+            ..LoopConfig::default()
+        };
+        assert!(c.validate().is_err());
+    }
+}

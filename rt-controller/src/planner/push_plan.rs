@@ -1,0 +1,510 @@
+//! Push planning: moving a neighbour out of the blade's footprint, or the
+//! target itself away from a wall, with requests the push skill
+//! ([`crate::skills::push`]) executes.
+//!
+//! The push skill lowers the blade with its edge across the push direction
+//! at `target_board_m` and slides the edge's centre to `push_to_board_m`;
+//! the object moves once the blade face touches it. So a push plan places
+//! the blade's start beside the pushed object, on the side it is pushed
+//! from, [`LoopConfig::push_standoff_m`] from its outline (half the gap
+//! when the gap to the target or the wall is narrower, e.g. between two
+//! halves of the last cut), and the travel is that standoff, half the
+//! blade's thickness and the distance the object must move.
+//!
+//! - Neighbour pushes go from the target's centroid towards the
+//!   neighbour's. The distance is the smallest shift along that direction
+//!   after which the neighbour's convex hull is separated from the
+//!   footprint by [`LoopConfig::push_clearance_m`] on some separating
+//!   axis (the edge normals of both; a hull clears whatever it contains,
+//!   so this is conservative for non-convex outlines).
+//! - Walls: the pushed outline's predicted place and the blade's ends at
+//!   the start and the end of the push must all stay
+//!   [`LoopConfig::wall_clearance_m`] inside the walls. When the direct
+//!   direction fails that, directions turned by
+//!   [`LoopConfig::push_direction_step_deg`] either way are tried, up to
+//!   [`LoopConfig::push_max_deviation_deg`] (the neighbour still moves away
+//!   from the target), nearest the direct one first. When none fits, the
+//!   direct push is shortened so the outline stays inside, and the plan
+//!   says it does not clear ([`PushPlan::clears`]); the loop re-observes and
+//!   gives up after [`LoopConfig::max_clear_rounds`].
+//! - A target whose footprint would reach over a wall is pushed straight
+//!   away from it by the footprint's overshoot ([`plan_wall_push`]).
+
+use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::messages::{Detections, SkillRequest};
+use serde::{Deserialize, Serialize};
+
+use super::collision::BladeFootprint;
+use super::geometry::{
+    EPS_M, add_scaled, centroid_xy, convex_hull, dot, edge_normals, object_polygon, project, sub,
+    unit,
+};
+use super::loop_config::LoopConfig;
+
+/// Why an object is pushed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PushReason {
+    /// A neighbour lies in the blade's footprint.
+    Neighbour,
+    /// The footprint at the target reaches over a wall.
+    Wall,
+}
+
+/// One planned push, board frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PushPlan {
+    /// Why.
+    pub reason: PushReason,
+    /// Index of the pushed object in the detections planned on.
+    pub pushed_index: usize,
+    /// The pushed object's centroid before the push, m.
+    pub object_centroid_board_m: [f64; 2],
+    /// Direction of the push, rad.
+    pub direction_rad: f64,
+    /// Turn from the direct direction chosen to stay off the walls, rad.
+    pub deviation_rad: f64,
+    /// Where the blade's edge centre goes down, m.
+    pub start_board_m: [f64; 2],
+    /// Where it ends, m.
+    pub end_board_m: [f64; 2],
+    /// Gap between the blade and the object's outline at the start, m.
+    pub standoff_m: f64,
+    /// How far the object should move, m.
+    pub object_shift_m: f64,
+    /// True when that move clears the footprint (or the wall) with every
+    /// wall clearance kept; false for a shortened best effort.
+    pub clears: bool,
+}
+
+impl PushPlan {
+    /// The push as a skill request.
+    pub fn request(&self, id: u64, force_n: f64) -> SkillRequest {
+        SkillRequest::push(id, self.start_board_m, self.end_board_m, force_n)
+    }
+
+    /// Where the object's centroid should be after the push, m.
+    pub fn predicted_centroid_board_m(&self) -> [f64; 2] {
+        add_scaled(
+            self.object_centroid_board_m,
+            unit(self.direction_rad),
+            self.object_shift_m,
+        )
+    }
+
+    /// The blade's edge at the start and at the end of the push (each a
+    /// segment across the push direction), m, for drawing.
+    pub fn blade_edges_board_m(&self, blade_length_m: f64) -> [[[f64; 2]; 2]; 2] {
+        let across = unit(self.direction_rad + std::f64::consts::FRAC_PI_2);
+        let h = blade_length_m / 2.0;
+        [self.start_board_m, self.end_board_m]
+            .map(|c| [add_scaled(c, across, -h), add_scaled(c, across, h)])
+    }
+}
+
+/// The smallest shift of `moving` (convex) along the unit `direction` after
+/// which it is separated from `fixed` (convex) by at least `margin_m` on one
+/// of their edge normals; zero when it already is. `None` when no shift
+/// along `direction` separates them.
+pub fn clearance_shift_m(
+    moving: &[[f64; 2]],
+    fixed: &[[f64; 2]],
+    direction: [f64; 2],
+    margin_m: f64,
+) -> Option<f64> {
+    let mut axes = edge_normals(moving);
+    axes.extend(edge_normals(fixed));
+    let mut best: Option<f64> = None;
+    for axis in axes {
+        let (mlo, mhi) = project(moving, axis);
+        let (flo, fhi) = project(fixed, axis);
+        if mlo >= fhi + margin_m || mhi <= flo - margin_m {
+            return Some(0.0);
+        }
+        let k = dot(direction, axis);
+        let s = if k > EPS_M {
+            (fhi + margin_m - mlo) / k
+        } else if k < -EPS_M {
+            (flo - margin_m - mhi) / k
+        } else {
+            continue;
+        };
+        best = Some(best.map_or(s, |b: f64| b.min(s)));
+    }
+    best
+}
+
+/// Inner half extents of the board less the wall clearance, m.
+fn limits(board: &BoardGeometry, config: &LoopConfig) -> [f64; 2] {
+    let h = board.half_extents_m();
+    [
+        h[0] - config.wall_clearance_m,
+        h[1] - config.wall_clearance_m,
+    ]
+}
+
+fn inside(p: [f64; 2], lim: [f64; 2]) -> bool {
+    p[0].abs() <= lim[0] && p[1].abs() <= lim[1]
+}
+
+/// The largest shift along `direction` that keeps every point of `poly`
+/// inside `lim` (0 when one is already outside).
+fn max_shift_inside(poly: &[[f64; 2]], direction: [f64; 2], lim: [f64; 2]) -> f64 {
+    let mut s_max = f64::INFINITY;
+    for p in poly {
+        for a in 0..2 {
+            let d = direction[a];
+            if d > EPS_M {
+                s_max = s_max.min((lim[a] - p[a]) / d);
+            } else if d < -EPS_M {
+                s_max = s_max.min((-lim[a] - p[a]) / d);
+            }
+        }
+    }
+    s_max.max(0.0)
+}
+
+/// The blade's end points with its edge centred at `c`, across `direction`.
+fn blade_ends(c: [f64; 2], direction: [f64; 2], blade_length_m: f64) -> [[f64; 2]; 2] {
+    let across = [-direction[1], direction[0]];
+    let h = blade_length_m / 2.0;
+    [add_scaled(c, across, -h), add_scaled(c, across, h)]
+}
+
+/// Where to lower the blade to push `pushed` (its hull and centroid) along
+/// `direction` when the space behind it starts at projection `behind`
+/// (the target's or the wall's extent along `direction`): the standoff and
+/// the start point, on the line through the centroid.
+fn start_point(
+    pushed_hull: &[[f64; 2]],
+    pushed_centroid: [f64; 2],
+    direction: [f64; 2],
+    behind: f64,
+    config: &LoopConfig,
+) -> (f64, [f64; 2]) {
+    let (lo, _) = project(pushed_hull, direction);
+    let gap = lo - behind;
+    let standoff = if gap >= 2.0 * config.push_standoff_m {
+        config.push_standoff_m
+    } else {
+        (gap / 2.0).max(0.0)
+    };
+    let start = add_scaled(
+        pushed_centroid,
+        direction,
+        lo - standoff - dot(pushed_centroid, direction),
+    );
+    (standoff, start)
+}
+
+/// Plans the push of neighbour `neighbour_index` out of `footprint`, from
+/// the centroid of target `target_index` towards the neighbour's (see the
+/// module documentation for distance and walls).
+pub fn plan_neighbour_push(
+    detections: &Detections,
+    target_index: usize,
+    neighbour_index: usize,
+    footprint: &BladeFootprint,
+    board: &BoardGeometry,
+    config: &LoopConfig,
+) -> Option<PushPlan> {
+    let objects = detections.objects();
+    let target = objects.get(target_index)?;
+    let neighbour = objects.get(neighbour_index)?;
+    let t_c = centroid_xy(target);
+    let n_c = centroid_xy(neighbour);
+    let t_hull = convex_hull(&object_polygon(target));
+    let n_hull = convex_hull(&object_polygon(neighbour));
+    let to_neighbour = sub(n_c, t_c);
+    let direct_rad = if to_neighbour[0].hypot(to_neighbour[1]) > EPS_M {
+        to_neighbour[1].atan2(to_neighbour[0])
+    } else {
+        // Centroids on top of each other: push across the blade.
+        footprint.angle_rad + std::f64::consts::FRAC_PI_2
+    };
+    let lim = limits(board, config);
+    let step = config.push_direction_step_deg.to_radians();
+    let max_dev = config.push_max_deviation_deg.to_radians();
+    let mut deviations = vec![0.0];
+    let mut k = 1.0;
+    while k * step <= max_dev + 1e-12 {
+        deviations.push(k * step);
+        deviations.push(-k * step);
+        k += 1.0;
+    }
+    let plan_along = |dev: f64, shift: f64| {
+        let direction_rad = direct_rad + dev;
+        let d = unit(direction_rad);
+        let (_, t_hi) = project(&t_hull, d);
+        let (standoff_m, start) = start_point(&n_hull, n_c, d, t_hi, config);
+        let travel = standoff_m + config.blade_thickness_m / 2.0 + shift;
+        PushPlan {
+            reason: PushReason::Neighbour,
+            pushed_index: neighbour_index,
+            object_centroid_board_m: n_c,
+            direction_rad,
+            deviation_rad: dev,
+            start_board_m: start,
+            end_board_m: add_scaled(start, d, travel),
+            standoff_m,
+            object_shift_m: shift,
+            clears: true,
+        }
+    };
+    for dev in deviations {
+        let d = unit(direct_rad + dev);
+        let Some(shift) = clearance_shift_m(
+            &n_hull,
+            &footprint.corners_board_m,
+            d,
+            config.push_clearance_m,
+        ) else {
+            continue;
+        };
+        let plan = plan_along(dev, shift);
+        let outline_inside = n_hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim));
+        let blade_inside = [plan.start_board_m, plan.end_board_m]
+            .iter()
+            .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
+            .all(|p| inside(p, lim));
+        if outline_inside && blade_inside {
+            return Some(plan);
+        }
+    }
+    // Best effort: the direct direction, shortened to stay inside.
+    let d = unit(direct_rad);
+    let needed = clearance_shift_m(
+        &n_hull,
+        &footprint.corners_board_m,
+        d,
+        config.push_clearance_m,
+    )
+    .unwrap_or(0.0);
+    let shift = needed.min(max_shift_inside(&n_hull, d, lim));
+    Some(PushPlan {
+        clears: false,
+        ..plan_along(0.0, shift)
+    })
+}
+
+/// Plans the push of the target `target_index` by `shift_board_m` (from
+/// [`super::collision::wall_check`]) so its footprint keeps off the walls,
+/// plus up to [`LoopConfig::push_clearance_m`] more where the far side
+/// leaves room.
+pub fn plan_wall_push(
+    detections: &Detections,
+    target_index: usize,
+    footprint: &BladeFootprint,
+    shift_board_m: [f64; 2],
+    board: &BoardGeometry,
+    config: &LoopConfig,
+) -> Option<PushPlan> {
+    let target = detections.objects().get(target_index)?;
+    let needed = shift_board_m[0].hypot(shift_board_m[1]);
+    if needed <= EPS_M {
+        return None;
+    }
+    let d = [shift_board_m[0] / needed, shift_board_m[1] / needed];
+    let lim = limits(board, config);
+    let room = max_shift_inside(&footprint.corners_board_m, d, lim);
+    let shift = if room > needed {
+        needed + config.push_clearance_m.min(room - needed)
+    } else {
+        needed
+    };
+    let t_c = centroid_xy(target);
+    let hull = convex_hull(&object_polygon(target));
+    // The wall behind the target: the board's inner extent against `d`.
+    let h = board.half_extents_m();
+    let behind = -(h[0] * d[0].abs() + h[1] * d[1].abs());
+    let (standoff_m, start) = start_point(&hull, t_c, d, behind, config);
+    let travel = standoff_m + config.blade_thickness_m / 2.0 + shift;
+    let end = add_scaled(start, d, travel);
+    let clears = [start, end]
+        .iter()
+        .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
+        .all(|p| inside(p, lim));
+    Some(PushPlan {
+        reason: PushReason::Wall,
+        pushed_index: target_index,
+        object_centroid_board_m: t_c,
+        direction_rad: d[1].atan2(d[0]),
+        deviation_rad: 0.0,
+        start_board_m: start,
+        end_board_m: end,
+        standoff_m,
+        object_shift_m: shift,
+        clears,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::collision::{WallCheck, wall_check};
+    use crate::planner::geometry::{oriented_rectangle, polygons_intersect};
+    use robochop_shared::fixed_vec::FixedVec;
+    use robochop_shared::food::FoodClass;
+    use robochop_shared::messages::DetectedObject;
+
+    fn square(cx: f64, cy: f64, h: f64) -> DetectedObject {
+        let c: Vec<[f32; 2]> = oriented_rectangle([cx, cy], 0.0, h, h)
+            .iter()
+            .map(|p| [p[0] as f32, p[1] as f32])
+            .collect();
+        let mut o = DetectedObject {
+            centroid_board_m: [cx as f32, cy as f32, 0.02],
+            area_board_m2: (4.0 * h * h) as f32,
+            contour_board_m: FixedVec::from_slice(&c).unwrap(),
+            ..DetectedObject::default()
+        };
+        o.set_food_class(FoodClass::Apple);
+        o
+    }
+
+    fn scene(objects: &[DetectedObject]) -> Detections {
+        let mut d = Detections::new(1, 0.0);
+        for o in objects {
+            d.push(*o).unwrap();
+        }
+        d
+    }
+
+    fn moved(o: &DetectedObject, by: [f64; 2]) -> Vec<[f64; 2]> {
+        object_polygon(o)
+            .iter()
+            .map(|p| [p[0] + by[0], p[1] + by[1]])
+            .collect()
+    }
+
+    #[test]
+    fn clearance_shift_is_exact_for_boxes() {
+        let fixed = oriented_rectangle([0.0, 0.0], 0.0, 0.1, 0.01);
+        let moving = oriented_rectangle([0.08, 0.0], 0.0, 0.02, 0.02);
+        // Along +x: from x_lo 0.06 to past 0.1 + margin 0.01.
+        let s = clearance_shift_m(&moving, &fixed, [1.0, 0.0], 0.01).unwrap();
+        assert!((s - 0.05).abs() < 1e-12, "{s}");
+        // Along +y (sideways) it needs only to clear the blade's width.
+        let s = clearance_shift_m(&moving, &fixed, [0.0, 1.0], 0.01).unwrap();
+        assert!((s - 0.04).abs() < 1e-12, "{s}");
+        // Already clear.
+        let far = oriented_rectangle([0.3, 0.0], 0.0, 0.02, 0.02);
+        assert_eq!(clearance_shift_m(&far, &fixed, [1.0, 0.0], 0.01), Some(0.0));
+    }
+
+    #[test]
+    fn a_neighbour_push_clears_the_footprint() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default();
+        let target = square(0.0, 0.0, 0.03);
+        let neighbour = square(0.0, 0.07, 0.02);
+        let d = scene(&[target, neighbour]);
+        let fp = BladeFootprint::new([0.0, 0.0], std::f64::consts::FRAC_PI_2, 0.18, 0.002, 0.01);
+        let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
+        assert!(p.clears);
+        assert_eq!(p.deviation_rad, 0.0);
+        assert!((p.direction_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        // The blade goes down in the 2 cm gap (half of it: 1 cm from each).
+        assert!((p.standoff_m - 0.01).abs() < 1e-6, "{}", p.standoff_m);
+        assert!(
+            (p.start_board_m[1] - 0.04).abs() < 1e-6,
+            "{:?}",
+            p.start_board_m
+        );
+        // The neighbour at its predicted place is off the footprint by the clearance.
+        let dir = unit(p.direction_rad);
+        let after = moved(
+            &neighbour,
+            [dir[0] * p.object_shift_m, dir[1] * p.object_shift_m],
+        );
+        assert!(!polygons_intersect(&after, &fp.polygon()));
+        let (lo, _) = project(&after, [0.0, 1.0]);
+        assert!((lo - (0.1 + c.push_clearance_m)).abs() < 1e-6, "{lo}");
+        // Travel = standoff + half the blade + shift.
+        let travel = super::super::geometry::distance(p.start_board_m, p.end_board_m);
+        assert!((travel - (p.standoff_m + 0.001 + p.object_shift_m)).abs() < 1e-9);
+        let r = p.request(3, 15.0);
+        assert_eq!(r.target_board_m, p.start_board_m);
+        assert_eq!(r.push_to_board_m, p.end_board_m);
+    }
+
+    #[test]
+    fn a_push_towards_a_wall_turns_away_from_it() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default(); // |x| <= 0.175, |y| <= 0.25 inside
+        // Blade along y; a big neighbour on the line would be pushed 7 cm
+        // straight into the +y wall.
+        let target = square(0.0, 0.05, 0.03);
+        let neighbour = square(0.0, 0.13, 0.04);
+        let d = scene(&[target, neighbour]);
+        let fp = BladeFootprint::new([0.0, 0.05], std::f64::consts::FRAC_PI_2, 0.18, 0.002, 0.01);
+        let direct = unit(std::f64::consts::FRAC_PI_2);
+        let hull = convex_hull(&object_polygon(&neighbour));
+        let s = clearance_shift_m(&hull, &fp.corners_board_m, direct, c.push_clearance_m).unwrap();
+        let lim = [0.175 - c.wall_clearance_m, 0.25 - c.wall_clearance_m];
+        assert!(0.17 + s > lim[1], "the direct push would reach the wall");
+
+        let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
+        assert!(p.clears, "{p:?}");
+        assert!(
+            (p.deviation_rad.abs() - 45f64.to_radians()).abs() < 1e-9,
+            "turned 45 degrees (15 and 30 are not enough): {}",
+            p.deviation_rad.to_degrees()
+        );
+        let dir = unit(p.direction_rad);
+        let after = moved(
+            &neighbour,
+            [dir[0] * p.object_shift_m, dir[1] * p.object_shift_m],
+        );
+        assert!(after.iter().all(|q| inside(*q, lim)), "{after:?}");
+        assert!(!polygons_intersect(&after, &fp.polygon()));
+        for edge in p.blade_edges_board_m(c.blade_length_m) {
+            assert!(edge.iter().all(|q| inside(*q, lim)), "{edge:?}");
+        }
+        // Still away from the target.
+        assert!(dot(dir, direct) > 0.0);
+    }
+
+    #[test]
+    fn with_no_direction_inside_the_push_is_shortened_and_flagged() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default();
+        // A neighbour near the +x wall beyond the blade's end: every push
+        // that clears it either reaches the wall or lays the blade over it.
+        let target = square(0.03, 0.0, 0.03);
+        let neighbour = square(0.12, 0.0, 0.02);
+        let d = scene(&[target, neighbour]);
+        let fp = BladeFootprint::new([0.03, 0.0], 0.0, 0.18, 0.002, 0.01);
+        let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
+        assert!(!p.clears);
+        assert_eq!(p.deviation_rad, 0.0);
+        let lim = [0.175 - c.wall_clearance_m, 0.25 - c.wall_clearance_m];
+        let after = moved(&neighbour, [p.object_shift_m, 0.0]);
+        assert!(after.iter().all(|q| inside(*q, lim)), "{after:?}");
+        assert!((after.iter().map(|q| q[0]).fold(0.0, f64::max) - lim[0]).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_target_at_a_wall_is_pushed_off_it() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default();
+        let target = square(0.09, 0.0, 0.03);
+        let d = scene(&[target]);
+        let fp = BladeFootprint::new([0.09, 0.0], 0.0, 0.18, 0.002, 0.01);
+        let WallCheck::Shift { shift_board_m } = wall_check(&fp, &board, c.wall_clearance_m) else {
+            panic!("expected a shift");
+        };
+        let p = plan_wall_push(&d, 0, &fp, shift_board_m, &board, &c).unwrap();
+        assert_eq!(p.reason, PushReason::Wall);
+        assert!((p.direction_rad.abs() - std::f64::consts::PI).abs() < 1e-9);
+        assert!(p.object_shift_m >= -shift_board_m[0]);
+        // After the push the footprint at the predicted centroid is clear.
+        let fp2 = BladeFootprint::new(p.predicted_centroid_board_m(), 0.0, 0.18, 0.002, 0.01);
+        assert_eq!(
+            wall_check(&fp2, &board, c.wall_clearance_m),
+            WallCheck::Clear
+        );
+        // The blade starts between the target and the +x wall.
+        assert!(p.start_board_m[0] > 0.12 && p.start_board_m[0] < 0.175);
+    }
+}

@@ -6,6 +6,7 @@ pub mod board_geometry;
 pub mod board_world;
 pub mod camera;
 pub mod dataset;
+pub mod observation_render;
 pub mod plant;
 pub mod plant_sim;
 pub mod produce;

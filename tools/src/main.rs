@@ -31,6 +31,9 @@ enum Command {
     /// Check this machine for real-time operation: kernel, limits, CPUs,
     /// shared memory, ONNX Runtime, models, configuration files.
     Doctor(cmd::doctor::DoctorArgs),
+    /// Find the produce in an image: detect, segment, label-and-merge, cut
+    /// angles; JSON and an overlay picture.
+    Detect(cmd::detect::DetectArgs),
     /// Show how a one-line goal is understood, as JSON.
     Parse(cmd::parse::ParseArgs),
     /// The sending process of `bench ipc` (started by it, not by hand).
@@ -46,6 +49,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(&a),
         Command::Doctor(a) => cmd::doctor::run(&a),
         Command::Parse(a) => cmd::parse::run(&a),
+        Command::Detect(a) => cmd::detect::run(&a),
         Command::BenchIpcPeer(a) => cmd::bench_ipc::peer(&a),
     };
     match result {

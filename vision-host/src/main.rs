@@ -1,15 +1,22 @@
 //! `vision-host`: the vision process.
 //!
-//! For now it runs the detector on image files (`vision-host detect`); the
-//! iceoryx2 frame subscriber and detections publisher arrive with the rest
-//! of the vision issue.
+//! `vision-host run --config FILE --instance NAME` subscribes to camera
+//! frames (iceoryx2, or image files), runs detect -> segment ->
+//! label-and-merge on each newest frame and publishes the scene's
+//! detections over iceoryx2 with the sequence of the frame they answer.
+//! SIGINT / SIGTERM end it cleanly (its iceoryx2 ports are released).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use robochop_vision::{Detector, DetectorConfig, RuntimeConfig};
+use robochop_vision::camera_source::{FrameSource, IceoryxFrames, ImageFiles};
+use robochop_vision::config::{SourceKind, VisionHostConfig, resolve_path};
+use robochop_vision::host::{self, HostOptions, IceoryxDetections};
+use robochop_vision::{SegmentMode, VisionPipeline};
 
 /// Command-line interface.
 #[derive(Debug, Parser)]
@@ -21,29 +28,26 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Detect produce in PNG images and print the boxes.
-    Detect {
-        /// The YOLOv8 ONNX model (Ultralytics export).
-        #[arg(long, default_value = "models/detector/yolov8n-food.onnx")]
-        model: PathBuf,
-        /// ONNX Runtime library (default: ORT_DYLIB_PATH, then .venv's onnxruntime).
+    /// Run the vision process: frames in, detections out over iceoryx2.
+    Run {
+        /// TOML configuration (default: the built-in defaults).
         #[arg(long)]
-        ort_library: Option<PathBuf>,
-        /// Intra-op threads (0: ONNX Runtime's choice).
+        config: Option<PathBuf>,
+        /// iceoryx2 service instance (robochop/<instance>/...).
+        #[arg(long, default_value = "default")]
+        instance: String,
+        /// Override the configured segmentation mode.
+        #[arg(long)]
+        mode: Option<SegmentMode>,
+        /// Stop after this many frames (0 = run until stopped).
         #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Confidence threshold.
-        #[arg(long, default_value_t = 0.25)]
-        conf: f32,
-        /// NMS IoU threshold.
-        #[arg(long, default_value_t = 0.45)]
-        iou: f32,
-        /// Print one JSON document per image instead of text.
+        max_frames: u64,
+        /// Log a line per frame.
         #[arg(long)]
-        json: bool,
-        /// Images.
-        #[arg(required = true)]
-        images: Vec<PathBuf>,
+        verbose: bool,
+        /// Print the effective configuration as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
     },
 }
 
@@ -59,87 +63,85 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Detect {
-            model,
-            ort_library,
-            threads,
-            conf,
-            iou,
-            json,
-            images,
+        Command::Run {
+            config,
+            instance,
+            mode,
+            max_frames,
+            verbose,
+            print_config,
         } => {
-            let config = DetectorConfig {
-                runtime: RuntimeConfig {
-                    library_path: ort_library,
-                    intra_threads: threads,
-                },
-                conf_threshold: conf,
-                iou_threshold: iou,
-                ..DetectorConfig::default()
+            let mut config = match &config {
+                Some(p) => VisionHostConfig::load(p)?,
+                None => VisionHostConfig::default(),
             };
-            let mut detector = Detector::load(&model, &config)?;
-            eprintln!(
-                "vision-host: {} ({}x{} input, classes {:?}) on {}",
-                model.display(),
-                detector.input_size()[0],
-                detector.input_size()[1],
-                detector.class_names().iter().collect::<Vec<_>>(),
-                detector.library_path().display()
-            );
-            for path in images {
-                let img = image::open(&path)
-                    .with_context(|| format!("reading {}", path.display()))?
-                    .to_rgb8();
-                let dets = detector.detect(&img)?;
-                let t = detector.last_timings();
-                if json {
-                    let objects: Vec<String> = dets
-                        .iter()
-                        .map(|d| {
-                            format!(
-                                "{{\"class_id\":{},\"class\":{:?},\"confidence\":{:.4},\"bbox\":[{:.1},{:.1},{:.1},{:.1}]}}",
-                                d.class_id,
-                                d.class_name,
-                                d.confidence,
-                                d.bbox_px[0],
-                                d.bbox_px[1],
-                                d.bbox_px[2],
-                                d.bbox_px[3]
-                            )
-                        })
-                        .collect();
-                    println!(
-                        "{{\"image\":{:?},\"objects\":[{}],\"latency_ms\":{{\"preprocess\":{:.2},\"inference\":{:.2},\"postprocess\":{:.2},\"total\":{:.2}}}}}",
-                        path.display().to_string(),
-                        objects.join(","),
-                        t.preprocess.as_secs_f64() * 1e3,
-                        t.inference.as_secs_f64() * 1e3,
-                        t.postprocess.as_secs_f64() * 1e3,
-                        t.total.as_secs_f64() * 1e3
-                    );
-                } else {
-                    println!(
-                        "{}: {} objects in {:.1} ms (pre {:.1}, infer {:.1}, post {:.1})",
-                        path.display(),
-                        dets.len(),
-                        t.total.as_secs_f64() * 1e3,
-                        t.preprocess.as_secs_f64() * 1e3,
-                        t.inference.as_secs_f64() * 1e3,
-                        t.postprocess.as_secs_f64() * 1e3
-                    );
-                    for d in &dets {
-                        println!(
-                            "  {:<10} {:.3} [{:.1}, {:.1}, {:.1}, {:.1}]",
-                            d.class_name,
-                            d.confidence,
-                            d.bbox_px[0],
-                            d.bbox_px[1],
-                            d.bbox_px[2],
-                            d.bbox_px[3]
-                        );
-                    }
-                }
+            if let Some(m) = mode {
+                config.pipeline.mode = m;
             }
+            if print_config {
+                print!(
+                    "{}",
+                    toml::to_string(&config).context("writing the configuration")?
+                );
+                return Ok(());
+            }
+            let stop = Arc::new(AtomicBool::new(false));
+            for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(signal, Arc::clone(&stop))
+                    .context("installing the signal handler")?;
+            }
+            // Models first: a missing or corrupt file stops start-up naming it.
+            let mut pipeline = VisionPipeline::from_config(&config)?;
+            let mut source: Box<dyn FrameSource> = match config.camera.source {
+                SourceKind::Iceoryx => {
+                    Box::new(IceoryxFrames::open(&instance, "vision-host-frames")?)
+                }
+                SourceKind::Files => {
+                    let path = config
+                        .camera
+                        .path
+                        .as_deref()
+                        .context("camera.path is required for image files")?;
+                    let pose = config.camera.o_t_ee_at_capture.context(
+                        "image files carry no capture pose: set camera.o_t_ee_at_capture \
+                         (column-major 4x4, base frame) to publish board-frame detections",
+                    )?;
+                    Box::new(ImageFiles::open(
+                        &resolve_path(path),
+                        pose,
+                        config.camera.repeat,
+                    )?)
+                }
+            };
+            let mut sink = IceoryxDetections::open(&instance, "vision-host")?;
+            let (enc, dec) = pipeline.segmenter().paths();
+            eprintln!(
+                "vision-host: {} mode, detector {}, segmenter {} + {} ({} layout); reading {}",
+                pipeline.config().mode.name(),
+                pipeline.detector().path().display(),
+                enc.display(),
+                dec.display(),
+                pipeline.segmenter().layout().name(),
+                source.describe()
+            );
+            let projector = config.calibration.projector();
+            let options = HostOptions {
+                max_frames,
+                verbose,
+                ..HostOptions::default()
+            };
+            let stats = host::run(
+                &mut pipeline,
+                source.as_mut(),
+                &mut sink,
+                &projector,
+                &stop,
+                &options,
+            )?;
+            eprintln!(
+                "vision-host: stopped after {} frames ({} published, {} rejected, {} objects left out)",
+                stats.frames, stats.published, stats.rejected, stats.objects_left_out
+            );
             Ok(())
         }
     }

@@ -90,6 +90,59 @@ impl BinaryMask {
         }
     }
 
+    /// Sets every pixel that is inside `other` (same size; extra rows or
+    /// columns of a larger `other` are ignored).
+    pub fn or_assign(&mut self, other: &BinaryMask) {
+        let w = self.width.min(other.width) as usize;
+        for v in 0..self.height.min(other.height) as usize {
+            let dst = &mut self.data[v * self.width as usize..][..w];
+            let src = &other.data[v * other.width as usize..][..w];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d |= *s;
+            }
+        }
+    }
+
+    /// The `width` x `height` window whose top-left pixel is `(x0, y0)`;
+    /// pixels outside this mask read as outside.
+    pub fn crop(&self, x0: u32, y0: u32, width: u32, height: u32) -> BinaryMask {
+        BinaryMask::from_fn(width, height, |u, v| {
+            self.get(i64::from(x0 + u), i64::from(y0 + v))
+        })
+    }
+
+    /// A `width` x `height` mask holding `window` with its top-left pixel at
+    /// `(x0, y0)` (the inverse of [`crop`](Self::crop)).
+    pub fn place(window: &BinaryMask, x0: u32, y0: u32, width: u32, height: u32) -> BinaryMask {
+        let mut out = BinaryMask::new(width, height);
+        for v in 0..window.height {
+            for u in 0..window.width {
+                if window.data[(v * window.width + u) as usize] {
+                    let (x, y) = (x0 + u, y0 + v);
+                    if x < width && y < height {
+                        out.data[(y * width + x) as usize] = true;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Intersection over union with a mask of the same size (1 when both
+    /// are empty).
+    pub fn iou(&self, other: &BinaryMask) -> f64 {
+        let (mut inter, mut union) = (0u64, 0u64);
+        for (a, b) in self.data.iter().zip(&other.data) {
+            inter += u64::from(*a && *b);
+            union += u64::from(*a || *b);
+        }
+        if union == 0 {
+            1.0
+        } else {
+            inter as f64 / union as f64
+        }
+    }
+
     /// Pixels inside.
     pub fn area(&self) -> u64 {
         self.data.iter().filter(|&&b| b).count() as u64

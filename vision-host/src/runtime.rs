@@ -73,6 +73,42 @@ pub fn environment(config: &RuntimeConfig) -> Result<(Environment, PathBuf), Vis
     Ok((env, path))
 }
 
+/// Opens an ONNX model with full graph optimisation and the configured
+/// intra-op threads. Fails with an error naming the file when it is missing
+/// or not a loadable model. Returns the session and the library in use.
+pub fn load_session(
+    path: &Path,
+    config: &RuntimeConfig,
+) -> Result<(ort::session::Session, PathBuf), VisionError> {
+    use ort::session::Session;
+    use ort::session::builder::GraphOptimizationLevel;
+
+    if !path.is_file() {
+        return Err(VisionError::ModelMissing {
+            path: path.to_path_buf(),
+        });
+    }
+    let (env, library) = environment(config)?;
+    let mut builder = Session::builder(&env)
+        .and_then(|b| {
+            b.with_optimization_level(GraphOptimizationLevel::Level3)
+                .map_err(ort::Error::from)
+        })
+        .map_err(|e| VisionError::Runtime(e.to_string()))?;
+    if config.intra_threads > 0 {
+        builder = builder
+            .with_intra_threads(config.intra_threads)
+            .map_err(|e| VisionError::Runtime(e.to_string()))?;
+    }
+    let session = builder
+        .commit_from_file(path)
+        .map_err(|e| VisionError::ModelInvalid {
+            path: path.to_path_buf(),
+            message: format!("not a loadable ONNX model: {e}"),
+        })?;
+    Ok((session, library))
+}
+
 /// The library file loaded so far, if any.
 pub fn loaded_library() -> Option<PathBuf> {
     let guard = LOADED.lock().unwrap_or_else(|p| p.into_inner());

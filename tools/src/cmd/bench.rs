@@ -11,7 +11,9 @@ use clap::{Args, Subcommand};
 use robochop_rt::loop_bench::{self, LoopBenchOptions, LoopBenchReport};
 use robochop_rt::rt::RealtimeConfig;
 
-use super::{bench_ipc, bench_plant};
+use robochop_vision::SegmentMode;
+
+use super::{bench_ipc, bench_plant, bench_vision};
 use crate::output::{BadInput, bench_dir, print_json, write_json};
 use crate::plots::{self, Panel};
 
@@ -62,6 +64,73 @@ enum BenchKind {
         #[arg(long)]
         json: bool,
     },
+    /// Vision latency per stage (detect, segment, merge) on rendered
+    /// 10-object scenes, in the fast and the paper mode.
+    Vision(VisionArgs),
+    /// Vision accuracy against the plant's ground truth: mask IoU per food,
+    /// whole and cut, and exact piece counts, per mode.
+    VisionAccuracy(VisionArgs),
+}
+
+/// Options of the two vision benches.
+#[derive(Debug, Args)]
+struct VisionArgs {
+    /// Rendered scenes per mode.
+    #[arg(long, default_value_t = 20)]
+    scenes: usize,
+    /// Scenes for the paper mode (slow: one encoder pass and a 32x32 point
+    /// grid of decoder passes per object).
+    #[arg(long, default_value_t = 3)]
+    paper_scenes: usize,
+    /// First scene seed (the training set used seed 1).
+    #[arg(long, default_value_t = 7001)]
+    seed: u64,
+    /// Objects per scene: `N` or `MIN-MAX`.
+    #[arg(long, default_value = "10")]
+    objects: String,
+    /// Modes: fast, paper or both.
+    #[arg(long, default_value = "both")]
+    modes: String,
+    /// vision-host TOML configuration (models, runtime threads).
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// Print the report as JSON on the last line of stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+impl VisionArgs {
+    fn options(&self) -> Result<bench_vision::VisionBenchOptions> {
+        let objects = match self.objects.split_once('-') {
+            Some((a, b)) => (a.trim().parse(), b.trim().parse()),
+            None => (self.objects.trim().parse(), self.objects.trim().parse()),
+        };
+        let objects = match objects {
+            (Ok(a), Ok(b)) if (1..=24).contains(&a) && a <= b && b <= 24 => (a, b),
+            _ => {
+                return Err(BadInput(format!(
+                    "--objects {}: expected N or MIN-MAX with 1 <= MIN <= MAX <= 24",
+                    self.objects
+                ))
+                .into());
+            }
+        };
+        let modes = match self.modes.as_str() {
+            "both" => vec![SegmentMode::Fast, SegmentMode::Paper],
+            m => vec![m.parse::<SegmentMode>().map_err(BadInput)?],
+        };
+        if self.scenes == 0 {
+            return Err(BadInput("--scenes must be at least 1".into()).into());
+        }
+        Ok(bench_vision::VisionBenchOptions {
+            scenes: self.scenes,
+            paper_scenes: self.paper_scenes,
+            seed: self.seed,
+            objects,
+            modes,
+            config: self.config.clone(),
+        })
+    }
 }
 
 /// `--seconds` must be a positive, finite number of at most an hour.
@@ -125,6 +194,8 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
                 *json,
             )
         }
+        BenchKind::Vision(v) => run_vision(v),
+        BenchKind::VisionAccuracy(v) => run_vision_accuracy(v),
         BenchKind::Plant { seconds, json } => {
             check_seconds(*seconds)?;
             let (report, panels) = bench_plant::run(*seconds)?;
@@ -155,6 +226,118 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             )
         }
     }
+}
+
+fn run_vision(args: &VisionArgs) -> Result<ExitCode> {
+    let options = args.options()?;
+    let report = bench_vision::latency(&options)?;
+    for (mode, m) in &report.modes {
+        eprintln!(
+            "{mode}: {} frames, {:.1} objects; total p50 {:.0} ms p90 {:.0} ms (detect {:.0}, segment {:.0}, merge {:.0}, geometry {:.0}); {:.1} encoder, {:.0} decoder, {:.1} classifier passes per frame",
+            m.frames,
+            m.objects_mean,
+            m.total_ms.p50,
+            m.total_ms.p90,
+            m.detect_ms.p50,
+            m.segment_ms.p50,
+            m.merge_ms.p50,
+            m.geometry_ms.p50,
+            m.encoder_runs_mean,
+            m.decoder_runs_mean,
+            m.classifications_mean
+        );
+    }
+    if let Some(x) = report.speedup_p50 {
+        eprintln!("paper / fast median: {x:.1}x");
+    }
+    let stages = ["detect", "segment", "merge", "geometry", "total"];
+    let series = report
+        .modes
+        .iter()
+        .map(|(mode, m)| {
+            (
+                mode.clone(),
+                [
+                    m.detect_ms,
+                    m.segment_ms,
+                    m.merge_ms,
+                    m.geometry_ms,
+                    m.total_ms,
+                ]
+                .iter()
+                .map(|s| s.p50.max(1e-3))
+                .collect(),
+            )
+        })
+        .collect();
+    let panels = [Panel::Bars {
+        title: "median per stage, 10-object scenes".to_string(),
+        y_label: "ms".to_string(),
+        categories: stages.iter().map(|s| s.to_string()).collect(),
+        series,
+    }];
+    finish(
+        "vision",
+        "robochop bench vision: frame to detections, per stage",
+        &report,
+        &panels,
+        args.json,
+    )
+}
+
+fn run_vision_accuracy(args: &VisionArgs) -> Result<ExitCode> {
+    let options = args.options()?;
+    let report = bench_vision::accuracy(&options)?;
+    for (mode, m) in &report.modes {
+        eprintln!(
+            "{mode}: {} scenes; mask IoU mean {:.3} over {} pieces ({} matched); counts exact in {:.1} % of scenes ({:.1} % of {} touching)",
+            m.scenes,
+            m.all.mean_iou,
+            m.all.pieces,
+            m.all.matched,
+            100.0 * m.count_exact_fraction,
+            100.0 * m.touching_count_exact_fraction,
+            m.touching_scenes
+        );
+        for (g, a) in &m.groups {
+            eprintln!(
+                "  {g:<16} {:>4} pieces, IoU {:.3} (matched {:.3})",
+                a.pieces, a.mean_iou, a.mean_iou_matched
+            );
+        }
+    }
+    let categories: Vec<String> = report
+        .modes
+        .values()
+        .next()
+        .map(|m| m.groups.keys().cloned().collect())
+        .unwrap_or_default();
+    let series = report
+        .modes
+        .iter()
+        .map(|(mode, m)| {
+            (
+                mode.clone(),
+                categories
+                    .iter()
+                    .map(|c| m.groups.get(c).map_or(1e-3, |g| g.mean_iou.max(1e-3)))
+                    .collect(),
+            )
+        })
+        .collect();
+    let panels = [Panel::Bars {
+        title: "mean mask IoU per food, whole and cut".to_string(),
+        y_label: "IoU".to_string(),
+        categories,
+        series,
+    }];
+    finish(
+        "vision_accuracy",
+        "robochop bench vision-accuracy: masks against ground truth",
+        &report,
+        &panels,
+        args.json,
+    )
 }
 
 fn yes_no(b: bool) -> &'static str {

@@ -3,7 +3,9 @@
 pub mod bench;
 pub mod bench_ipc;
 pub mod bench_plant;
+pub mod bench_vision;
 pub mod dataset;
+pub mod detect;
 pub mod doctor;
 pub mod parse;
 pub mod render;

@@ -19,7 +19,6 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use ort::session::Session;
-use ort::session::builder::GraphOptimizationLevel;
 use ort::value::TensorRef;
 
 use crate::error::VisionError;
@@ -144,28 +143,11 @@ impl Detector {
     pub fn load(path: impl AsRef<Path>, config: &DetectorConfig) -> Result<Detector, VisionError> {
         let path = path.as_ref().to_path_buf();
         config.validate()?;
-        if !path.is_file() {
-            return Err(VisionError::ModelMissing { path });
-        }
-        let (env, library) = runtime::environment(&config.runtime)?;
+        let (session, library) = runtime::load_session(&path, &config.runtime)?;
         let invalid = |message: String| VisionError::ModelInvalid {
             path: path.clone(),
             message,
         };
-        let mut builder = Session::builder(&env)
-            .and_then(|b| {
-                b.with_optimization_level(GraphOptimizationLevel::Level3)
-                    .map_err(ort::Error::from)
-            })
-            .map_err(|e| VisionError::Runtime(e.to_string()))?;
-        if config.runtime.intra_threads > 0 {
-            builder = builder
-                .with_intra_threads(config.runtime.intra_threads)
-                .map_err(|e| VisionError::Runtime(e.to_string()))?;
-        }
-        let session = builder
-            .commit_from_file(&path)
-            .map_err(|e| invalid(format!("not a loadable ONNX model: {e}")))?;
 
         let [input] = session.inputs() else {
             return Err(invalid(format!(

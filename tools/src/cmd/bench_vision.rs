@@ -1,0 +1,458 @@
+//! `robochop bench vision` (latency per stage, both modes) and
+//! `robochop bench vision-accuracy` (masks and piece counts against the
+//! plant's ground truth), on rendered scenes from seeds never used in
+//! training (the training set used seed 1; these default to 7001).
+//!
+//! Latency is "frame to published detections": the pipeline plus the
+//! conversion into the board-frame message (the iceoryx2 send itself is a
+//! few microseconds, see `bench ipc`).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use image::RgbImage;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robochop_hil::camera::{Renderer, Variation};
+use robochop_hil::observation_render::{ObservationFrame, render_observation};
+use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_shared::food::FoodClass;
+use robochop_vision::calibration::Calibration;
+use robochop_vision::config::VisionHostConfig;
+use robochop_vision::mask_geometry::BinaryMask;
+use robochop_vision::pipeline::SceneResult;
+use robochop_vision::scene_detections::to_detections;
+use robochop_vision::{SegmentMode, VisionPipeline};
+use serde::Serialize;
+
+/// Options shared by both benches.
+#[derive(Debug, Clone)]
+pub struct VisionBenchOptions {
+    /// Scenes per mode.
+    pub scenes: usize,
+    /// Scenes for the paper mode (it is slow), at most `scenes`.
+    pub paper_scenes: usize,
+    /// First scene seed.
+    pub seed: u64,
+    /// Objects per scene: inclusive range.
+    pub objects: (usize, usize),
+    /// Modes to run.
+    pub modes: Vec<SegmentMode>,
+    /// vision-host configuration (models, runtime threads).
+    pub config: Option<PathBuf>,
+}
+
+/// Percentiles of one stage, ms.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Stats {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// Stats of a sample of values.
+pub fn stats(values: &[f64]) -> Stats {
+    if values.is_empty() {
+        return Stats::default();
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    Stats {
+        p50: q(0.5),
+        p90: q(0.9),
+        mean: v.iter().sum::<f64>() / v.len() as f64,
+        max: v[v.len() - 1],
+    }
+}
+
+/// Latency of one mode.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModeLatency {
+    /// Frames measured.
+    pub frames: usize,
+    /// Mean objects detected per frame.
+    pub objects_mean: f64,
+    /// Detector, ms.
+    pub detect_ms: Stats,
+    /// Encoder + decoder, ms.
+    pub segment_ms: Stats,
+    /// Label-and-merge, ms.
+    pub merge_ms: Stats,
+    /// Mask geometry, ms.
+    pub geometry_ms: Stats,
+    /// Frame to published detections (pipeline + board-frame message), ms.
+    pub total_ms: Stats,
+    /// Mean encoder passes per frame.
+    pub encoder_runs_mean: f64,
+    /// Mean decoder passes per frame.
+    pub decoder_runs_mean: f64,
+    /// Mean detector passes on pasted masks per frame.
+    pub classifications_mean: f64,
+}
+
+/// The latency report.
+#[derive(Debug, Clone, Serialize)]
+pub struct VisionLatencyReport {
+    /// What was measured, in words.
+    pub what: String,
+    /// Scene seeds used: first, count.
+    pub seeds: [u64; 2],
+    /// Objects placed per scene (mean; placement may fit fewer than asked).
+    pub objects_placed_mean: f64,
+    /// ONNX Runtime intra-op threads (0 = its choice).
+    pub intra_threads: usize,
+    /// Per mode.
+    pub modes: BTreeMap<String, ModeLatency>,
+    /// Paper-mode median over fast-mode median.
+    pub speedup_p50: Option<f64>,
+    /// The goals, for the reader.
+    pub goals: String,
+}
+
+/// A rendered scene with truth.
+pub struct TruthScene {
+    /// The scene.
+    pub spec: SceneSpec,
+    /// The frame and its truth.
+    pub frame: ObservationFrame,
+    /// The colour image.
+    pub image: RgbImage,
+    /// Generated with no gap between pieces (so some touch).
+    pub touching: bool,
+}
+
+/// Renders scene `seed` (random like the paper's: random foods, sizes and
+/// fractions; a third of the scenes with no gap between pieces, so pieces
+/// touch).
+pub fn truth_scene(
+    seed: u64,
+    objects: (usize, usize),
+    renderer: &mut Renderer,
+) -> Result<TruthScene> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0f_5ce0e);
+    let touching = rng.random_bool(1.0 / 3.0);
+    let config = RandomSceneConfig {
+        object_count: objects,
+        min_gap_m: if touching {
+            0.0
+        } else {
+            RandomSceneConfig::default().min_gap_m
+        },
+        ..RandomSceneConfig::default()
+    };
+    let spec = SceneSpec::random(seed, &config);
+    let frame = render_observation(&spec, &Variation::random(rng.random()), seed, renderer)?;
+    let image = RgbImage::from_raw(
+        frame.output.width,
+        frame.output.height,
+        frame.output.rgb.clone(),
+    )
+    .ok_or_else(|| anyhow::anyhow!("rendered frame has the wrong size"))?;
+    Ok(TruthScene {
+        spec,
+        frame,
+        image,
+        touching,
+    })
+}
+
+fn load_pipeline(options: &VisionBenchOptions) -> Result<(VisionPipeline, VisionHostConfig)> {
+    let config = match &options.config {
+        Some(p) => VisionHostConfig::load(p)?,
+        None => VisionHostConfig::default(),
+    };
+    Ok((VisionPipeline::from_config(&config)?, config))
+}
+
+fn progress(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg:>14} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Runs the latency bench.
+pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
+    let (mut pipeline, config) = load_pipeline(options)?;
+    let projector = Calibration::default().projector();
+    let mut renderer = Renderer::new();
+    let scenes: Vec<TruthScene> = (0..options.scenes)
+        .map(|i| truth_scene(options.seed + i as u64, options.objects, &mut renderer))
+        .collect::<Result<_>>()?;
+    let placed = scenes.iter().map(|s| s.spec.objects.len()).sum::<usize>() as f64
+        / scenes.len().max(1) as f64;
+    let mut modes = BTreeMap::new();
+    for &mode in &options.modes {
+        pipeline.set_mode(mode);
+        let n = if mode == SegmentMode::Paper {
+            options.paper_scenes.min(scenes.len())
+        } else {
+            scenes.len()
+        };
+        // One warm-up frame: ONNX Runtime allocates its arenas on the first run.
+        if let Some(s) = scenes.first() {
+            pipeline.process(&s.image)?;
+        }
+        let bar = progress(n, mode.name());
+        let (mut det, mut seg, mut mer, mut geo, mut tot) =
+            (vec![], vec![], vec![], vec![], vec![]);
+        let (mut objs, mut enc, mut dec, mut cls) = (0usize, 0usize, 0usize, 0usize);
+        for s in scenes.iter().take(n) {
+            let t0 = Instant::now();
+            let r = pipeline.process(&s.image)?;
+            let _ = to_detections(&r, &s.frame.header, &projector, t0.elapsed().as_secs_f64())?;
+            tot.push(ms(t0.elapsed()));
+            det.push(ms(r.timings.detect));
+            seg.push(ms(r.timings.segment));
+            mer.push(ms(r.timings.merge));
+            geo.push(ms(r.timings.geometry));
+            objs += r.objects.len();
+            enc += r.counts.encoder_runs;
+            dec += r.counts.decoder_runs;
+            cls += r.counts.classifications;
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let nf = n.max(1) as f64;
+        modes.insert(
+            mode.name().to_string(),
+            ModeLatency {
+                frames: n,
+                objects_mean: objs as f64 / nf,
+                detect_ms: stats(&det),
+                segment_ms: stats(&seg),
+                merge_ms: stats(&mer),
+                geometry_ms: stats(&geo),
+                total_ms: stats(&tot),
+                encoder_runs_mean: enc as f64 / nf,
+                decoder_runs_mean: dec as f64 / nf,
+                classifications_mean: cls as f64 / nf,
+            },
+        );
+    }
+    let speedup_p50 = match (modes.get("paper"), modes.get("fast")) {
+        (Some(p), Some(f)) if f.total_ms.p50 > 0.0 => Some(p.total_ms.p50 / f.total_ms.p50),
+        _ => None,
+    };
+    Ok(VisionLatencyReport {
+        what: "frame to board-frame detections message, per stage, rendered 640x480 scenes"
+            .to_string(),
+        seeds: [options.seed, options.scenes as u64],
+        objects_placed_mean: placed,
+        intra_threads: config.runtime.intra_threads,
+        modes,
+        speedup_p50,
+        goals: "fast: median total under 300 ms on the 2-core machine; paper/fast at least 5x"
+            .to_string(),
+    })
+}
+
+/// Accuracy of one group (a food, whole or cut).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct GroupAccuracy {
+    /// Ground-truth pieces (visible at least `min_visible_px`).
+    pub pieces: usize,
+    /// Of them matched to a detection of the same food with mask IoU >= 0.5.
+    pub matched: usize,
+    /// Mean mask IoU over every piece (unmatched count 0).
+    pub mean_iou: f64,
+    /// Mean mask IoU over the matched pieces.
+    pub mean_iou_matched: f64,
+}
+
+/// Accuracy of one mode.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModeAccuracy {
+    /// Scenes evaluated.
+    pub scenes: usize,
+    /// Over every piece.
+    pub all: GroupAccuracy,
+    /// Per food and whole/cut (`apple/whole`, `apple/cut`, ...).
+    pub groups: BTreeMap<String, GroupAccuracy>,
+    /// Scenes whose piece count was exactly right for every food.
+    pub count_exact_scenes: usize,
+    /// That as a fraction.
+    pub count_exact_fraction: f64,
+    /// Scenes generated with no gap between pieces.
+    pub touching_scenes: usize,
+    /// Exact-count fraction among the touching scenes.
+    pub touching_count_exact_fraction: f64,
+}
+
+/// The accuracy report.
+#[derive(Debug, Clone, Serialize)]
+pub struct VisionAccuracyReport {
+    /// What was measured.
+    pub what: String,
+    /// First seed and count.
+    pub seeds: [u64; 2],
+    /// Pieces with fewer visible pixels are not counted (mostly hidden).
+    pub min_visible_px: u32,
+    /// Per mode.
+    pub modes: BTreeMap<String, ModeAccuracy>,
+    /// The goals.
+    pub goals: String,
+}
+
+#[derive(Default)]
+struct GroupSums {
+    pieces: usize,
+    matched: usize,
+    iou_sum: f64,
+    iou_matched_sum: f64,
+}
+
+impl GroupSums {
+    fn add(&mut self, iou: Option<f64>) {
+        self.pieces += 1;
+        if let Some(i) = iou {
+            self.matched += 1;
+            self.iou_sum += i;
+            self.iou_matched_sum += i;
+        }
+    }
+    fn finish(&self) -> GroupAccuracy {
+        GroupAccuracy {
+            pieces: self.pieces,
+            matched: self.matched,
+            mean_iou: self.iou_sum / self.pieces.max(1) as f64,
+            mean_iou_matched: self.iou_matched_sum / self.matched.max(1) as f64,
+        }
+    }
+}
+
+/// Per truth piece: its IoU with the detection matched to it (greedy by
+/// IoU, same food, IoU >= 0.5), or `None`.
+fn match_pieces(
+    scene: &TruthScene,
+    result: &SceneResult,
+    min_visible_px: u32,
+) -> Vec<(usize, Option<f64>)> {
+    let out = &scene.frame.output;
+    let (w, h) = (out.width, out.height);
+    let truths: Vec<(usize, BinaryMask)> = (0..scene.frame.foods.len())
+        .filter_map(|k| {
+            let m = BinaryMask::from_instance(w, h, &out.instance, k as u16 + 1)?;
+            (m.area() >= u64::from(min_visible_px)).then_some((k, m))
+        })
+        .collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (ti, (k, tm)) in truths.iter().enumerate() {
+        for (pi, p) in result.objects.iter().enumerate() {
+            if p.food == Some(scene.frame.foods[*k]) {
+                let iou = tm.iou(&p.mask);
+                if iou >= 0.5 {
+                    pairs.push((iou, ti, pi));
+                }
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut truth_iou: Vec<Option<f64>> = vec![None; truths.len()];
+    let mut used = vec![false; result.objects.len()];
+    for (iou, ti, pi) in pairs {
+        if truth_iou[ti].is_none() && !used[pi] {
+            truth_iou[ti] = Some(iou);
+            used[pi] = true;
+        }
+    }
+    truths.iter().map(|(k, _)| *k).zip(truth_iou).collect()
+}
+
+/// Runs the accuracy bench.
+pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
+    let (mut pipeline, _) = load_pipeline(options)?;
+    let mut renderer = Renderer::new();
+    let min_visible_px = 150;
+    let mut modes = BTreeMap::new();
+    for &mode in &options.modes {
+        pipeline.set_mode(mode);
+        let n = if mode == SegmentMode::Paper {
+            options.paper_scenes.min(options.scenes)
+        } else {
+            options.scenes
+        };
+        let bar = progress(n, mode.name());
+        let mut all = GroupSums::default();
+        let mut groups: BTreeMap<String, GroupSums> = BTreeMap::new();
+        let (mut exact, mut touching, mut touching_exact) = (0usize, 0usize, 0usize);
+        for i in 0..n {
+            let scene = truth_scene(options.seed + i as u64, options.objects, &mut renderer)?;
+            let result = pipeline.process(&scene.image)?;
+            let matches = match_pieces(&scene, &result, min_visible_px);
+            let mut truth_counts: BTreeMap<FoodClass, usize> = BTreeMap::new();
+            for (k, iou) in &matches {
+                let food = scene.frame.foods[*k];
+                *truth_counts.entry(food).or_default() += 1;
+                let kind = if scene.frame.fractions[*k] >= 0.999 {
+                    "whole"
+                } else {
+                    "cut"
+                };
+                all.add(*iou);
+                groups
+                    .entry(format!("{}/{kind}", food.name()))
+                    .or_default()
+                    .add(*iou);
+            }
+            let mut seen: BTreeMap<FoodClass, usize> = BTreeMap::new();
+            for o in &result.objects {
+                if let Some(f) = o.food {
+                    *seen.entry(f).or_default() += 1;
+                }
+            }
+            let ok = FoodClass::ALL.iter().all(|f| {
+                truth_counts.get(f).copied().unwrap_or(0) == seen.get(f).copied().unwrap_or(0)
+            });
+            exact += usize::from(ok);
+            if scene.touching {
+                touching += 1;
+                touching_exact += usize::from(ok);
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        modes.insert(
+            mode.name().to_string(),
+            ModeAccuracy {
+                scenes: n,
+                all: all.finish(),
+                groups: groups
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.finish()))
+                    .collect(),
+                count_exact_scenes: exact,
+                count_exact_fraction: exact as f64 / n.max(1) as f64,
+                touching_scenes: touching,
+                touching_count_exact_fraction: touching_exact as f64 / touching.max(1) as f64,
+            },
+        );
+    }
+    Ok(VisionAccuracyReport {
+        what: "masks after label-and-merge against the plant's instance masks; piece counts per food"
+            .to_string(),
+        seeds: [options.seed, options.scenes as u64],
+        min_visible_px,
+        modes,
+        goals: "mean mask IoU >= 0.85; piece count per food exact in >= 95 % of scenes (up to 10 objects, touching pieces included)"
+            .to_string(),
+    })
+}

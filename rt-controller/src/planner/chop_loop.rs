@@ -425,7 +425,8 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
 
     /// True when `skills` skills and the observation after them fit in the budget.
     fn room_for(&self, skills: u32) -> bool {
-        self.actions.total() + skills + 1 <= self.cfg.max_actions
+        // The `+ 1` observation: `total + skills + 1 <= max`.
+        self.actions.total() + skills < self.cfg.max_actions
     }
 
     fn note(&mut self, food: FoodClass, note: Note) -> Result<(), LoopError> {
@@ -459,11 +460,12 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             });
             match result {
                 Ok(d) => {
-                    self.sink.record(&RunEvent::Observation(ObservationRecord {
-                        step,
-                        counts: counts(&d),
-                        detections: d,
-                    }))?;
+                    self.sink
+                        .record(&RunEvent::Observation(Box::new(ObservationRecord {
+                            step,
+                            counts: counts(&d),
+                            detections: d,
+                        })))?;
                     self.latest = d;
                     self.last_sequence = Some(d.frame_sequence);
                     return Ok(d);

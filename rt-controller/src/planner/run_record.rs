@@ -236,8 +236,8 @@ pub enum RunEvent {
         /// Inner half extents of the board, m (x, y), for drawing the walls.
         board_half_extents_m: [f64; 2],
     },
-    /// A fresh observation.
-    Observation(ObservationRecord),
+    /// A fresh observation (boxed: it carries a whole [`Detections`]).
+    Observation(Box<ObservationRecord>),
     /// An observation failed (timeout, stale or invalid detections).
     ObserveFailed {
         /// Actions run before it.

@@ -1,0 +1,804 @@
+//! The chop loop against a scripted fake board: pieces are polygons; a cut
+//! splits every piece the blade's real rectangle crosses (so a neighbour
+//! left in the way is cut too), a push moves what the blade face meets,
+//! a disturb separates stuck pieces near it. Failure modes are scripted
+//! counters: stuck pieces (merged in the fake's detections until a
+//! disturb), cuts that do not reach the board, a target that rolls away
+//! from the cut, a target that moves when something is pushed, a timed-out
+//! observation.
+//!
+//! The loop sees only the fake's Detections and SkillResults; the
+//! assertions use the fake's own piece list (its ground truth).
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use robochop_hil::board_geometry::BoardGeometry;
+use robochop_rt::executor::SkillResult;
+use robochop_rt::planner::chop_loop::{
+    ChopLoop, GoalOutcome, LoopError, LoopIo, LoopIoError, LoopReport, Unreachable,
+};
+use robochop_rt::planner::cut_plan::{CutRefusal, plan_cut};
+use robochop_rt::planner::geometry::{
+    add_scaled, clip_half_plane, convex_hull, dot, oriented_rectangle, point_in_polygon,
+    polygons_intersect, project, signed_area, sub, unit,
+};
+use robochop_rt::planner::goals::{CutStyle, Goal};
+use robochop_rt::planner::loop_config::LoopConfig;
+use robochop_rt::planner::run_record::{
+    Decision, JsonLinesSink, Note, RecordSink, RunEvent, read_record,
+};
+use robochop_shared::fixed_vec::FixedVec;
+use robochop_shared::food::FoodClass;
+use robochop_shared::messages::{
+    DetectedObject, Detections, SkillFailure, SkillKind, SkillRequest, SkillState, fold_axis_angle,
+};
+
+const BLADE_HALF_LENGTH_M: f64 = 0.09;
+const BLADE_HALF_THICKNESS_M: f64 = 0.001;
+
+#[derive(Debug, Clone)]
+struct Piece {
+    food: FoodClass,
+    /// Counter-clockwise, convex.
+    polygon: Vec<[f64; 2]>,
+    stuck_group: Option<u32>,
+}
+
+fn ellipse(food: FoodClass, c: [f64; 2], yaw: f64, a: f64, b: f64, n: usize) -> Piece {
+    let (u, v) = (unit(yaw), unit(yaw + FRAC_PI_2));
+    let polygon = (0..n)
+        .map(|i| {
+            let t = i as f64 * 2.0 * PI / n as f64;
+            add_scaled(add_scaled(c, u, a * t.cos()), v, b * t.sin())
+        })
+        .collect();
+    Piece {
+        food,
+        polygon,
+        stuck_group: None,
+    }
+}
+
+fn apple(c: [f64; 2]) -> Piece {
+    // Slightly long along x, so its longest diameter is along x.
+    ellipse(FoodClass::Apple, c, 0.0, 0.042, 0.038, 24)
+}
+
+fn cucumber(c: [f64; 2], yaw: f64) -> Piece {
+    ellipse(FoodClass::Cucumber, c, yaw, 0.1, 0.02, 24)
+}
+
+fn polygon_centroid(p: &[[f64; 2]]) -> [f64; 2] {
+    let a = signed_area(p);
+    let (mut cx, mut cy) = (0.0, 0.0);
+    for (i, q) in p.iter().enumerate() {
+        let r = p[(i + 1) % p.len()];
+        let k = q[0] * r[1] - r[0] * q[1];
+        cx += (q[0] + r[0]) * k;
+        cy += (q[1] + r[1]) * k;
+    }
+    [cx / (6.0 * a), cy / (6.0 * a)]
+}
+
+fn distance_to_outline(x: [f64; 2], p: &[[f64; 2]]) -> f64 {
+    (0..p.len())
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            let ab = sub(b, a);
+            let t = (dot(sub(x, a), ab) / dot(ab, ab).max(1e-18)).clamp(0.0, 1.0);
+            let q = add_scaled(a, ab, t);
+            (x[0] - q[0]).hypot(x[1] - q[1])
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn translate(p: &mut [[f64; 2]], by: [f64; 2]) {
+    for q in p {
+        q[0] += by[0];
+        q[1] += by[1];
+    }
+}
+
+/// Scripted failure modes (counters count down as they strike).
+#[derive(Debug, Default, Clone)]
+struct Script {
+    /// Cuts whose pieces stay stuck.
+    stuck_cuts: u32,
+    /// Cuts that do not reach the board (nothing is cut).
+    board_misses: u32,
+    /// Cuts the target rolls away from (5 cm across the blade).
+    rolls: u32,
+    /// Pushes after which the largest piece of this food moves by `drag_m`.
+    drag_after_push: Option<(FoodClass, [f64; 2], u32)>,
+    /// Observations that time out before a good one.
+    observe_timeouts: u32,
+}
+
+struct FakeBoard {
+    pieces: Vec<Piece>,
+    script: Script,
+    sequence: u64,
+    next_group: u32,
+    /// Every request run, in order.
+    requests: Vec<SkillRequest>,
+    observations: u32,
+}
+
+impl FakeBoard {
+    fn new(pieces: Vec<Piece>, script: Script) -> Self {
+        Self {
+            pieces,
+            script,
+            sequence: 100,
+            next_group: 1,
+            requests: Vec::new(),
+            observations: 0,
+        }
+    }
+
+    fn true_count(&self, food: FoodClass) -> usize {
+        self.pieces.iter().filter(|p| p.food == food).count()
+    }
+
+    fn detections(&self) -> Detections {
+        let mut d = Detections::new(self.sequence, self.sequence as f64 * 0.1);
+        let mut done = vec![false; self.pieces.len()];
+        for i in 0..self.pieces.len() {
+            if done[i] {
+                continue;
+            }
+            // Stuck pieces are one blob to the camera.
+            let members: Vec<usize> = match self.pieces[i].stuck_group {
+                Some(g) => (i..self.pieces.len())
+                    .filter(|&j| self.pieces[j].stuck_group == Some(g))
+                    .collect(),
+                None => vec![i],
+            };
+            for &j in &members {
+                done[j] = true;
+            }
+            let (mut area, mut cx, mut cy) = (0.0, 0.0, 0.0);
+            let mut points = Vec::new();
+            for &j in &members {
+                let p = &self.pieces[j].polygon;
+                let a = signed_area(p).abs();
+                let c = polygon_centroid(p);
+                area += a;
+                cx += a * c[0];
+                cy += a * c[1];
+                points.extend_from_slice(p);
+            }
+            let outline = if members.len() == 1 {
+                points.clone()
+            } else {
+                convex_hull(&points)
+            };
+            let mut ends = [outline[0], outline[0]];
+            let mut longest = 0.0;
+            for a in &outline {
+                for b in &outline {
+                    let l = (a[0] - b[0]).hypot(a[1] - b[1]);
+                    if l > longest {
+                        longest = l;
+                        ends = [*a, *b];
+                    }
+                }
+            }
+            let f = |p: [f64; 2]| [p[0] as f32, p[1] as f32];
+            let contour: Vec<[f32; 2]> = outline.iter().map(|p| f(*p)).collect();
+            let axis = (ends[1][1] - ends[0][1]).atan2(ends[1][0] - ends[0][0]);
+            let mut o = DetectedObject {
+                confidence: 0.9,
+                centroid_board_m: [(cx / area) as f32, (cy / area) as f32, 0.02],
+                mask_area_px: (area * 1e6) as u32,
+                area_board_m2: area as f32,
+                principal_axis_rad: fold_axis_angle(axis as f32),
+                longest_diameter_board_m: [f(ends[0]), f(ends[1])],
+                contour_board_m: FixedVec::from_slice(&contour).expect("contour fits"),
+                ..DetectedObject::default()
+            };
+            o.set_food_class(self.pieces[i].food);
+            d.push(o).expect("room for the objects");
+        }
+        d
+    }
+
+    fn result(kind: SkillKind, board_reached: bool) -> SkillResult {
+        let failed = kind == SkillKind::Cut && !board_reached;
+        SkillResult {
+            kind,
+            state: if failed {
+                SkillState::Failed
+            } else {
+                SkillState::Done
+            },
+            failure: if failed {
+                SkillFailure::ContactNotReached
+            } else {
+                SkillFailure::None
+            },
+            detail: if failed {
+                "the blade did not reach the board".into()
+            } else {
+                String::new()
+            },
+            board_reached,
+            max_force_n: 40.0,
+            min_tcp_z_m: 0.011,
+            segments_done: 3,
+        }
+    }
+
+    fn cut(&mut self, xy: [f64; 2], angle: f64) -> SkillResult {
+        if self.script.board_misses > 0 {
+            self.script.board_misses -= 1;
+            return Self::result(SkillKind::Cut, false);
+        }
+        let normal = unit(angle + FRAC_PI_2);
+        if self.script.rolls > 0 {
+            self.script.rolls -= 1;
+            if let Some(p) = self
+                .pieces
+                .iter_mut()
+                .find(|p| point_in_polygon(xy, &p.polygon))
+            {
+                translate(&mut p.polygon, [normal[0] * 0.05, normal[1] * 0.05]);
+            }
+            return Self::result(SkillKind::Cut, true);
+        }
+        let blade = oriented_rectangle(xy, angle, BLADE_HALF_LENGTH_M, BLADE_HALF_THICKNESS_M);
+        let mut out = Vec::new();
+        for piece in std::mem::take(&mut self.pieces) {
+            if !polygons_intersect(&piece.polygon, &blade) {
+                out.push(piece);
+                continue;
+            }
+            let mut a = clip_half_plane(&piece.polygon, xy, normal);
+            let mut b = clip_half_plane(&piece.polygon, xy, [-normal[0], -normal[1]]);
+            if signed_area(&a).abs() < 1e-7 || signed_area(&b).abs() < 1e-7 {
+                out.push(piece);
+                continue;
+            }
+            translate(&mut a, [normal[0] * 0.001, normal[1] * 0.001]);
+            translate(&mut b, [-normal[0] * 0.001, -normal[1] * 0.001]);
+            let group = if self.script.stuck_cuts > 0 && point_in_polygon(xy, &piece.polygon) {
+                self.script.stuck_cuts -= 1;
+                self.next_group += 1;
+                Some(self.next_group)
+            } else {
+                piece.stuck_group
+            };
+            for polygon in [a, b] {
+                out.push(Piece {
+                    food: piece.food,
+                    polygon,
+                    stuck_group: group,
+                });
+            }
+        }
+        self.pieces = out;
+        Self::result(SkillKind::Cut, true)
+    }
+
+    fn push(&mut self, start: [f64; 2], end: [f64; 2]) -> SkillResult {
+        let len = (end[0] - start[0]).hypot(end[1] - start[1]);
+        let d = [(end[0] - start[0]) / len, (end[1] - start[1]) / len];
+        let across = [-d[1], d[0]];
+        let (s0, s1) = (dot(start, d), dot(end, d));
+        let lateral = dot(start, across);
+        for i in 0..self.pieces.len() {
+            let (lo, _) = project(&self.pieces[i].polygon, d);
+            let (alo, ahi) = project(&self.pieces[i].polygon, across);
+            let in_span =
+                ahi >= lateral - BLADE_HALF_LENGTH_M && alo <= lateral + BLADE_HALF_LENGTH_M;
+            if in_span && lo >= s0 - 1e-9 && lo < s1 + BLADE_HALF_THICKNESS_M {
+                let shift = s1 + BLADE_HALF_THICKNESS_M - lo;
+                translate(&mut self.pieces[i].polygon, [d[0] * shift, d[1] * shift]);
+            }
+        }
+        if let Some((food, drag, left)) = &mut self.script.drag_after_push
+            && *left > 0
+        {
+            *left -= 1;
+            let food = *food;
+            let drag = *drag;
+            if let Some(p) = self
+                .pieces
+                .iter_mut()
+                .filter(|p| p.food == food)
+                .max_by(|a, b| {
+                    signed_area(&a.polygon)
+                        .abs()
+                        .total_cmp(&signed_area(&b.polygon).abs())
+                })
+            {
+                translate(&mut p.polygon, drag);
+            }
+        }
+        Self::result(SkillKind::Push, false)
+    }
+
+    fn disturb(&mut self, xy: [f64; 2]) -> SkillResult {
+        // The turning blade reaches pieces within 1 cm of its edge centre.
+        let near = |p: &Piece| {
+            point_in_polygon(xy, &p.polygon) || distance_to_outline(xy, &p.polygon) < 0.01
+        };
+        let groups: Vec<u32> = self
+            .pieces
+            .iter()
+            .filter(|p| near(p))
+            .filter_map(|p| p.stuck_group)
+            .collect();
+        for p in &mut self.pieces {
+            if p.stuck_group.is_some_and(|g| groups.contains(&g)) {
+                p.stuck_group = None;
+                // Slide 3 mm away from the cut point.
+                let c = polygon_centroid(&p.polygon);
+                let v = sub(c, xy);
+                let l = v[0].hypot(v[1]).max(1e-9);
+                translate(&mut p.polygon, [0.003 * v[0] / l, 0.003 * v[1] / l]);
+            }
+        }
+        Self::result(SkillKind::Disturb, false)
+    }
+}
+
+impl LoopIo for FakeBoard {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.observations += 1;
+        if self.script.observe_timeouts > 0 {
+            self.script.observe_timeouts -= 1;
+            return Err(LoopIoError::Timeout {
+                what: "detections".into(),
+            });
+        }
+        self.sequence += 1;
+        Ok(self.detections())
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        self.requests.push(*request);
+        Ok(match request.kind() {
+            Some(SkillKind::Cut) => self.cut(request.target_board_m, request.angle_rad),
+            Some(SkillKind::Push) => self.push(request.target_board_m, request.push_to_board_m),
+            Some(SkillKind::Disturb) => self.disturb(request.target_board_m),
+            Some(kind) => Self::result(kind, false),
+            None => {
+                return Err(LoopIoError::Backend {
+                    detail: "unknown skill".into(),
+                });
+            }
+        })
+    }
+}
+
+fn goal(food: FoodClass, pieces: u32, style: CutStyle) -> Goal {
+    Goal {
+        food,
+        pieces,
+        style,
+    }
+}
+
+fn run_with(
+    board: &mut FakeBoard,
+    goals: &[Goal],
+    config: LoopConfig,
+) -> (Result<LoopReport, LoopError>, Vec<RunEvent>) {
+    let chop = ChopLoop::new(config, BoardGeometry::default()).expect("valid config");
+    let mut events: Vec<RunEvent> = Vec::new();
+    let r = chop.run(goals, board, &mut events);
+    (r, events)
+}
+
+fn run(board: &mut FakeBoard, goals: &[Goal]) -> (LoopReport, Vec<RunEvent>) {
+    let (r, events) = run_with(board, goals, LoopConfig::default());
+    (r.expect("the run completes"), events)
+}
+
+fn requests_of(board: &FakeBoard, kind: SkillKind) -> Vec<SkillRequest> {
+    board
+        .requests
+        .iter()
+        .filter(|r| r.kind() == Some(kind))
+        .copied()
+        .collect()
+}
+
+fn notes(events: &[RunEvent]) -> Vec<&Note> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Note(n) => Some(&n.note),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn an_apple_into_four_even_pieces() {
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], Script::default());
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 4, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Apple), 4);
+    assert_eq!(report.goals[0].cuts_counted, 3);
+    let cuts = requests_of(&board, SkillKind::Cut);
+    assert_eq!(cuts.len(), 3);
+    assert_eq!(report.actions.cut, 3);
+    assert_eq!(report.actions.disturb, 0);
+    // The first cut goes through the centre, across the longest diameter (x).
+    assert!(cuts[0].target_board_m[0].abs() < 1e-6 && cuts[0].target_board_m[1].abs() < 1e-6);
+    assert!(
+        (cuts[0].angle_rad - FRAC_PI_2).abs() < 1e-3,
+        "{}",
+        cuts[0].angle_rad
+    );
+    // The second cuts a half across its flat face's line (along x), which
+    // the other half lies on: it is pushed out of the way first.
+    assert!(cuts[1].angle_rad.abs() < 1e-3 || (cuts[1].angle_rad - PI).abs() < 1e-3);
+    assert!(report.actions.push >= 1);
+    // Every cut was made with a clear path: no piece of the fake was
+    // crossed by a blade other than the one planned (4 pieces, not more).
+    assert_eq!(report.observed_counts[0].count, 4);
+    // One observation per action round, at least one per skill.
+    assert!(report.actions.observe >= report.actions.cut + report.actions.push / 2);
+    assert!(matches!(events.last(), Some(RunEvent::Finished { .. })));
+}
+
+#[test]
+fn a_neighbour_in_the_blade_path_is_pushed_before_the_cut() {
+    // The cucumber lies along x just beside the apple; the apple's even cut
+    // runs along y and would cut it.
+    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(board.true_count(FoodClass::Apple), 2);
+    assert_eq!(
+        board.true_count(FoodClass::Cucumber),
+        1,
+        "the cucumber was cut: the collision check or the push failed"
+    );
+    let first = events
+        .iter()
+        .find_map(|e| match e {
+            RunEvent::Decision(d) => Some(d),
+            _ => None,
+        })
+        .expect("a decision");
+    assert_eq!(first.decision, Decision::Push);
+    assert_eq!(first.colliding, vec![1]);
+    assert_eq!(first.pushes.len(), 1);
+    let p = &first.pushes[0];
+    assert!((p.direction_rad - FRAC_PI_2).abs() < 1e-3, "away along +y");
+    assert_eq!(first.footprint.corners_board_m.len(), 4);
+    // The push request is what was planned, and precedes the cut.
+    assert_eq!(board.requests[0].kind(), Some(SkillKind::Push));
+    assert_eq!(board.requests[0].target_board_m, p.start_board_m);
+    assert_eq!(board.requests[0].push_to_board_m, p.end_board_m);
+    assert_eq!(board.requests[1].kind(), Some(SkillKind::Cut));
+    // After the push, the last decision was a clean cut.
+    let last = events
+        .iter()
+        .rev()
+        .find_map(|e| match e {
+            RunEvent::Decision(d) => Some(d),
+            _ => None,
+        })
+        .expect("a decision");
+    assert_eq!(last.decision, Decision::Cut);
+    assert!(last.colliding.is_empty());
+}
+
+#[test]
+fn stuck_pieces_are_disturbed_apart() {
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.cut, 1, "a stuck cut is not cut again");
+    assert_eq!(report.actions.disturb, 1);
+    assert_eq!(board.true_count(FoodClass::Apple), 2);
+    let disturb = requests_of(&board, SkillKind::Disturb)[0];
+    let cut = requests_of(&board, SkillKind::Cut)[0];
+    assert_eq!(
+        disturb.target_board_m, cut.target_board_m,
+        "at the last cut"
+    );
+    assert_eq!(disturb.angle_rad, cut.angle_rad);
+    assert!(notes(&events).iter().any(|n| matches!(
+        n,
+        Note::Stuck {
+            observed: 1,
+            expected: 2
+        }
+    )));
+}
+
+#[test]
+fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut glued = GlueAfterDisturb {
+        board: FakeBoard::new(vec![apple([0.0, 0.0])], script),
+    };
+    let config = LoopConfig {
+        max_disturbs: 2,
+        ..LoopConfig::default()
+    };
+    let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
+    let mut events: Vec<RunEvent> = Vec::new();
+    let report = chop
+        .run(
+            &[goal(FoodClass::Apple, 2, CutStyle::Even)],
+            &mut glued,
+            &mut events,
+        )
+        .expect("runs");
+    assert_eq!(
+        report.goals[0].outcome,
+        GoalOutcome::Unreachable {
+            reason: Unreachable::StuckAfterDisturbs { disturbs: 2 }
+        },
+        "{events:#?}"
+    );
+    assert_eq!(report.actions.disturb, 2);
+    assert_eq!(report.actions.cut, 1, "a stuck pair is never cut again");
+    assert_eq!(glued.board.true_count(FoodClass::Apple), 2);
+}
+
+/// A board whose disturbs do nothing (the pieces stay glued).
+struct GlueAfterDisturb {
+    board: FakeBoard,
+}
+
+impl LoopIo for GlueAfterDisturb {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        if request.kind() == Some(SkillKind::Disturb) {
+            self.board.requests.push(*request);
+            return Ok(FakeBoard::result(SkillKind::Disturb, false));
+        }
+        self.board.run_skill(request)
+    }
+}
+
+#[test]
+fn a_cut_that_misses_the_board_is_retried_not_counted() {
+    let script = Script {
+        board_misses: 1,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.cut, 2);
+    assert_eq!(report.goals[0].cuts_counted, 1);
+    assert_eq!(
+        report.actions.disturb, 0,
+        "a missed cut is not taken for stuck pieces"
+    );
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::CutNotCounted { .. }))
+    );
+    assert_eq!(board.true_count(FoodClass::Apple), 2);
+
+    // Always missing: given up after the retries.
+    let script = Script {
+        board_misses: 100,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], script);
+    let (report, _) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(
+        report.goals[0].outcome,
+        GoalOutcome::Unreachable {
+            reason: Unreachable::BoardNotReached { attempts: 3 }
+        }
+    );
+    assert_eq!(report.actions.cut, 3);
+}
+
+#[test]
+fn a_target_below_the_board_count_is_an_error_before_acting() {
+    let pieces = vec![apple([-0.08, 0.0]), apple([0.08, 0.0]), apple([0.0, 0.12])];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let (r, events) = run_with(
+        &mut board,
+        &[
+            goal(FoodClass::Cucumber, 0, CutStyle::Even),
+            goal(FoodClass::Apple, 2, CutStyle::Even),
+        ],
+        LoopConfig::default(),
+    );
+    match r {
+        Err(LoopError::TargetBelowBoard {
+            food,
+            target,
+            observed,
+        }) => {
+            assert_eq!((food.as_str(), target, observed), ("apple", 2, 3));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(board.requests.is_empty(), "nothing moved");
+    assert_eq!(board.observations, 1);
+    assert!(matches!(events.last(), Some(RunEvent::Aborted { .. })));
+}
+
+#[test]
+fn a_cut_below_the_minimum_piece_size_is_refused_per_goal() {
+    // A 1.6 cm thick carrot stick cut lengthwise would leave 8 mm strips;
+    // the apple goal after it is still worked on.
+    let carrot = ellipse(FoodClass::Carrot, [0.0, 0.12], 0.0, 0.07, 0.008, 24);
+    let mut board = FakeBoard::new(vec![carrot, apple([0.0, -0.05])], Script::default());
+    let (report, _) = run(
+        &mut board,
+        &[
+            goal(FoodClass::Carrot, 2, CutStyle::Long),
+            goal(FoodClass::Apple, 2, CutStyle::Even),
+        ],
+    );
+    match &report.goals[0].outcome {
+        GoalOutcome::Unreachable {
+            reason:
+                Unreachable::CutRefused {
+                    refusal:
+                        CutRefusal::PieceTooSmall {
+                            thickness_m,
+                            min_thickness_m,
+                            ..
+                        },
+                },
+        } => assert!(thickness_m < min_thickness_m, "{thickness_m}"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(board.true_count(FoodClass::Carrot), 1, "not attempted");
+    assert_eq!(report.goals[1].outcome, GoalOutcome::Reached);
+    assert_eq!(board.true_count(FoodClass::Apple), 2);
+    assert!(!report.all_reached());
+}
+
+#[test]
+fn a_target_that_rolls_away_from_the_cut_is_re_planned_not_disturbed() {
+    let script = Script {
+        rolls: 1,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.disturb, 0);
+    assert_eq!(report.actions.cut, 2);
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::RolledAway { .. }))
+    );
+    let cuts = requests_of(&board, SkillKind::Cut);
+    // The second cut follows the apple 5 cm across the first cut's line.
+    assert!((cuts[1].target_board_m[0] - cuts[0].target_board_m[0]).abs() > 0.04);
+    assert_eq!(board.true_count(FoodClass::Apple), 2);
+}
+
+#[test]
+fn a_target_dragged_by_a_push_is_cut_where_it_now_is() {
+    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
+    let script = Script {
+        drag_after_push: Some((FoodClass::Apple, [-0.03, -0.02], 1)),
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(pieces, script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::TargetMoved { .. }))
+    );
+    let cut = requests_of(&board, SkillKind::Cut)[0];
+    assert!(
+        (cut.target_board_m[0] + 0.03).abs() < 2e-3 && (cut.target_board_m[1] + 0.02).abs() < 2e-3,
+        "cut at the moved apple: {:?}",
+        cut.target_board_m
+    );
+    assert_eq!(report.actions.cut, 1);
+    assert_eq!(board.true_count(FoodClass::Cucumber), 1);
+}
+
+#[test]
+fn a_timed_out_observation_is_retried_and_the_budget_bounds_the_run() {
+    let script = Script {
+        observe_timeouts: 1,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, RunEvent::ObserveFailed { attempt: 1, .. }))
+    );
+    assert_eq!(report.actions.observe, 3, "failed + first + after the cut");
+
+    // Timeouts beyond the retries stop the run with an error.
+    let script = Script {
+        observe_timeouts: 10,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], script);
+    let (r, _) = run_with(
+        &mut board,
+        &[goal(FoodClass::Apple, 2, CutStyle::Even)],
+        LoopConfig::default(),
+    );
+    assert!(matches!(r, Err(LoopError::Observe { attempts: 3, .. })));
+
+    // A budget of 4 actions allows observe + cut + observe, not the next cut.
+    let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], Script::default());
+    let config = LoopConfig {
+        max_actions: 4,
+        ..LoopConfig::default()
+    };
+    let (r, _) = run_with(
+        &mut board,
+        &[goal(FoodClass::Apple, 4, CutStyle::Even)],
+        config,
+    );
+    let report = r.expect("runs");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::BudgetExhausted);
+    assert!(report.actions.total() <= 4);
+    assert_eq!(report.actions.cut, 1);
+}
+
+#[test]
+fn the_record_replays_the_same_plans() {
+    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let chop = ChopLoop::new(LoopConfig::default(), BoardGeometry::default()).unwrap();
+    let mut sink = JsonLinesSink::new(Vec::new());
+    let goals = [goal(FoodClass::Apple, 4, CutStyle::Even)];
+    let report = chop.run(&goals, &mut board, &mut sink).expect("runs");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    let bytes = sink.into_inner();
+    let events = read_record(bytes.as_slice()).expect("the record reads back");
+    assert!(matches!(events.first(), Some(RunEvent::Started { .. })));
+    match events.last() {
+        Some(RunEvent::Finished { report: r }) => assert_eq!(r, &report),
+        other => panic!("{other:?}"),
+    }
+    // Re-plan every decision from the observation before it.
+    let mut last_seen: Option<&Detections> = None;
+    let mut decisions = 0;
+    for e in &events {
+        match e {
+            RunEvent::Observation(o) => last_seen = Some(&o.detections),
+            RunEvent::Decision(d) => {
+                let seen = last_seen.expect("observed before deciding");
+                let again = plan_cut(seen, FoodClass::Apple, CutStyle::Even, chop.config())
+                    .expect("plans again");
+                assert_eq!(again, d.cut);
+                decisions += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(decisions >= 3);
+    // Writing the events read back gives the same bytes.
+    let mut again = JsonLinesSink::new(Vec::new());
+    for e in &events {
+        again.record(e).unwrap();
+    }
+    assert_eq!(again.into_inner(), bytes);
+}

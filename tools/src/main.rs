@@ -5,6 +5,7 @@
 //! failed, 2 bad input.
 
 mod cmd;
+mod lockstep_io;
 mod output;
 mod plots;
 
@@ -34,6 +35,11 @@ enum Command {
     /// Find the produce in an image: detect, segment, label-and-merge, cut
     /// angles; JSON and an overlay picture.
     Detect(cmd::detect::DetectArgs),
+    /// The whole system on a cluttered board: a goal in, the board chopped,
+    /// a run folder with pictures, plots and an HTML page out.
+    Demo(cmd::demo::DemoArgs),
+    /// One chopping task for scripts (lockstep); `--json` for the result.
+    Run(cmd::run_task::RunArgs),
     /// Show how a one-line goal is understood, as JSON.
     Parse(cmd::parse::ParseArgs),
     /// The sending process of `bench ipc` (started by it, not by hand).
@@ -50,6 +56,8 @@ fn main() -> ExitCode {
         Command::Doctor(a) => cmd::doctor::run(&a),
         Command::Parse(a) => cmd::parse::run(&a),
         Command::Detect(a) => cmd::detect::run(&a),
+        Command::Demo(a) => cmd::demo::run(&a),
+        Command::Run(a) => cmd::run_task::run(&a),
         Command::BenchIpcPeer(a) => cmd::bench_ipc::peer(&a),
     };
     match result {

@@ -1,0 +1,332 @@
+//! `robochop run`: one chopping task for scripts, and the task runner the
+//! demo and the experiments share.
+//!
+//! The loop (rt-controller's planner) drives the controller against the
+//! plant and reads vision's detections; it never sees ground truth. After
+//! the run the plant's ground truth judges it: `success` means every goal's
+//! food has exactly its target number of pieces on the board.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use robochop_hil::board_world::{FailureModes, WorldConfig};
+use robochop_hil::plant::{Plant, PlantConfig};
+use robochop_hil::scene::SceneSpec;
+use robochop_rt::config::ControllerConfig;
+use robochop_rt::planner::chop_loop::{ChopLoop, LoopError, LoopReport};
+use robochop_rt::planner::goals::{Goal, parse_goals};
+use robochop_rt::planner::loop_config::LoopConfig;
+use robochop_rt::planner::run_record::RecordSink;
+use robochop_shared::food::FoodClass;
+use robochop_vision::VisionPipeline;
+use robochop_vision::calibration::Calibration;
+use robochop_vision::config::VisionHostConfig;
+use serde::Serialize;
+
+use crate::lockstep_io::{LockstepIo, ObservationHook, TraceSample};
+use crate::output::{BadInput, print_json};
+
+/// Arguments of `robochop run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scene file (TOML).
+    #[arg(long)]
+    scene: PathBuf,
+    /// The goal, e.g. "cut the apple into 4 even slices".
+    #[arg(long)]
+    prompt: String,
+    /// Run in one process in simulated time (the only mode `run` has; the
+    /// three-process run is `robochop demo`).
+    #[arg(long)]
+    lockstep: bool,
+    /// Seed of the plant's random effects (failure modes, lighting, noise).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Turn the plant's failure modes (stuck pieces, rolling, wall slips) off.
+    #[arg(long)]
+    no_failures: bool,
+    /// vision-host TOML configuration (models, mode, threads).
+    #[arg(long)]
+    vision_config: Option<PathBuf>,
+    /// Write the run record (JSON lines) here.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Print the result as JSON on the last line of stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A task to run.
+#[derive(Debug, Clone)]
+pub struct TaskSpec {
+    /// The scene.
+    pub scene: SceneSpec,
+    /// The goals.
+    pub goals: Vec<Goal>,
+    /// Plant seed.
+    pub seed: u64,
+    /// Failure modes on.
+    pub failures: bool,
+    /// Vision configuration.
+    pub vision: VisionHostConfig,
+    /// Loop settings.
+    pub loop_config: LoopConfig,
+}
+
+/// Pieces of one food.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
+pub struct Count {
+    /// Food name.
+    pub food: &'static str,
+    /// Pieces.
+    pub count: u32,
+}
+
+/// Actions by kind (the JSON's `actions`).
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct Actions {
+    /// Observations.
+    pub observe: u32,
+    /// Cuts.
+    pub cut: u32,
+    /// Pushes.
+    pub push: u32,
+    /// Disturbs.
+    pub disturb: u32,
+}
+
+/// What a task ended with.
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskOutcome {
+    /// Every goal's food has exactly its target on the board (ground truth).
+    pub success: bool,
+    /// The goals.
+    pub goals: Vec<Goal>,
+    /// Pieces per food on the board at the end (ground truth), every food.
+    pub true_counts: Vec<Count>,
+    /// Pieces per food in the loop's last observation.
+    pub observed_counts: Vec<Count>,
+    /// Actions run.
+    pub actions: Actions,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time, s.
+    pub wall_time_s: f64,
+    /// Wall-clock time spent in vision, s.
+    pub vision_wall_s: f64,
+    /// The loop's own report (per goal outcome, reasons), when it finished.
+    pub report: Option<LoopReport>,
+    /// Why the loop stopped early, if it did.
+    pub error: Option<String>,
+    /// The loop refused the goal as impossible from the start (a target
+    /// below the board's count): bad input, exit code 2.
+    #[serde(skip)]
+    pub refused: bool,
+}
+
+/// Everything the run leaves behind for the demo's pictures.
+pub struct TaskTrace {
+    /// TCP height and force every 10 ms.
+    pub samples: Vec<TraceSample>,
+}
+
+fn counts(f: impl Fn(FoodClass) -> u32) -> Vec<Count> {
+    FoodClass::ALL
+        .iter()
+        .map(|&food| Count {
+            food: food.name(),
+            count: f(food),
+        })
+        .collect()
+}
+
+/// Reads a scene file as bad input when it is wrong.
+pub fn load_scene(path: &Path) -> Result<SceneSpec> {
+    Ok(SceneSpec::from_file(path)?)
+}
+
+/// Parses a prompt as bad input when it is not understood.
+pub fn goals_of(prompt: &str) -> Result<Vec<Goal>> {
+    parse_goals(prompt)
+        .map_err(|e| BadInput(format!("cannot understand the goal {prompt:?}: {e}")).into())
+}
+
+/// Runs a task in lockstep. `hook` sees every observation; `sink` gets the
+/// run record.
+pub fn run_lockstep(
+    spec: &TaskSpec,
+    hook: Option<ObservationHook<'_>>,
+    sink: &mut dyn RecordSink,
+) -> Result<(TaskOutcome, TaskTrace)> {
+    let t0 = Instant::now();
+    let plant_config = PlantConfig {
+        seed: spec.seed,
+        world: WorldConfig {
+            failure_modes: if spec.failures {
+                WorldConfig::default().failure_modes
+            } else {
+                FailureModes::none()
+            },
+            ..WorldConfig::default()
+        },
+        ..PlantConfig::default()
+    };
+    let plant = Plant::new(plant_config, &spec.scene)?;
+    let board = plant.config().board;
+    let pipeline =
+        VisionPipeline::from_config(&spec.vision).context("loading the vision models")?;
+    let projector = Calibration::default().projector();
+    let mut io = LockstepIo::new(plant, &ControllerConfig::default(), pipeline, projector);
+    if let Some(h) = hook {
+        io.on_observation(h);
+    }
+    let chop = ChopLoop::new(spec.loop_config, board).map_err(|e| BadInput(e.to_string()))?;
+    let result = chop.run(&spec.goals, &mut io, sink);
+    let truth = io.plant().truth();
+    let true_counts = counts(|f| truth.count(f) as u32);
+    let (report, error, refused) = match result {
+        Ok(r) => (Some(r), None, false),
+        Err(e) => {
+            let refused = matches!(
+                e,
+                LoopError::TargetBelowBoard { .. } | LoopError::DuplicateGoal { .. }
+            );
+            (None, Some(e.to_string()), refused)
+        }
+    };
+    let success = error.is_none()
+        && spec
+            .goals
+            .iter()
+            .all(|g| truth.count(g.food) as u32 == g.pieces);
+    let observed_counts = match &report {
+        Some(r) => counts(|f| {
+            r.observed_counts
+                .iter()
+                .find(|c| c.food == f)
+                .map_or(0, |c| c.count)
+        }),
+        None => Vec::new(),
+    };
+    let actions = report.as_ref().map_or_else(Actions::default, |r| Actions {
+        observe: r.actions.observe,
+        cut: r.actions.cut,
+        push: r.actions.push,
+        disturb: r.actions.disturb,
+    });
+    let outcome = TaskOutcome {
+        success,
+        goals: spec.goals.clone(),
+        true_counts,
+        observed_counts,
+        actions,
+        sim_time_s: io.time_s(),
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        vision_wall_s: io.vision_wall_s,
+        report,
+        error,
+        refused,
+    };
+    Ok((
+        outcome,
+        TaskTrace {
+            samples: std::mem::take(&mut io.trace),
+        },
+    ))
+}
+
+/// The vision configuration from an optional file.
+pub fn vision_config(path: Option<&Path>) -> Result<VisionHostConfig> {
+    match path {
+        Some(p) => Ok(VisionHostConfig::load(p).map_err(|e| BadInput(e.to_string()))?),
+        None => Ok(VisionHostConfig::default()),
+    }
+}
+
+/// One line per goal for people.
+pub fn summary_lines(o: &TaskOutcome) -> Vec<String> {
+    let mut lines = Vec::new();
+    for g in &o.goals {
+        let have = o
+            .true_counts
+            .iter()
+            .find(|c| c.food == g.food.name())
+            .map_or(0, |c| c.count);
+        lines.push(format!(
+            "  {:<9} target {:>2}  on the board {:>2}  {}",
+            g.food.name(),
+            g.pieces,
+            have,
+            if have == g.pieces { "ok" } else { "MISSED" }
+        ));
+    }
+    lines.push(format!(
+        "  actions: {} observe, {} cut, {} push, {} disturb; {:.1} s simulated, {:.1} s wall ({:.1} s vision)",
+        o.actions.observe, o.actions.cut, o.actions.push, o.actions.disturb, o.sim_time_s, o.wall_time_s, o.vision_wall_s
+    ));
+    if let Some(r) = &o.report {
+        for g in &r.goals {
+            if let Some(reason) = g.outcome.unreachable() {
+                lines.push(format!("  {} unreachable: {reason}", g.goal.food.name()));
+            }
+        }
+    }
+    if let Some(e) = &o.error {
+        lines.push(format!("  stopped: {e}"));
+    }
+    lines
+}
+
+/// Runs `robochop run`.
+pub fn run(args: &RunArgs) -> Result<ExitCode> {
+    let scene = load_scene(&args.scene)?;
+    let goals = goals_of(&args.prompt)?;
+    if !args.lockstep {
+        eprintln!(
+            "robochop run: runs in lockstep (one process, simulated time); `robochop demo` runs the three processes"
+        );
+    }
+    let spec = TaskSpec {
+        scene,
+        goals,
+        seed: args.seed,
+        failures: !args.no_failures,
+        vision: vision_config(args.vision_config.as_deref())?,
+        loop_config: LoopConfig::default(),
+    };
+    let mut events = Vec::new();
+    let (outcome, _) = run_lockstep(&spec, None, &mut events)?;
+    if let Some(path) = &args.record {
+        let file =
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut sink =
+            robochop_rt::planner::run_record::JsonLinesSink::new(std::io::BufWriter::new(file));
+        for e in &events {
+            sink.record(e)?;
+        }
+    }
+    eprintln!(
+        "robochop run: {}",
+        if outcome.success {
+            "success"
+        } else {
+            "not successful"
+        }
+    );
+    for l in summary_lines(&outcome) {
+        eprintln!("{l}");
+    }
+    if args.json {
+        print_json(&outcome)?;
+    }
+    Ok(if outcome.refused {
+        ExitCode::from(2)
+    } else if outcome.success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

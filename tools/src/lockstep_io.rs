@@ -1,0 +1,187 @@
+//! The chop loop's robot and vision in one process, in simulated time: the
+//! controller against the plant in lockstep, and the vision pipeline on the
+//! plant's camera frames.
+//!
+//! The loop sees what it would see over iceoryx2: skill results and
+//! [`Detections`] built from rendered pixels by the real pipeline. The
+//! plant's ground truth is read only by the caller, to judge the outcome.
+
+use std::time::Instant;
+
+use image::RgbImage;
+use robochop_hil::plant::Plant;
+use robochop_rt::config::ControllerConfig;
+use robochop_rt::executor::SkillResult;
+use robochop_rt::lockstep::LockstepRig;
+use robochop_rt::planner::chop_loop::{LoopIo, LoopIoError};
+use robochop_rt::supervisor::plan_for;
+use robochop_shared::messages::{Detections, FrameHeader, SkillRequest, SkillState};
+use robochop_shared::model::PandaModel;
+use robochop_vision::VisionPipeline;
+use robochop_vision::board_projection::BoardProjector;
+use robochop_vision::pipeline::SceneResult;
+use robochop_vision::scene_detections::to_detections;
+
+/// One observation as vision saw it: the frame, the pipeline's result and
+/// the message the loop got.
+pub struct Observation {
+    /// Simulated time of capture, s.
+    pub time_s: f64,
+    /// The frame's header (capture pose, sequence).
+    pub header: FrameHeader,
+    /// The frame.
+    pub image: RgbImage,
+    /// The pipeline's result (masks, geometry, timings).
+    pub result: SceneResult,
+    /// What the loop received.
+    pub detections: Detections,
+}
+
+/// One control-cycle sample for the plots (every 10 ms).
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct TraceSample {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// TCP height above the board, m.
+    pub tcp_height_m: f64,
+    /// Estimated external force along base z, N: what the board and the
+    /// produce push back with (positive while pressing down).
+    pub force_z_n: f64,
+}
+
+/// What happens at each observation (the demo prints and saves it).
+pub type ObservationHook<'a> = Box<dyn FnMut(&Observation) + 'a>;
+
+/// Lockstep robot + in-process vision.
+pub struct LockstepIo<'a> {
+    rig: LockstepRig,
+    model: PandaModel,
+    pipeline: VisionPipeline,
+    projector: BoardProjector,
+    board_z_m: f64,
+    /// Samples for the plots.
+    pub trace: Vec<TraceSample>,
+    on_observation: Option<ObservationHook<'a>>,
+    /// Wall-clock time spent in vision, s.
+    pub vision_wall_s: f64,
+    /// Simulated seconds a skill may take before it is a timeout.
+    pub skill_timeout_s: f64,
+}
+
+impl<'a> LockstepIo<'a> {
+    /// The rig on `plant` with `config`, vision `pipeline` and its
+    /// calibration `projector`.
+    pub fn new(
+        plant: Plant,
+        config: &ControllerConfig,
+        pipeline: VisionPipeline,
+        projector: BoardProjector,
+    ) -> Self {
+        let board_z_m = plant.config().board.origin_in_base_m[2];
+        let mut rig = LockstepRig::new(plant, config);
+        rig.settle(0.3);
+        LockstepIo {
+            rig,
+            model: config.model(),
+            pipeline,
+            projector,
+            board_z_m,
+            trace: Vec::new(),
+            on_observation: None,
+            vision_wall_s: 0.0,
+            skill_timeout_s: 60.0,
+        }
+    }
+
+    /// Calls `hook` after every observation.
+    pub fn on_observation(&mut self, hook: ObservationHook<'a>) {
+        self.on_observation = Some(hook);
+    }
+
+    /// The plant (for its ground truth, after the run).
+    pub fn plant(&self) -> &Plant {
+        self.rig.plant()
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.rig.time_s()
+    }
+
+    fn run_plan(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        let plan = plan_for(request, self.rig.context(), &self.model).ok_or_else(|| {
+            LoopIoError::Backend {
+                detail: format!("skill kind {} is not known", request.kind),
+            }
+        })?;
+        let board_z = self.board_z_m;
+        let trace = &mut self.trace;
+        let mut k = 0u64;
+        let r = self.rig.run(plan, self.skill_timeout_s, |v| {
+            k += 1;
+            if k % 10 == 0 {
+                trace.push(TraceSample {
+                    time_s: v.state.time_s,
+                    tcp_height_m: v.state.o_t_ee[14] - board_z,
+                    force_z_n: v.state.o_f_ext_hat_k[2],
+                });
+            }
+        });
+        Ok(r)
+    }
+}
+
+impl LoopIo for LockstepIo<'_> {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        let r = self.run_plan(&SkillRequest::observe(0))?;
+        if r.state != SkillState::Done {
+            return Err(LoopIoError::Backend {
+                detail: format!("the observe move failed: {}", r.detail),
+            });
+        }
+        // Let the arm come to rest, as a camera exposure would need.
+        self.rig.settle(0.1);
+        let time_s = self.rig.time_s();
+        let frame = self.rig.plant_mut().capture();
+        let header = frame.header;
+        let image = RgbImage::from_raw(
+            frame.render.width,
+            frame.render.height,
+            frame.render.rgb.clone(),
+        )
+        .ok_or_else(|| LoopIoError::Backend {
+            detail: "the camera frame has the wrong size".to_string(),
+        })?;
+        let t0 = Instant::now();
+        let result = self
+            .pipeline
+            .process(&image)
+            .map_err(|e| LoopIoError::Backend {
+                detail: format!("vision: {e}"),
+            })?;
+        let (detections, _) = to_detections(
+            &result,
+            &header,
+            &self.projector,
+            t0.elapsed().as_secs_f64(),
+        )
+        .map_err(|e| LoopIoError::Backend {
+            detail: format!("vision: {e}"),
+        })?;
+        self.vision_wall_s += t0.elapsed().as_secs_f64();
+        if let Some(hook) = self.on_observation.as_mut() {
+            hook(&Observation {
+                time_s,
+                header,
+                image,
+                result,
+                detections,
+            });
+        }
+        Ok(detections)
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        self.run_plan(request)
+    }
+}

@@ -13,7 +13,8 @@
 //! unless `--no-augment`). Distinct `--seed`s give independent images, so a
 //! held-out set is simply another seed (see `models/*/MODEL.md`).
 //!
-//! Besides `write_dataset`'s layout it writes `meta/{train,val}/NNNNNN.txt`:
+//! Besides `write_dataset`'s layout it writes `meta/{train,val}/NNNNNN.txt`
+//! (fraction -1: a piece cut by the simulated blade, `--just-cut-fraction`):
 //! one `instance_id class_id fraction` line per scene object (instance ids
 //! as in `masks/`), so an evaluation can score whole and cut pieces apart.
 
@@ -57,6 +58,53 @@ struct Args {
     /// noise): what an evaluation set should look like.
     #[arg(long)]
     no_augment: bool,
+    /// Share of the scenes in which 1-3 pieces are cut by a simulated blade
+    /// first, so sibling pieces lie against each other as they do right
+    /// after a cut (random placement never produces that).
+    #[arg(long, default_value_t = 0.0)]
+    just_cut_fraction: f64,
+}
+
+/// Cuts up to three random pieces of `scene` in the plant's board world
+/// (the blade pressed down through each centroid at a random angle, then
+/// lifted), and returns what is on the board afterwards.
+fn just_cut(scene: &SceneSpec, rng: &mut ChaCha8Rng, seed: u64) -> Option<Vec<RenderPiece>> {
+    use robochop_hil::board_geometry::BoardGeometry;
+    use robochop_hil::board_world::{BladeState, BoardWorld, WorldConfig};
+    use robochop_hil::camera::RenderScene;
+    use robochop_hil::produce::polygon_centroid;
+    const DT: f64 = 0.001;
+    let mut world = BoardWorld::from_scene(scene, BoardGeometry::default(), WorldConfig::default(), seed).ok()?;
+    let cuts = rng.random_range(1..=3usize);
+    for _ in 0..cuts {
+        let n = world.pieces().len();
+        if n == 0 {
+            break;
+        }
+        let index = rng.random_range(0..n);
+        let [x, y] = polygon_centroid(&world.footprint_board_m(index));
+        let yaw = rng.random_range(0.0..std::f64::consts::PI);
+        let blade = |z: f64, vz: f64| BladeState {
+            edge_centre_board_m: [x, y, z],
+            yaw_rad: yaw,
+            velocity_board_m_s: [0.0, 0.0, vz],
+            length_m: 0.18,
+            thickness_m: 0.002,
+        };
+        let mut z = 0.11;
+        while z > -0.0002 {
+            z = (z - 0.1 * DT).max(-0.0002);
+            world.step(DT, Some(&blade(z, -0.1)));
+        }
+        while z < 0.12 {
+            z += 0.2 * DT;
+            world.step(DT, Some(&blade(z, 0.2)));
+        }
+        for _ in 0..200 {
+            world.step(DT, None);
+        }
+    }
+    Some(RenderScene::of_world(&world).pieces)
 }
 
 fn main() -> Result<()> {
@@ -98,17 +146,33 @@ fn main() -> Result<()> {
             ..base.clone()
         };
         let scene = SceneSpec::random(scene_seed, &config);
+        let cut_pieces = if rng.random::<f64>() < args.just_cut_fraction.clamp(0.0, 1.0) {
+            just_cut(&scene, &mut rng, scene_seed)
+        } else {
+            None
+        };
         let split = if is_val(index, args.val_fraction) {
             "val"
         } else {
             "train"
         };
-        let meta: String = scene
-            .objects
-            .iter()
-            .enumerate()
-            .map(|(i, o)| format!("{} {} {}\n", i + 1, o.food.id(), o.fraction))
-            .collect();
+        let meta: String = match &cut_pieces {
+            // Pieces the simulated blade cut: the fraction is not tracked (-1).
+            Some(pieces) => pieces
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    let fraction = if p.shape.cuts.is_empty() { 1.0 } else { -1.0 };
+                    format!("{} {} {}\n", i + 1, p.shape.food.id(), fraction)
+                })
+                .collect(),
+            None => scene
+                .objects
+                .iter()
+                .enumerate()
+                .map(|(i, o)| format!("{} {} {}\n", i + 1, o.food.id(), o.fraction))
+                .collect(),
+        };
         let path = args
             .out
             .join("meta")
@@ -118,6 +182,9 @@ fn main() -> Result<()> {
             && meta_error.is_none()
         {
             meta_error = Some(anyhow::Error::new(e).context(format!("writing {}", path.display())));
+        }
+        if let Some(pieces) = cut_pieces {
+            return pieces;
         }
         scene
             .objects

@@ -295,6 +295,23 @@ pub struct ModeAccuracy {
     pub touching_scenes: usize,
     /// Exact-count fraction among the touching scenes.
     pub touching_count_exact_fraction: f64,
+    /// Every wrong count: scene seed, food, true pieces, detected pieces.
+    pub count_errors: Vec<CountError>,
+}
+
+/// One food counted wrong in one scene.
+#[derive(Debug, Clone, Serialize)]
+pub struct CountError {
+    /// The scene's seed.
+    pub seed: u64,
+    /// The food.
+    pub food: &'static str,
+    /// Pieces visible in the frame.
+    pub truth: usize,
+    /// Pieces vision reported.
+    pub detected: usize,
+    /// The scene has no gap between pieces.
+    pub touching: bool,
 }
 
 /// The accuracy report.
@@ -394,6 +411,7 @@ pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
         let mut all = GroupSums::default();
         let mut groups: BTreeMap<String, GroupSums> = BTreeMap::new();
         let (mut exact, mut touching, mut touching_exact) = (0usize, 0usize, 0usize);
+        let mut count_errors = Vec::new();
         for i in 0..n {
             let scene = truth_scene(options.seed + i as u64, options.objects, &mut renderer)?;
             let result = pipeline.process(&scene.image)?;
@@ -419,9 +437,23 @@ pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
                     *seen.entry(f).or_default() += 1;
                 }
             }
-            let ok = FoodClass::ALL.iter().all(|f| {
-                truth_counts.get(f).copied().unwrap_or(0) == seen.get(f).copied().unwrap_or(0)
-            });
+            let mut ok = true;
+            for f in FoodClass::ALL {
+                let (t, d) = (
+                    truth_counts.get(&f).copied().unwrap_or(0),
+                    seen.get(&f).copied().unwrap_or(0),
+                );
+                if t != d {
+                    ok = false;
+                    count_errors.push(CountError {
+                        seed: options.seed + i as u64,
+                        food: f.name(),
+                        truth: t,
+                        detected: d,
+                        touching: scene.touching,
+                    });
+                }
+            }
             exact += usize::from(ok);
             if scene.touching {
                 touching += 1;
@@ -443,6 +475,7 @@ pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
                 count_exact_fraction: exact as f64 / n.max(1) as f64,
                 touching_scenes: touching,
                 touching_count_exact_fraction: touching_exact as f64 / touching.max(1) as f64,
+                count_errors,
             },
         );
     }

@@ -363,7 +363,7 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
         scene,
         goals,
         seed: args.seed,
-        failures: true,
+        failures: run_task::Failures::All,
         vision: run_task::vision_config(args.vision_config.as_deref())?,
         loop_config: LoopConfig::default(),
     };

@@ -45,9 +45,11 @@ pub struct RunArgs {
     /// Seed of the plant's random effects (failure modes, lighting, noise).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Turn the plant's failure modes (stuck pieces, rolling, wall slips) off.
-    #[arg(long)]
-    no_failures: bool,
+    /// The plant's failure modes: `all` (the realistic defaults: stuck
+    /// pieces, rolls on long cuts, wall slips), `none`, or one mode always
+    /// happening: `stuck`, `roll`.
+    #[arg(long, default_value = "all")]
+    failures: Failures,
     /// vision-host TOML configuration (models, mode, threads).
     #[arg(long)]
     vision_config: Option<PathBuf>,
@@ -59,6 +61,33 @@ pub struct RunArgs {
     json: bool,
 }
 
+/// Which failure modes the plant plays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Failures {
+    /// The realistic defaults.
+    #[default]
+    All,
+    /// None.
+    None,
+    /// The two children of every cut stay stuck together.
+    Stuck,
+    /// Every long cut rolls the piece.
+    Roll,
+}
+
+impl Failures {
+    /// The plant's settings.
+    pub fn modes(self) -> FailureModes {
+        match self {
+            Failures::All => WorldConfig::default().failure_modes,
+            Failures::None => FailureModes::none(),
+            Failures::Stuck => FailureModes::stuck_only(1.0),
+            Failures::Roll => FailureModes::roll_only(1.0),
+        }
+    }
+}
+
 /// A task to run.
 #[derive(Debug, Clone)]
 pub struct TaskSpec {
@@ -68,8 +97,8 @@ pub struct TaskSpec {
     pub goals: Vec<Goal>,
     /// Plant seed.
     pub seed: u64,
-    /// Failure modes on.
-    pub failures: bool,
+    /// Failure modes.
+    pub failures: Failures,
     /// Vision configuration.
     pub vision: VisionHostConfig,
     /// Loop settings.
@@ -165,11 +194,7 @@ pub fn run_lockstep(
     let plant_config = PlantConfig {
         seed: spec.seed,
         world: WorldConfig {
-            failure_modes: if spec.failures {
-                WorldConfig::default().failure_modes
-            } else {
-                FailureModes::none()
-            },
+            failure_modes: spec.failures.modes(),
             ..WorldConfig::default()
         },
         ..PlantConfig::default()
@@ -293,7 +318,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         scene,
         goals,
         seed: args.seed,
-        failures: !args.no_failures,
+        failures: args.failures,
         vision: vision_config(args.vision_config.as_deref())?,
         loop_config: LoopConfig::default(),
     };

@@ -1,0 +1,232 @@
+//! End to end in lockstep: `robochop run --lockstep` with the real
+//! controller, the plant and the shipped vision models; the plant's ground
+//! truth judges each run (the loop never sees it).
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_robochop");
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn scene(name: &str) -> PathBuf {
+    let own = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/scenes")
+        .join(name);
+    if own.exists() {
+        own
+    } else {
+        repo().join("hil-tests/scenes").join(name)
+    }
+}
+
+struct Run {
+    code: i32,
+    json: Option<Value>,
+    stderr: String,
+    record: Vec<Value>,
+}
+
+/// Runs one task; `tag` names the test so parallel tests keep apart.
+fn run(tag: &str, scene_file: &str, prompt: &str, failures: &str, seed: u64) -> Run {
+    let dir = std::env::temp_dir().join(format!("robochop-e2e-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let record = dir.join(format!("{}-{seed}.jsonl", failures));
+    let out: Output = std::process::Command::new(BIN)
+        .current_dir(repo())
+        .args(["run", "--lockstep", "--json", "--scene"])
+        .arg(scene(scene_file))
+        .args([
+            "--prompt",
+            prompt,
+            "--failures",
+            failures,
+            "--seed",
+            &seed.to_string(),
+            "--record",
+        ])
+        .arg(&record)
+        .output()
+        .expect("robochop runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let json = stdout
+        .lines()
+        .last()
+        .and_then(|l| serde_json::from_str(l).ok());
+    let record_lines = read_record(&record);
+    let _ = std::fs::remove_dir_all(&dir);
+    Run {
+        code: out.status.code().unwrap_or(-1),
+        json,
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        record: record_lines,
+    }
+}
+
+fn read_record(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .map(|t| {
+            t.lines()
+                .filter_map(|l| serde_json::from_str(l).ok())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn true_count(json: &Value, food: &str) -> u64 {
+    json["true_counts"]
+        .as_array()
+        .and_then(|a| a.iter().find(|c| c["food"] == food))
+        .and_then(|c| c["count"].as_u64())
+        .unwrap_or(0)
+}
+
+fn actions(r: &Run, kind: &str) -> usize {
+    r.record
+        .iter()
+        .filter(|e| e["event"] == "action" && e["kind"] == kind)
+        .count()
+}
+
+fn notes(r: &Run, what: &str) -> usize {
+    r.record
+        .iter()
+        .filter(|e| e["event"] == "note" && e.to_string().contains(what))
+        .count()
+}
+
+fn expect_json(r: &Run) -> &Value {
+    r.json
+        .as_ref()
+        .unwrap_or_else(|| panic!("no JSON result; stderr:\n{}", r.stderr))
+}
+
+#[test]
+fn one_apple_into_four_even_pieces() {
+    let r = run(
+        "apple4",
+        "single_apple.toml",
+        "cut the apple into 4 even slices",
+        "none",
+        1,
+    );
+    let j = expect_json(&r);
+    assert_eq!(j["success"], true, "{}\n{}", j, r.stderr);
+    assert_eq!(true_count(j, "apple"), 4);
+    assert_eq!(r.code, 0);
+    assert!(actions(&r, "cut") >= 2, "4 pieces need at least 2 cuts");
+}
+
+#[test]
+fn a_neighbour_in_the_blades_path_is_pushed_first() {
+    let r = run(
+        "push",
+        "apple_beside_cucumber.toml",
+        "cut the apple in half",
+        "none",
+        1,
+    );
+    let j = expect_json(&r);
+    assert_eq!(j["success"], true, "{}\n{}", j, r.stderr);
+    assert!(
+        actions(&r, "push") >= 1,
+        "no push before the cut:\n{}",
+        r.stderr
+    );
+    assert_eq!(true_count(j, "cucumber"), 1, "the cucumber was cut");
+    let first_push = r
+        .record
+        .iter()
+        .position(|e| e["event"] == "action" && e["kind"] == "push");
+    let first_cut = r
+        .record
+        .iter()
+        .position(|e| e["event"] == "action" && e["kind"] == "cut");
+    assert!(first_push < first_cut, "the push comes before the cut");
+}
+
+#[test]
+fn pieces_stuck_together_are_disturbed_apart() {
+    let r = run(
+        "stuck",
+        "single_apple.toml",
+        "cut the apple in half",
+        "stuck",
+        3,
+    );
+    let j = expect_json(&r);
+    assert!(actions(&r, "disturb") >= 1, "no disturb:\n{}", r.stderr);
+    assert!(notes(&r, "stuck") >= 1);
+    assert_eq!(j["success"], true, "{}\n{}", j, r.stderr);
+    assert_eq!(true_count(j, "apple"), 2);
+}
+
+#[test]
+fn a_cucumber_that_rolls_on_a_long_cut_is_noticed() {
+    let r = run(
+        "roll",
+        "single_cucumber.toml",
+        "cut the cucumber into 2 long pieces",
+        "roll",
+        5,
+    );
+    let j = expect_json(&r);
+    assert!(
+        notes(&r, "rolled_away") + notes(&r, "target_moved") >= 1,
+        "the roll went unnoticed:\n{}",
+        r.stderr
+    );
+    // Judged from the truth, never claimed: success means 2 pieces.
+    assert_eq!(j["success"] == true, true_count(j, "cucumber") == 2, "{j}");
+}
+
+#[test]
+fn a_goal_below_the_minimum_piece_size_is_unreachable_not_attempted() {
+    let r = run(
+        "minsize",
+        "small_carrot_piece.toml",
+        "cut the carrot into 3 pieces",
+        "none",
+        1,
+    );
+    let j = expect_json(&r);
+    assert_eq!(j["success"], false);
+    assert_eq!(r.code, 1);
+    assert_eq!(actions(&r, "cut"), 0, "a refused cut was attempted");
+    let outcome = &j["report"]["goals"][0]["outcome"];
+    assert_eq!(outcome["outcome"], "unreachable", "{j}");
+    assert!(r.stderr.contains("unreachable"), "{}", r.stderr);
+}
+
+#[test]
+fn a_target_below_the_board_is_refused_before_anything_moves() {
+    // The cluttered scene has two apple pieces already.
+    let r = run(
+        "below",
+        "cluttered.toml",
+        "cut the apple into 1 piece",
+        "none",
+        1,
+    );
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("already on the board"), "{}", r.stderr);
+    assert_eq!(actions(&r, "cut") + actions(&r, "push"), 0);
+}
+
+#[test]
+fn a_prompt_it_cannot_understand_is_bad_input() {
+    let r = run(
+        "badprompt",
+        "single_apple.toml",
+        "cut the banana in half",
+        "none",
+        1,
+    );
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("banana"), "{}", r.stderr);
+    assert!(r.record.is_empty(), "nothing ran");
+}

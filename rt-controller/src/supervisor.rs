@@ -1,7 +1,12 @@
-//! The supervisor thread of the `rt-controller` process: takes skill
-//! requests over iceoryx2, turns them into segment programs, drives them on
-//! the control thread through [`control_thread::RemoteCore`], and publishes skill status and
-//! controller health. It is not real-time: it may allocate, log and plan.
+//! The supervisor thread of the `rt-controller` process: turns skill
+//! requests (over iceoryx2, or from the chop loop) into segment programs,
+//! drives them on the control thread through [`control_thread::RemoteCore`],
+//! and publishes skill status and controller health. It is not real-time:
+//! it may allocate, log and plan.
+//!
+//! [`Supervisor::drive`] is the one path a skill takes, whoever asked for
+//! it; [`run`] serves external requests with it, and
+//! [`crate::planner::iceoryx_io`] runs the chop loop on it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -13,12 +18,14 @@ use robochop_shared::messages::{
 };
 use robochop_shared::services;
 
+use robochop_shared::model::PandaModel;
+
 use crate::config::ControllerConfig;
 use crate::control_core::{ControlCore, CycleEvent, StopReason};
-use crate::control_thread::{self, ControlThreadSummary};
+use crate::control_thread::{self, ControlThreadSummary, RemoteCore};
 use crate::executor::{SkillExecutor, SkillResult};
-use crate::rt::LatencyReport;
-use crate::skills::{self, SegmentSpec, SkillPlan};
+use crate::rt::{IntervalCollector, LatencyReport, RtThread};
+use crate::skills::{self, SegmentSpec, SkillContext, SkillPlan};
 
 /// Why the controller could not run.
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +48,9 @@ pub enum SupervisorError {
         /// Seconds waited.
         waited_s: f64,
     },
+    /// The chop loop's settings are out of range.
+    #[error(transparent)]
+    LoopConfig(#[from] crate::planner::loop_config::ConfigError),
     /// The control thread ended with an error.
     #[error("control thread: {0}")]
     ControlThread(String),
@@ -63,96 +73,209 @@ pub struct SupervisorSummary {
     pub lifted_at_shutdown: bool,
 }
 
-/// Run the controller until `stop` is set. `instance` names the iceoryx2
-/// services.
+/// How [`Supervisor::drive`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanEnd {
+    /// The skill ran to its end (done, failed or cancelled by a stop of the arm).
+    Finished(SkillResult),
+    /// `stop` was set (SIGINT / SIGTERM) before the skill ended; it is left
+    /// running for [`Supervisor::finish`] to cancel and lift clear.
+    Interrupted,
+    /// The skill took longer than its time limit: it was cancelled and the
+    /// arm stopped where it was (holding).
+    TimedOut,
+    /// The control thread ended (its error comes from [`Supervisor::finish`]).
+    ControlThreadEnded,
+}
+
+/// What the supervisor knows about the vision, for the health message.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VisionHealth {
+    /// Capture time (robot time) of the newest detections received, s.
+    pub newest_capture_time_s: Option<f64>,
+    /// The detections waited for did not come in time.
+    pub stale: bool,
+}
+
+/// The supervisor: the non-real-time side of the controller. It owns the
+/// iceoryx2 ports, the control thread's proxy and the skill executor, and
+/// keeps skill status and controller health published whatever drives it
+/// (external skill requests in [`Supervisor::serve_requests`], or the chop
+/// loop through [`crate::planner::iceoryx_io::IceoryxIo`]).
+pub struct Supervisor<'a> {
+    stop: &'a AtomicBool,
+    instance: String,
+    node: iceoryx2::node::Node<ipc::Service>,
+    requests: iceoryx2::port::subscriber::Subscriber<ipc::Service, SkillRequest, ()>,
+    status_pub: iceoryx2::port::publisher::Publisher<ipc::Service, SkillStatus, ()>,
+    health_pub: iceoryx2::port::publisher::Publisher<ipc::Service, ControllerHealth, ()>,
+    remote: RemoteCore,
+    collector: IntervalCollector,
+    thread: RtThread<ControlThreadSummary>,
+    executor: SkillExecutor,
+    ctx: SkillContext,
+    model: PandaModel,
+    rt_mode: RtMode,
+    last_health: Instant,
+    done: u64,
+    failed: u64,
+    vision: VisionHealth,
+}
+
+/// Run the controller until `stop` is set, serving skill requests on the
+/// iceoryx2 services of `instance`.
 pub fn run(
     config: &ControllerConfig,
     instance: &str,
     stop: &AtomicBool,
 ) -> Result<SupervisorSummary, SupervisorError> {
-    let node = ipc::node("rt-controller")?;
-    let requests = ipc::skill_request(&node, instance)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IpcError {
-            what: "skill request subscriber".into(),
-            detail: format!("{e:?}"),
-        })?;
-    let status_pub = ipc::skill_status(&node, instance)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError {
-            what: "skill status publisher".into(),
-            detail: format!("{e:?}"),
-        })?;
-    let health_pub = ipc::controller_health(&node, instance)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError {
-            what: "controller health publisher".into(),
-            detail: format!("{e:?}"),
-        })?;
-
-    let core = ControlCore::new(config.model(), &config.control, config.posture());
-    let (mut remote, mut collector, thread) = control_thread::start_iceoryx(
-        instance.to_string(),
-        config.state_timeout_cycles,
-        core,
-        &config.realtime,
-    )?;
-
-    // Wait for the robot: a report whose robot time has started.
-    let t0 = Instant::now();
-    let wait = Duration::from_secs(3);
-    loop {
-        while remote.next_report().is_some() {}
-        if let Some(r) = remote.last_report()
-            && r.robot_time_s > 0.0
-        {
-            // A hiccup while both sides were starting may have tripped the
-            // watchdog; the link is up now, so start from a clean hold.
-            if r.stopped.is_some() {
-                remote.reset();
-            }
-            break;
-        }
-        if t0.elapsed() > wait || thread.is_finished() {
-            remote.shutdown();
-            let summary = thread.join().ok();
-            if let Some(ControlThreadSummary { error: Some(e), .. }) = summary {
-                return Err(SupervisorError::ControlThread(e));
-            }
-            return Err(SupervisorError::NoRobot {
-                service: services::service_name(instance, services::ROBOT_STATE)
-                    .map(|s| s.as_str().to_string())
-                    .unwrap_or_default(),
-                instance: instance.to_string(),
-                waited_s: wait.as_secs_f64(),
-            });
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut supervisor = Supervisor::start(config, instance, stop)?;
     eprintln!("rt-controller: robot connected on instance {instance}; waiting for skill requests");
+    supervisor.serve_requests();
+    supervisor.finish()
+}
 
-    let ctx = config.skill_context();
-    let model = config.model();
-    let mut executor = SkillExecutor::new();
-    let mut active: Option<u64> = None;
-    let mut done = 0u64;
-    let mut failed = 0u64;
-    let mut last_health = Instant::now();
-    let rt_mode = if config.realtime.mode == crate::rt::RealtimeMode::Enforce {
-        RtMode::Enforced
-    } else {
-        RtMode::Ignored
-    };
-    while !stop.load(Ordering::Relaxed) && !thread.is_finished() {
-        // Reports from the control thread drive the executor.
+fn ipc_error(what: &str, e: impl std::fmt::Debug) -> IpcError {
+    IpcError {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+impl<'a> Supervisor<'a> {
+    /// Opens the services of `instance`, starts the control thread and
+    /// waits (3 s at most) for the robot's state.
+    pub fn start(
+        config: &ControllerConfig,
+        instance: &str,
+        stop: &'a AtomicBool,
+    ) -> Result<Self, SupervisorError> {
+        let node = ipc::node("rt-controller")?;
+        let requests = ipc::skill_request(&node, instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc_error("skill request subscriber", e))?;
+        let status_pub = ipc::skill_status(&node, instance)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| ipc_error("skill status publisher", e))?;
+        let health_pub = ipc::controller_health(&node, instance)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| ipc_error("controller health publisher", e))?;
+
+        let core = ControlCore::new(config.model(), &config.control, config.posture());
+        let (mut remote, collector, thread) = control_thread::start_iceoryx(
+            instance.to_string(),
+            config.state_timeout_cycles,
+            core,
+            &config.realtime,
+        )?;
+
+        // Wait for the robot: a report whose robot time has started.
+        let t0 = Instant::now();
+        let wait = Duration::from_secs(3);
+        loop {
+            while remote.next_report().is_some() {}
+            if let Some(r) = remote.last_report()
+                && r.robot_time_s > 0.0
+            {
+                // A hiccup while both sides were starting may have tripped the
+                // watchdog; the link is up now, so start from a clean hold.
+                if r.stopped.is_some() {
+                    remote.reset();
+                }
+                break;
+            }
+            if t0.elapsed() > wait || thread.is_finished() {
+                remote.shutdown();
+                let summary = thread.join().ok();
+                if let Some(ControlThreadSummary { error: Some(e), .. }) = summary {
+                    return Err(SupervisorError::ControlThread(e));
+                }
+                return Err(SupervisorError::NoRobot {
+                    service: services::service_name(instance, services::ROBOT_STATE)
+                        .map(|s| s.as_str().to_string())
+                        .unwrap_or_default(),
+                    instance: instance.to_string(),
+                    waited_s: wait.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let rt_mode = if config.realtime.mode == crate::rt::RealtimeMode::Enforce {
+            RtMode::Enforced
+        } else {
+            RtMode::Ignored
+        };
+        Ok(Self {
+            stop,
+            instance: instance.to_string(),
+            node,
+            requests,
+            status_pub,
+            health_pub,
+            remote,
+            collector,
+            thread,
+            executor: SkillExecutor::new(),
+            ctx: config.skill_context(),
+            model: config.model(),
+            rt_mode,
+            last_health: Instant::now(),
+            done: 0,
+            failed: 0,
+            vision: VisionHealth::default(),
+        })
+    }
+
+    /// The iceoryx2 node (for more ports on this thread).
+    pub fn node(&self) -> &iceoryx2::node::Node<ipc::Service> {
+        &self.node
+    }
+
+    /// The iceoryx2 instance.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// What skills are planned with.
+    pub fn skill_context(&self) -> &SkillContext {
+        &self.ctx
+    }
+
+    /// The arm model.
+    pub fn model(&self) -> &PandaModel {
+        &self.model
+    }
+
+    /// True once SIGINT / SIGTERM asked the process to stop, or the control
+    /// thread ended.
+    pub fn should_stop(&self) -> bool {
+        self.stop.load(Ordering::Relaxed) || self.thread.is_finished()
+    }
+
+    /// Robot time of the newest report from the control thread, s.
+    pub fn robot_time_s(&self) -> Option<f64> {
+        self.remote.last_report().map(|r| r.robot_time_s)
+    }
+
+    /// Sets what the health message says about the vision.
+    pub fn set_vision_health(&mut self, vision: VisionHealth) {
+        self.vision = vision;
+    }
+
+    /// Takes the control thread's reports, lets the executor start the next
+    /// segment, answers skill requests that arrive while a skill runs
+    /// (cancelled: busy) and publishes health every 100 ms. Returns the
+    /// result of a skill that ended.
+    pub fn pump(&mut self) -> Option<SkillResult> {
+        let mut ended = None;
         let mut any = false;
-        while let Some(report) = remote.next_report() {
+        while let Some(report) = self.remote.next_report() {
             any = true;
-            if let Some(result) = executor.service(&mut remote, &report.event) {
-                finish(&status_pub, active.take(), &result, &mut done, &mut failed);
+            if let Some(result) = self.executor.service(&mut self.remote, &report.event) {
+                ended = Some(result);
             }
             if let CycleEvent::Stopped(reason) = report.event {
                 eprintln!(
@@ -161,137 +284,226 @@ pub fn run(
                 );
             }
         }
-        if !any && let Some(result) = executor.service(&mut remote, &CycleEvent::None) {
-            finish(&status_pub, active.take(), &result, &mut done, &mut failed);
+        if !any && let Some(result) = self.executor.service(&mut self.remote, &CycleEvent::None) {
+            ended = Some(result);
         }
-        // New requests.
-        while let Ok(Some(sample)) = requests.receive() {
+        if self.executor.busy() {
+            while let Ok(Some(sample)) = self.requests.receive() {
+                let _ = self
+                    .status_pub
+                    .send_copy(SkillStatus::new(sample.id, SkillState::Cancelled));
+            }
+        }
+        self.publish_health();
+        ended
+    }
+
+    fn publish_health(&mut self) {
+        if self.last_health.elapsed() < Duration::from_millis(100) {
+            return;
+        }
+        let Some(r) = self.remote.last_report() else {
+            return;
+        };
+        self.last_health = Instant::now();
+        self.collector.collect();
+        let interval = self.collector.last_interval().copied();
+        let mut flags = 0;
+        if matches!(r.stopped, Some(StopReason::StateTimeout)) {
+            flags |= health_flags::WATCHDOG_TRIPPED;
+        }
+        if matches!(r.stopped, Some(StopReason::RobotError { .. })) {
+            flags |= health_flags::ROBOT_ERROR;
+        }
+        if self.vision.stale {
+            flags |= health_flags::VISION_STALE;
+        }
+        let detections_age_s =
+            (r.robot_time_s - self.vision.newest_capture_time_s.unwrap_or(0.0)).max(0.0) as f32;
+        let health = ControllerHealth {
+            time_s: r.robot_time_s,
+            cycles: r.cycles,
+            overruns: r.overruns.min(r.cycles),
+            wakeup_latency_p99_us: interval.map(|i| i.wakeup.p99_us as f32).unwrap_or(0.0),
+            wakeup_latency_max_us: r.max_wakeup_us as f32,
+            compute_p99_us: interval.map(|i| i.compute.p99_us as f32).unwrap_or(0.0),
+            compute_max_us: r.max_compute_us as f32,
+            rt_mode: self.rt_mode.to_u8(),
+            detections_age_s,
+            flags,
+            ..ControllerHealth::default()
+        };
+        let _ = self.health_pub.send_copy(health);
+    }
+
+    /// Runs `plan` to its end while keeping health published: the one path
+    /// every skill takes, whether an external request or the chop loop asked
+    /// for it. A stopped arm is reset first (the request after a stop is the
+    /// supervisor's decision to go on). `id` is the request id its status is
+    /// published under. With `interruptible`, a stop signal ends the wait
+    /// ([`PlanEnd::Interrupted`]); after `timeout` the skill is cancelled and
+    /// the arm holds where it is ([`PlanEnd::TimedOut`]).
+    pub fn drive(
+        &mut self,
+        plan: SkillPlan,
+        id: Option<u64>,
+        timeout: Duration,
+        interruptible: bool,
+    ) -> PlanEnd {
+        if self
+            .remote
+            .last_report()
+            .is_some_and(|r| r.stopped.is_some())
+        {
+            self.remote.reset();
+        }
+        self.executor.start(plan);
+        if let Some(id) = id {
+            let _ = self
+                .status_pub
+                .send_copy(SkillStatus::new(id, SkillState::Running));
+        }
+        let t0 = Instant::now();
+        loop {
+            if let Some(result) = self.pump() {
+                self.report(id, &result);
+                return PlanEnd::Finished(result);
+            }
+            if self.thread.is_finished() {
+                return PlanEnd::ControlThreadEnded;
+            }
+            if interruptible && self.stop.load(Ordering::Relaxed) {
+                return PlanEnd::Interrupted;
+            }
+            if t0.elapsed() > timeout {
+                if let Some(mut result) = self.executor.cancel() {
+                    result.detail = format!("timed out after {:.1} s", timeout.as_secs_f64());
+                    self.report(id, &result);
+                }
+                self.remote.stop();
+                self.remote.reset();
+                return PlanEnd::TimedOut;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Keeps the arm holding (no skill runs) for `duration` while health is
+    /// published. Returns `false` when a stop signal cut it short.
+    pub fn hold(&mut self, duration: Duration) -> bool {
+        let t0 = Instant::now();
+        while t0.elapsed() < duration {
+            self.pump();
+            if self.should_stop() {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        true
+    }
+
+    /// Serves skill requests until a stop signal (or the control thread's end).
+    pub fn serve_requests(&mut self) {
+        while !self.should_stop() {
+            self.pump();
+            let Ok(Some(sample)) = self.requests.receive() else {
+                std::thread::sleep(Duration::from_millis(1));
+                continue;
+            };
             let request = *sample;
+            drop(sample);
             if request.validate().is_err() {
                 eprintln!("rt-controller: dropped an invalid skill request");
                 continue;
             }
-            if executor.busy() {
-                let _ = status_pub.send_copy(SkillStatus::new(request.id, SkillState::Cancelled));
-                continue;
-            }
-            if remote.last_report().is_some_and(|r| r.stopped.is_some()) {
-                // A stopped arm refuses motion until reset; the request after a
-                // stop is the reset (the supervisor's decision to go on).
-                remote.reset();
-            }
-            let Some(plan) = plan_for(&request, &ctx, &model) else {
+            let Some(plan) = plan_for(&request, &self.ctx, &self.model) else {
                 continue;
             };
-            executor.start(plan);
-            active = Some(request.id);
-            let _ = status_pub.send_copy(SkillStatus::new(request.id, SkillState::Running));
+            // No time limit: a skill ends by itself or the arm stops it.
+            self.drive(plan, Some(request.id), Duration::MAX, true);
         }
-        if last_health.elapsed() >= Duration::from_millis(100)
-            && let Some(r) = remote.last_report()
-        {
-            last_health = Instant::now();
-            collector.collect();
-            let interval = collector.last_interval().copied();
-            let mut flags = 0;
-            if matches!(r.stopped, Some(StopReason::StateTimeout)) {
-                flags |= health_flags::WATCHDOG_TRIPPED;
-            }
-            if matches!(r.stopped, Some(StopReason::RobotError { .. })) {
-                flags |= health_flags::ROBOT_ERROR;
-            }
-            let health = ControllerHealth {
-                time_s: r.robot_time_s,
-                cycles: r.cycles,
-                overruns: r.overruns.min(r.cycles),
-                wakeup_latency_p99_us: interval.map(|i| i.wakeup.p99_us as f32).unwrap_or(0.0),
-                wakeup_latency_max_us: r.max_wakeup_us as f32,
-                compute_p99_us: interval.map(|i| i.compute.p99_us as f32).unwrap_or(0.0),
-                compute_max_us: r.max_compute_us as f32,
-                rt_mode: rt_mode.to_u8(),
-                flags,
-                ..ControllerHealth::default()
-            };
-            let _ = health_pub.send_copy(health);
-        }
-        std::thread::sleep(Duration::from_millis(1));
     }
 
-    // Shutdown: cancel what runs, lift the blade clear, then end the loop.
-    let mut lifted = false;
-    if !thread.is_finished() {
-        if let Some(result) = executor.cancel() {
-            finish(&status_pub, active.take(), &result, &mut done, &mut failed);
-        }
-        remote.stop();
-        remote.reset();
-        // Give the control thread a few cycles to hold where it is.
-        std::thread::sleep(Duration::from_millis(20));
-        while remote.next_report().is_some() {}
-        let hold = remote.last_report().map(|r| r.hold);
-        if let Some(hold) = hold {
-            let mut pose = hold.pose();
-            let clear_z = ctx.board_z_m() + ctx.config.lift_height_m;
-            if pose.translation.vector.z < clear_z {
-                pose.translation.vector.z = clear_z;
-                executor.start(SkillPlan {
-                    kind: SkillKind::Home,
-                    segments: vec![SegmentSpec::MoveTo {
-                        pose,
-                        limits: ctx.config.contact_limits,
-                        contact: true,
-                    }],
-                });
-                let t = Instant::now();
-                while t.elapsed() < Duration::from_secs(5) && !thread.is_finished() {
-                    let mut ended = None;
-                    while let Some(report) = remote.next_report() {
-                        if let Some(r) = executor.service(&mut remote, &report.event) {
-                            ended = Some(r);
-                        }
-                    }
-                    if ended.is_none() {
-                        ended = executor.service(&mut remote, &CycleEvent::None);
-                    }
-                    if let Some(r) = ended {
-                        lifted = r.state == SkillState::Done;
-                        if !lifted {
-                            eprintln!(
-                                "rt-controller: lifting the blade at shutdown failed: {}",
-                                r.detail
-                            );
-                        }
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-            } else {
-                lifted = true;
+    fn report(&mut self, id: Option<u64>, result: &SkillResult) {
+        finish(
+            &self.status_pub,
+            id,
+            result,
+            &mut self.done,
+            &mut self.failed,
+        );
+    }
+
+    /// Shutdown: cancels what runs, lifts the blade clear of the board,
+    /// ends the control thread and returns the run's summary.
+    pub fn finish(mut self) -> Result<SupervisorSummary, SupervisorError> {
+        let mut lifted = false;
+        if !self.thread.is_finished() {
+            if let Some(result) = self.executor.cancel() {
+                self.report(None, &result);
             }
+            self.remote.stop();
+            self.remote.reset();
+            // Give the control thread a few cycles to hold where it is.
+            std::thread::sleep(Duration::from_millis(20));
+            while self.remote.next_report().is_some() {}
+            let hold = self.remote.last_report().map(|r| r.hold);
+            if let Some(hold) = hold {
+                let mut pose = hold.pose();
+                let clear_z = self.ctx.board_z_m() + self.ctx.config.lift_height_m;
+                if pose.translation.vector.z < clear_z {
+                    pose.translation.vector.z = clear_z;
+                    let plan = SkillPlan {
+                        kind: SkillKind::Home,
+                        segments: vec![SegmentSpec::MoveTo {
+                            pose,
+                            limits: self.ctx.config.contact_limits,
+                            contact: true,
+                        }],
+                    };
+                    match self.drive(plan, None, Duration::from_secs(5), false) {
+                        PlanEnd::Finished(r) => {
+                            lifted = r.state == SkillState::Done;
+                            if !lifted {
+                                eprintln!(
+                                    "rt-controller: lifting the blade at shutdown failed: {}",
+                                    r.detail
+                                );
+                            }
+                        }
+                        other => {
+                            eprintln!("rt-controller: lifting the blade at shutdown: {other:?}")
+                        }
+                    }
+                } else {
+                    lifted = true;
+                }
+            }
+            if !lifted {
+                eprintln!(
+                    "rt-controller: the blade was not lifted at shutdown (hold {:?})",
+                    hold.map(|h| h.position_m)
+                );
+            }
+            self.remote.shutdown();
         }
-        if !lifted {
-            eprintln!(
-                "rt-controller: the blade was not lifted at shutdown (hold {:?})",
-                hold.map(|h| h.position_m)
-            );
+        let summary = self
+            .thread
+            .join()
+            .map_err(|_| SupervisorError::ControlThread("the control thread panicked".into()))?;
+        if let Some(e) = summary.error {
+            return Err(SupervisorError::ControlThread(e));
         }
-        remote.shutdown();
+        let total = self.collector.finish(summary.recorder);
+        Ok(SupervisorSummary {
+            cycles: summary.cycles,
+            overruns: summary.overruns,
+            skills_done: self.done,
+            skills_failed: self.failed,
+            latency: total.summary(),
+            lifted_at_shutdown: lifted,
+        })
     }
-    let summary = thread
-        .join()
-        .map_err(|_| SupervisorError::ControlThread("the control thread panicked".into()))?;
-    if let Some(e) = summary.error {
-        return Err(SupervisorError::ControlThread(e));
-    }
-    let total = collector.finish(summary.recorder);
-    Ok(SupervisorSummary {
-        cycles: summary.cycles,
-        overruns: summary.overruns,
-        skills_done: done,
-        skills_failed: failed,
-        latency: total.summary(),
-        lifted_at_shutdown: lifted,
-    })
 }
 
 /// The segment program for a request.

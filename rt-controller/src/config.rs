@@ -10,6 +10,8 @@ use robochop_shared::model::{PandaModel, Tool};
 use serde::{Deserialize, Serialize};
 
 use crate::control_core::CoreConfig;
+use crate::planner::iceoryx_io::IceoryxIoConfig;
+use crate::planner::loop_config::LoopConfig;
 use crate::rt::realtime_config::RealtimeConfig;
 use crate::skills::{SkillConfig, SkillContext};
 
@@ -55,6 +57,10 @@ pub struct ControllerConfig {
     /// Cycles without robot state after which the controller stops the arm
     /// (default 20, the robot's own rule for missed commands).
     pub state_timeout_cycles: u64,
+    /// The chop loop's settings (`rt-controller --task`).
+    pub chop_loop: LoopConfig,
+    /// How the chop loop observes and runs skills over iceoryx2.
+    pub chop_loop_io: IceoryxIoConfig,
 }
 
 impl Default for ControllerConfig {
@@ -68,6 +74,8 @@ impl Default for ControllerConfig {
             nullspace_posture_rad: None,
             backend: BackendConfig::default(),
             state_timeout_cycles: crate::backend::iceoryx::STATE_TIMEOUT_CYCLES,
+            chop_loop: LoopConfig::default(),
+            chop_loop_io: IceoryxIoConfig::default(),
         }
     }
 }
@@ -163,6 +171,12 @@ impl ControllerConfig {
                 "length and reach must be positive, mass not negative".into(),
             ));
         }
+        if let Err(e) = self.chop_loop.validate() {
+            return Err(bad("chop_loop", e.to_string()));
+        }
+        if let Err(e) = self.chop_loop_io.validate() {
+            return Err(bad("chop_loop_io", e.to_string()));
+        }
         if let Some(q) = &self.nullspace_posture_rad
             && !robochop_shared::limits::within_joint_limits(q)
         {
@@ -220,6 +234,22 @@ mod tests {
         let e = ControllerConfig::from_toml_str("[skills.press]\nforce_n = 900.0\n", "c.toml")
             .unwrap_err();
         assert!(e.to_string().contains("force_n"), "{e}");
+        let e = ControllerConfig::from_toml_str("[chop_loop]\nmax_actions = 0\n", "c.toml")
+            .unwrap_err();
+        assert!(e.to_string().contains("max_actions"), "{e}");
+        let e = ControllerConfig::from_toml_str(
+            "[chop_loop_io]\ndetections_timeout_s = -1.0\n",
+            "c.toml",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("detections_timeout_s"), "{e}");
+        let c = ControllerConfig::from_toml_str(
+            "[chop_loop]\nobserve_retries = 20\n[chop_loop_io]\nrequest_frames = false\n",
+            "c.toml",
+        )
+        .expect("parses");
+        assert_eq!(c.chop_loop.observe_retries, 20);
+        assert!(!c.chop_loop_io.request_frames);
         let e = ControllerConfig::from_toml_str("[backend]\nkind = \"carrier-pigeon\"\n", "c.toml")
             .unwrap_err();
         assert!(

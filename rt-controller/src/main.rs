@@ -1,8 +1,16 @@
 //! `rt-controller`: the real-time controller process. A 1 kHz control
 //! thread (Cartesian impedance on the blade, skills, guards) and a
-//! supervisor thread that takes skill requests, over iceoryx2.
+//! supervisor thread that takes skill requests over iceoryx2, or, with
+//! `--task "PROMPT"`, runs the chop loop itself on the published detections.
+//!
+//! Exit codes: 0 ok (with `--task`: every goal reached, as observed); 1 the
+//! controller or the task failed (a stop signal during a task included);
+//! 2 bad input (configuration, a goal it cannot understand, a target below
+//! what is already on the board).
 
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -10,7 +18,11 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use clap::Parser;
 use robochop_rt::config::{BackendConfig, ControllerConfig};
-use robochop_rt::supervisor;
+use robochop_rt::planner::chop_loop::{LoopError, LoopReport};
+use robochop_rt::planner::goals::{Goal, parse_goals};
+use robochop_rt::planner::iceoryx_io::{TaskOutcome, run_task};
+use robochop_rt::planner::run_record::{JsonLinesSink, RecordSink};
+use robochop_rt::supervisor::{self, SupervisorSummary};
 
 /// The RoboChop real-time controller.
 #[derive(Debug, Parser)]
@@ -33,23 +45,68 @@ struct Args {
     /// Print the run summary as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
+    /// Run the chop loop on this goal ("cut the apple in half") after
+    /// start-up instead of waiting for skill requests, then exit: 0 when
+    /// every goal was reached as observed, 1 otherwise, 2 for a goal that
+    /// is not understood or a target below what is on the board.
+    #[arg(long, value_name = "PROMPT")]
+    task: Option<String>,
+    /// With --task: write the run record here (JSON lines, one event each).
+    #[arg(long, value_name = "FILE", requires = "task")]
+    record: Option<PathBuf>,
+    /// With --task: write a JSON summary here at the end (the loop's report,
+    /// the error if any, times).
+    #[arg(long, value_name = "FILE", requires = "task")]
+    summary: Option<PathBuf>,
+}
+
+/// Input the process cannot work with (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadInput(String);
+
+/// What `--summary` writes.
+#[derive(Debug, serde::Serialize)]
+struct TaskSummary<'a> {
+    /// The prompt as given.
+    prompt: &'a str,
+    /// The goals understood from it.
+    goals: &'a [Goal],
+    /// Every goal reached, as observed.
+    success: bool,
+    /// The process's exit code.
+    exit_code: u8,
+    /// The loop's report (absent when the loop stopped with an error).
+    report: Option<&'a LoopReport>,
+    /// Why the loop stopped early.
+    error: Option<String>,
+    /// A stop signal ended the task.
+    interrupted: bool,
+    /// Robot time the task took, s.
+    robot_time_s: f64,
+    /// Wall-clock time the task took, s.
+    wall_time_s: f64,
+    /// The controller's own summary.
+    controller: &'a SupervisorSummary,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
     match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("rt-controller: error: {e:#}");
-            let bad_input = e
-                .chain()
-                .any(|c| c.is::<robochop_rt::config::ConfigError>());
+            let bad_input = e.chain().any(|c| {
+                c.is::<robochop_rt::config::ConfigError>()
+                    || c.is::<BadInput>()
+                    || c.is::<robochop_rt::planner::loop_config::ConfigError>()
+            });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
     }
 }
 
-fn run(args: &Args) -> anyhow::Result<()> {
+fn run(args: &Args) -> anyhow::Result<u8> {
     let mut config = match &args.config {
         Some(p) => ControllerConfig::from_file(p)?,
         None => ControllerConfig::default(),
@@ -62,8 +119,16 @@ fn run(args: &Args) -> anyhow::Result<()> {
             "{}",
             toml::to_string(&config).context("serialising the configuration")?
         );
-        return Ok(());
+        return Ok(0);
     }
+    // The goal is checked before anything starts.
+    let goals = match &args.task {
+        Some(prompt) => Some(
+            parse_goals(prompt)
+                .map_err(|e| BadInput(format!("cannot understand the goal {prompt:?}: {e}")))?,
+        ),
+        None => None,
+    };
     let instance = match (&args.instance, &config.backend) {
         (Some(i), _) => i.clone(),
         (None, BackendConfig::PlantSim { instance }) => instance.clone(),
@@ -79,7 +144,81 @@ fn run(args: &Args) -> anyhow::Result<()> {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .context("installing the signal handler")?;
     }
-    let summary = supervisor::run(&config, &instance, &stop)?;
+    let (Some(prompt), Some(goals)) = (&args.task, goals) else {
+        let summary = supervisor::run(&config, &instance, &stop)?;
+        report_controller(&summary, args.json)?;
+        return Ok(0);
+    };
+    let mut sink: Box<dyn RecordSink> = match &args.record {
+        Some(path) => {
+            let file = File::create(path).map_err(|e| {
+                BadInput(format!("cannot create the record {}: {e}", path.display()))
+            })?;
+            Box::new(JsonLinesSink::new(BufWriter::new(file)))
+        }
+        None => Box::new(JsonLinesSink::new(std::io::sink())),
+    };
+    let (summary, outcome) = run_task(&config, &instance, &stop, &goals, sink.as_mut())?;
+    report_controller(&summary, args.json)?;
+    let code = task_exit_code(&outcome);
+    match &outcome.result {
+        Ok(r) => eprintln!(
+            "rt-controller: task {}: {} observe, {} cut, {} push, {} disturb in {:.1} s{}",
+            if code == 0 { "done" } else { "not done" },
+            r.actions.observe,
+            r.actions.cut,
+            r.actions.push,
+            r.actions.disturb,
+            outcome.wall_time_s,
+            if outcome.interrupted {
+                " (interrupted)"
+            } else {
+                ""
+            }
+        ),
+        Err(e) => eprintln!("rt-controller: task stopped: {e}"),
+    }
+    if let Some(path) = &args.summary {
+        let task = TaskSummary {
+            prompt,
+            goals: &goals,
+            success: code == 0,
+            exit_code: code,
+            report: outcome.result.as_ref().ok(),
+            error: outcome.result.as_ref().err().map(ToString::to_string),
+            interrupted: outcome.interrupted,
+            robot_time_s: outcome.robot_time_s,
+            wall_time_s: outcome.wall_time_s,
+            controller: &summary,
+        };
+        write_json(path, &task)?;
+    }
+    Ok(code)
+}
+
+/// 0 when every goal was reached as observed (and no stop signal cut the
+/// task short), 2 for a target below the board's count or duplicate goals,
+/// 1 otherwise.
+fn task_exit_code(outcome: &TaskOutcome) -> u8 {
+    match &outcome.result {
+        Ok(r) if r.all_reached() && !outcome.interrupted => 0,
+        Ok(_) => 1,
+        Err(LoopError::TargetBelowBoard { .. } | LoopError::DuplicateGoal { .. }) => 2,
+        Err(_) => 1,
+    }
+}
+
+fn write_json(path: &Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    let mut file =
+        BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
+    serde_json::to_writer_pretty(&mut file, value)
+        .with_context(|| format!("writing {}", path.display()))?;
+    file.write_all(b"\n")
+        .and_then(|()| file.flush())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn report_controller(summary: &SupervisorSummary, json: bool) -> anyhow::Result<()> {
     eprintln!(
         "rt-controller: {} cycles, {} overruns, {} skills done, {} failed; blade lifted at shutdown: {}",
         summary.cycles,
@@ -88,8 +227,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
         summary.skills_failed,
         summary.lifted_at_shutdown
     );
-    if args.json {
-        println!("{}", serde_json::to_string(&summary)?);
+    if json {
+        println!("{}", serde_json::to_string(summary)?);
     }
     Ok(())
 }

@@ -81,6 +81,10 @@ pub enum LoopIoError {
         /// The validation error.
         detail: String,
     },
+    /// A stop signal (SIGINT / SIGTERM) ended the call; the loop stops
+    /// without retrying.
+    #[error("interrupted by a stop signal")]
+    Interrupted,
     /// The robot, the vision or the transport failed.
     #[error("{detail}")]
     Backend {
@@ -112,7 +116,8 @@ pub enum LoopError {
         /// The food.
         food: String,
     },
-    /// Observing failed more often than [`LoopConfig::observe_retries`] allows.
+    /// Observing failed more often than [`LoopConfig::observe_retries`]
+    /// allows (or was interrupted by a stop signal).
     #[error("observing failed {attempts} time(s) in a row, last: {last}")]
     Observe {
         /// Attempts made.
@@ -476,7 +481,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         attempt,
                         error: e.to_string(),
                     })?;
-                    if attempt > self.cfg.observe_retries {
+                    if attempt > self.cfg.observe_retries || e == LoopIoError::Interrupted {
                         return Err(LoopError::Observe {
                             attempts: attempt,
                             last: e,

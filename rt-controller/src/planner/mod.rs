@@ -7,6 +7,8 @@
 //! - [`cut_plan`]: the cut on the largest piece, and the minimum piece size.
 //! - [`collision`]: the blade's footprint against other pieces and walls.
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
+//! - [`iceoryx_io`]: the loop's robot and vision in the controller process
+//!   (supervisor thread, iceoryx2), and [`iceoryx_io::run_task`].
 //! - [`run_record`]: every step as JSON-lines events, and their reader.
 //! - [`loop_config`]: the loop's settings.
 //! - [`geometry`]: the plane geometry these share.
@@ -16,6 +18,7 @@ pub mod collision;
 pub mod cut_plan;
 pub mod geometry;
 pub mod goals;
+pub mod iceoryx_io;
 pub mod loop_config;
 pub mod push_plan;
 pub mod run_record;

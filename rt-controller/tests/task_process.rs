@@ -1,0 +1,362 @@
+//! `rt-controller --task`: the chop loop in the controller process against
+//! plant-sim and vision-host, three processes over iceoryx2.
+//!
+//! - A whole task: one cucumber cut in half, exit 0, the cut reached the
+//!   board.
+//! - vision-host killed with SIGKILL mid-task: the controller holds the arm
+//!   still, reports observe timeouts (record and health), and finishes the
+//!   task once a new vision-host is up, without cutting anything twice.
+//!
+//! The scene is one cucumber: the two halves of an apple lie against each
+//! other after a clean cut and vision reports them as one piece (in
+//! lockstep too: `robochop run --scene hil-tests/scenes/single_apple.toml
+//! --prompt "cut the apple in half" --failures none`), so an apple task
+//! cannot end as observed-reached yet. The plant runs with its failure modes off (no rolling, no stuck pieces):
+//! these tests are about the processes, the loop's handling of those modes
+//! is tested in lockstep. The camera renders only on request (`--fps 0`),
+//! so the controller's frame requests are exercised too.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use common::{Process, binary, unique_instance};
+use robochop_hil::board_world::{FailureModes, WorldConfig};
+use robochop_hil::plant::PlantConfig;
+use robochop_rt::planner::run_record::{RunEvent, read_record};
+use robochop_shared::ipc;
+use robochop_shared::messages::{ControllerHealth, RobotState, health_flags};
+
+const CUCUMBER: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/scenes/single_cucumber.toml"
+);
+const TASK: &str = "cut the cucumber in half";
+
+/// A folder for one test's files, emptied first.
+fn work_dir(instance: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("robochop-{instance}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("test folder");
+    dir
+}
+
+fn log(dir: &Path, name: &str) -> String {
+    dir.join(name).to_string_lossy().into_owned()
+}
+
+/// plant-sim with failure modes off, frames on request only.
+fn start_plant(instance: &str, dir: &Path) -> Process {
+    let config = PlantConfig {
+        world: WorldConfig {
+            failure_modes: FailureModes::none(),
+            ..WorldConfig::default()
+        },
+        ..PlantConfig::default()
+    };
+    let path = dir.join("plant.toml");
+    std::fs::write(&path, toml::to_string(&config).expect("plant config")).expect("write");
+    Process::start(
+        &binary("robochop-hil", "plant-sim"),
+        &[
+            "--instance",
+            instance,
+            "--scene",
+            CUCUMBER,
+            "--config",
+            &path.to_string_lossy(),
+            "--fps",
+            "0",
+            "--seconds",
+            "90",
+            // No real-time guarantees on this machine (see multi_process.rs).
+            "--missed-commands-limit",
+            "500",
+        ],
+        &log(dir, "plant.log"),
+    )
+}
+
+fn start_vision(instance: &str, dir: &Path, name: &str) -> Process {
+    Process::start(
+        &binary("robochop-vision", "vision-host"),
+        &["run", "--instance", instance, "--verbose"],
+        &log(dir, name),
+    )
+}
+
+fn start_controller(instance: &str, dir: &Path, config: Option<&str>) -> Process {
+    let record = dir.join("record.jsonl").to_string_lossy().into_owned();
+    let summary = dir.join("summary.json").to_string_lossy().into_owned();
+    let mut args = vec![
+        "--instance",
+        instance,
+        "--state-timeout-cycles",
+        "500",
+        "--task",
+        TASK,
+        "--record",
+        &record,
+        "--summary",
+        &summary,
+    ];
+    let config_path = dir.join("controller.toml").to_string_lossy().into_owned();
+    if let Some(text) = config {
+        std::fs::write(&config_path, text).expect("write controller config");
+        args.extend(["--config", &config_path]);
+    }
+    Process::start(
+        &binary("robochop-rt", "rt-controller"),
+        &args,
+        &log(dir, "controller.log"),
+    )
+}
+
+/// The record's event tags so far (lines still being written are skipped).
+fn event_tags(path: &Path) -> Vec<String> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|v| v["event"].as_str().map(str::to_owned))
+        .collect()
+}
+
+fn count(tags: &[String], tag: &str) -> usize {
+    tags.iter().filter(|t| *t == tag).count()
+}
+
+fn record(dir: &Path) -> Vec<RunEvent> {
+    let file = std::fs::File::open(dir.join("record.jsonl")).expect("record file");
+    read_record(std::io::BufReader::new(file)).expect("record reads back")
+}
+
+fn cut_actions(events: &[RunEvent]) -> Vec<bool> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Action(a) if a.kind == "cut" => {
+                Some(a.result.as_ref().is_some_and(|r| r.board_reached))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+fn logs(dir: &Path) -> String {
+    [
+        "controller.log",
+        "vision-1.log",
+        "vision-2.log",
+        "plant.log",
+    ]
+    .iter()
+    .map(|n| {
+        let text = std::fs::read_to_string(dir.join(n)).unwrap_or_default();
+        let tail: Vec<&str> = text.lines().rev().take(15).collect();
+        format!(
+            "--- {n}\n{}",
+            tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+        )
+    })
+    .collect::<Vec<_>>()
+    .join("\n")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary file");
+    serde_json::from_str(&text).expect("summary is JSON")
+}
+
+#[test]
+fn a_task_cuts_the_cucumber_in_half_and_exits_0() {
+    let t0 = Instant::now();
+    let instance = unique_instance("task");
+    let dir = work_dir(&instance);
+    let _plant = start_plant(&instance, &dir);
+    let _vision = start_vision(&instance, &dir, "vision-1.log");
+    std::thread::sleep(Duration::from_millis(400));
+    let mut ctl = start_controller(&instance, &dir, None);
+    let status = ctl
+        .wait_timeout(Duration::from_secs(50))
+        .unwrap_or_else(|| panic!("the task ended in time\n{}", logs(&dir)));
+    assert_eq!(status.code(), Some(0), "{}", logs(&dir));
+
+    let events = record(&dir);
+    let cuts = cut_actions(&events);
+    assert_eq!(cuts, vec![true], "one cut, and it reached the board");
+    let Some(RunEvent::Finished { report }) = events.last() else {
+        panic!("the record ends with the report: {:?}", events.last());
+    };
+    assert!(report.all_reached(), "{report:?}");
+    assert_eq!(report.goals[0].observed_at_end, 2, "{report:?}");
+    let s = summary(&dir);
+    assert_eq!(s["success"], true, "{s}");
+    assert_eq!(s["exit_code"], 0, "{s}");
+    assert_eq!(s["controller"]["lifted_at_shutdown"], true, "{s}");
+    assert!(s["wall_time_s"].as_f64().is_some_and(|t| t > 0.0), "{s}");
+    eprintln!("task test took {:.1} s", t0.elapsed().as_secs_f64());
+}
+
+/// TCP speed from the robot state, m/s, over windows of at least 20 ms.
+struct SpeedMeter {
+    last: Option<RobotState>,
+    max_m_s: f64,
+}
+
+impl SpeedMeter {
+    fn update(&mut self, s: RobotState) {
+        match self.last {
+            Some(prev) if s.time_s - prev.time_s >= 0.02 => {
+                let d: f64 = (12..15)
+                    .map(|i| (s.o_t_ee[i] - prev.o_t_ee[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                self.max_m_s = self.max_m_s.max(d / (s.time_s - prev.time_s));
+                self.last = Some(s);
+            }
+            Some(_) => {}
+            None => self.last = Some(s),
+        }
+    }
+}
+
+#[test]
+fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
+    let t0 = Instant::now();
+    let instance = unique_instance("visionkill");
+    let dir = work_dir(&instance);
+    let record_path = dir.join("record.jsonl");
+    let _plant = start_plant(&instance, &dir);
+    let mut vision = start_vision(&instance, &dir, "vision-1.log");
+    std::thread::sleep(Duration::from_millis(400));
+    // Retries enough for a restart, a short timeout to keep the test short.
+    let mut ctl = start_controller(
+        &instance,
+        &dir,
+        Some("[chop_loop]\nobserve_retries = 30\n[chop_loop_io]\ndetections_timeout_s = 2.0\n"),
+    );
+    let node = ipc::node("task-process-test").expect("node");
+    let states = ipc::robot_state(&node, &instance)
+        .expect("service")
+        .subscriber_builder()
+        .create()
+        .expect("state subscriber");
+    let health = ipc::controller_health(&node, &instance)
+        .expect("service")
+        .subscriber_builder()
+        .create()
+        .expect("health subscriber");
+
+    // Kill vision-host right after the first observation.
+    let deadline = Instant::now() + Duration::from_secs(25);
+    while count(&event_tags(&record_path), "observation") == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "no first observation\n{}",
+            logs(&dir)
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    vision.0.kill().expect("SIGKILL vision-host");
+    let _ = vision.0.wait();
+
+    // The cut planned on that observation goes on; the observation after it
+    // times out. From then on the arm must hold still.
+    let deadline = Instant::now() + Duration::from_secs(25);
+    while count(&event_tags(&record_path), "observe_failed") == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "no observe timeout\n{}",
+            logs(&dir)
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut meter = SpeedMeter {
+        last: None,
+        max_m_s: 0.0,
+    };
+    let mut stale_seen = false;
+    let watch = Instant::now();
+    // Long enough for another timeout and an observe retry (2 s each).
+    while watch.elapsed() < Duration::from_secs(3) {
+        while let Ok(Some(s)) = states.receive() {
+            meter.update(*s);
+        }
+        while let Ok(Some(h)) = health.receive() {
+            let h: ControllerHealth = *h;
+            stale_seen |= h.flags & health_flags::VISION_STALE != 0;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let failed_while_down = count(&event_tags(&record_path), "observe_failed");
+    assert!(
+        meter.max_m_s < 0.01,
+        "the arm moved at {:.4} m/s while vision was down",
+        meter.max_m_s
+    );
+    assert!(stale_seen, "health reports the vision as stale");
+    assert!(
+        failed_while_down >= 2,
+        "observe kept timing out: {failed_while_down}"
+    );
+
+    let _vision2 = start_vision(&instance, &dir, "vision-2.log");
+    let status = ctl
+        .wait_timeout(Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("the task ended after the restart\n{}", logs(&dir)));
+    assert_eq!(status.code(), Some(0), "{}", logs(&dir));
+
+    let events = record(&dir);
+    let failures: Vec<&String> = events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::ObserveFailed { error, .. } => Some(error),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        failures.len() >= failed_while_down && failures.iter().all(|e| e.contains("timed out")),
+        "{failures:?}"
+    );
+    // One cut halves the cucumber: nothing was cut twice.
+    assert_eq!(cut_actions(&events), vec![true]);
+    let Some(RunEvent::Finished { report }) = events.last() else {
+        panic!("the record ends with the report: {:?}", events.last());
+    };
+    assert!(report.all_reached(), "{report:?}");
+    assert_eq!(summary(&dir)["exit_code"], 0);
+    eprintln!(
+        "vision-kill test took {:.1} s; max TCP speed while vision was down {:.5} m/s, {} observe failures",
+        t0.elapsed().as_secs_f64(),
+        meter.max_m_s,
+        failures.len()
+    );
+}
+
+#[test]
+fn a_goal_it_cannot_understand_exits_2_before_anything_starts() {
+    let instance = unique_instance("badgoal");
+    let dir = work_dir(&instance);
+    // No robot runs: the goal is refused before the controller looks for one.
+    let mut ctl = Process::start(
+        &binary("robochop-rt", "rt-controller"),
+        &[
+            "--instance",
+            &instance,
+            "--task",
+            "cut the banana into 3 pieces",
+        ],
+        &log(&dir, "controller.log"),
+    );
+    let status = ctl.wait_timeout(Duration::from_secs(10)).expect("exits");
+    assert_eq!(status.code(), Some(2));
+    let text = std::fs::read_to_string(dir.join("controller.log")).expect("log");
+    assert!(
+        text.contains("cannot understand the goal") && text.contains("banana"),
+        "{text}"
+    );
+    assert!(!text.contains("robot connected"), "{text}");
+}

@@ -57,6 +57,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="wall-clock cap; ultralytics then refits the epoch count after the first epoch (the log records it)",
     )
     p.add_argument("--fraction", type=float, default=1.0, help="share of the training images used")
+    p.add_argument(
+        "--optimizer",
+        default="auto",
+        help="ultralytics optimizer (auto picks AdamW for short runs and ignores --lr0; use SGD to fine-tune gently)",
+    )
+    p.add_argument("--lr0", type=float, default=0.01, help="initial learning rate (not used with --optimizer auto)")
     p.add_argument("--opset", type=int, default=17)
     p.add_argument("--export", type=Path, default=None, help="write the ONNX model here")
     p.add_argument("--log", type=Path, default=None, help="progress log (default OUT/train.log)")
@@ -126,7 +132,8 @@ def main(argv: list[str]) -> int:
         device="cpu",
         seed=args.seed,
         deterministic=True,
-        pretrained=False,
+        # Fine-tuning starts from --weights; a fresh run from the yaml has none.
+        pretrained=str(args.weights) if args.weights else False,
         amp=False,
         plots=False,
         val=False,  # validates after the last epoch only (saves CPU time)
@@ -135,6 +142,8 @@ def main(argv: list[str]) -> int:
         warmup_epochs=args.warmup_epochs,
         **({"time": args.time_hours} if args.time_hours else {}),
         fraction=args.fraction,
+        optimizer=args.optimizer,
+        lr0=args.lr0,
         flipud=0.5,  # a top-down camera: up-down is as valid as left-right
         project=str(args.out.resolve()),
         name="train",

@@ -74,7 +74,13 @@ fn just_cut(scene: &SceneSpec, rng: &mut ChaCha8Rng, seed: u64) -> Option<Vec<Re
     use robochop_hil::camera::RenderScene;
     use robochop_hil::produce::polygon_centroid;
     const DT: f64 = 0.001;
-    let mut world = BoardWorld::from_scene(scene, BoardGeometry::default(), WorldConfig::default(), seed).ok()?;
+    let mut world = BoardWorld::from_scene(
+        scene,
+        BoardGeometry::default(),
+        WorldConfig::default(),
+        seed,
+    )
+    .ok()?;
     let cuts = rng.random_range(1..=3usize);
     for _ in 0..cuts {
         let n = world.pieces().len();

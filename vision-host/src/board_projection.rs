@@ -26,7 +26,8 @@ use crate::mask_geometry::fold_angle_deg;
 
 /// Pinhole intrinsics without distortion (OpenCV conventions: pixel (0, 0)
 /// has its centre at (0, 0)).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PinholeIntrinsics {
     /// Image width, pixels.
     pub width: u32,

@@ -17,18 +17,9 @@ use crate::error::VisionError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Calibration {
-    /// Image width the intrinsics belong to, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-    /// Focal length along u, pixels.
-    pub fx: f64,
-    /// Focal length along v, pixels.
-    pub fy: f64,
-    /// Principal point u, pixels.
-    pub cx: f64,
-    /// Principal point v, pixels.
-    pub cy: f64,
+    /// Camera intrinsics (`[calibration.intrinsics]`: width, height, fx,
+    /// fy, cx, cy in pixels).
+    pub intrinsics: PinholeIntrinsics,
     /// Camera origin in the flange frame (hand-eye calibration), m.
     pub flange_t_camera_m: [f64; 3],
     /// Camera orientation in the flange frame, roll-pitch-yaw, degrees.
@@ -49,12 +40,14 @@ impl Default for Calibration {
     /// The plant's camera, tool and board.
     fn default() -> Self {
         Self {
-            width: 640,
-            height: 480,
-            fx: 615.0,
-            fy: 615.0,
-            cx: 320.0,
-            cy: 240.0,
+            intrinsics: PinholeIntrinsics {
+                width: 640,
+                height: 480,
+                fx: 615.0,
+                fy: 615.0,
+                cx: 320.0,
+                cy: 240.0,
+            },
             flange_t_camera_m: [-0.0375, -0.05, 0.03],
             flange_t_camera_rpy_deg: [0.0, 0.0, 90.0],
             flange_t_ee_m: [0.0, 0.0, 0.15],
@@ -76,25 +69,20 @@ fn pose(t: [f64; 3], rpy_deg: [f64; 3]) -> Isometry3<f64> {
 impl Calibration {
     /// Checks that every number is finite and the image is not empty.
     pub fn validate(&self) -> Result<(), VisionError> {
-        let nums = [
-            self.fx,
-            self.fy,
-            self.cx,
-            self.cy,
-            self.board_yaw_in_base_deg,
-        ]
-        .into_iter()
-        .chain(self.flange_t_camera_m)
-        .chain(self.flange_t_camera_rpy_deg)
-        .chain(self.flange_t_ee_m)
-        .chain(self.flange_t_ee_rpy_deg)
-        .chain(self.board_origin_in_base_m);
+        let k = &self.intrinsics;
+        let nums = [k.fx, k.fy, k.cx, k.cy, self.board_yaw_in_base_deg]
+            .into_iter()
+            .chain(self.flange_t_camera_m)
+            .chain(self.flange_t_camera_rpy_deg)
+            .chain(self.flange_t_ee_m)
+            .chain(self.flange_t_ee_rpy_deg)
+            .chain(self.board_origin_in_base_m);
         if nums.into_iter().any(|v| !v.is_finite()) {
             return Err(VisionError::InvalidConfig(
                 "calibration: every value must be a finite number".to_string(),
             ));
         }
-        if self.width == 0 || self.height == 0 || self.fx <= 0.0 || self.fy <= 0.0 {
+        if k.width == 0 || k.height == 0 || k.fx <= 0.0 || k.fy <= 0.0 {
             return Err(VisionError::InvalidConfig(
                 "calibration: width, height, fx and fy must be positive".to_string(),
             ));
@@ -105,14 +93,7 @@ impl Calibration {
     /// The projector for this calibration.
     pub fn projector(&self) -> BoardProjector {
         BoardProjector::new(
-            PinholeIntrinsics {
-                width: self.width,
-                height: self.height,
-                fx: self.fx,
-                fy: self.fy,
-                cx: self.cx,
-                cy: self.cy,
-            },
+            self.intrinsics,
             BoardProjector::ee_t_camera_from_flange(
                 &pose(self.flange_t_ee_m, self.flange_t_ee_rpy_deg),
                 &pose(self.flange_t_camera_m, self.flange_t_camera_rpy_deg),

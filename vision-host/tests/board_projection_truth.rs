@@ -213,3 +213,39 @@ fn silhouette_centroids_land_near_the_true_centroids() {
     // The board plane itself is clearly worse: why the half height.
     assert!(mean(&e.board_plane_mm) > 2.0 * mean(&e.true_height_mm));
 }
+
+/// The vision-host's default calibration is the plant's camera, tool and
+/// board: the two cannot drift apart unnoticed.
+#[test]
+fn the_default_calibration_is_the_plants() {
+    let geometry = BoardGeometry::default();
+    let camera = WristCamera::default();
+    let tool = Tool::blade(&BladeDimensions::default());
+    let k = camera.intrinsics;
+    let plant = BoardProjector::new(
+        PinholeIntrinsics {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+        },
+        BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera),
+        BoardProjector::base_t_board_from(geometry.origin_in_base_m, geometry.yaw_in_base_deg),
+    );
+    let ours = robochop_vision::calibration::Calibration::default().projector();
+    assert_eq!(ours.intrinsics, plant.intrinsics);
+    let close = |a: &nalgebra::Isometry3<f64>, b: &nalgebra::Isometry3<f64>| {
+        (a.translation.vector - b.translation.vector).norm() < 1e-12
+            && a.rotation.angle_to(&b.rotation) < 1e-12
+    };
+    assert!(
+        close(&ours.ee_t_camera, &plant.ee_t_camera),
+        "hand-eye differs"
+    );
+    assert!(
+        close(&ours.base_t_board, &plant.base_t_board),
+        "board placement differs"
+    );
+}

@@ -215,6 +215,23 @@ impl std::fmt::Debug for Segmenter {
     }
 }
 
+/// A float output of a run by name, with errors naming the model file.
+fn output<'a>(
+    outputs: &'a ort::session::SessionOutputs<'_>,
+    name: &str,
+    path: &Path,
+) -> Result<(&'a ort::value::Shape, &'a [f32]), VisionError> {
+    let err = |message: String| VisionError::Inference {
+        path: path.to_path_buf(),
+        message,
+    };
+    outputs
+        .get(name)
+        .ok_or_else(|| err(format!("no output `{name}`")))?
+        .try_extract_tensor::<f32>()
+        .map_err(|e| err(format!("output `{name}`: {e}")))
+}
+
 fn names(list: impl Iterator<Item = String>) -> Vec<String> {
     list.collect()
 }
@@ -411,16 +428,8 @@ impl Segmenter {
                         "orig_im_size" => TensorRef::from_array_view(([2usize], orig.as_slice())).map_err(|e| err(e.to_string()))?,
                     ])
                     .map_err(|e| err(e.to_string()))?;
-                let (mshape, masks) = outputs
-                    .get("masks")
-                    .ok_or_else(|| err("no output `masks`".to_string()))?
-                    .try_extract_tensor::<f32>()
-                    .map_err(|e| err(format!("output `masks`: {e}")))?;
-                let (_, ious) = outputs
-                    .get("iou_predictions")
-                    .ok_or_else(|| err("no output `iou_predictions`".to_string()))?
-                    .try_extract_tensor::<f32>()
-                    .map_err(|e| err(format!("output `iou_predictions`: {e}")))?;
+                let (mshape, masks) = output(&outputs, "masks", &self.decoder_path)?;
+                let (_, ious) = output(&outputs, "iou_predictions", &self.decoder_path)?;
                 let m = match **mshape {
                     [1, m, mh, mw] if mh == i64::from(h) && mw == i64::from(w) => m as usize,
                     _ => {
@@ -451,16 +460,8 @@ impl Segmenter {
                         "point_labels" => labels_t,
                     ])
                     .map_err(|e| err(e.to_string()))?;
-                let (mshape, masks) = outputs
-                    .get("masks")
-                    .ok_or_else(|| err("no output `masks`".to_string()))?
-                    .try_extract_tensor::<f32>()
-                    .map_err(|e| err(format!("output `masks`: {e}")))?;
-                let (_, scores) = outputs
-                    .get("scores")
-                    .ok_or_else(|| err("no output `scores`".to_string()))?
-                    .try_extract_tensor::<f32>()
-                    .map_err(|e| err(format!("output `scores`: {e}")))?;
+                let (mshape, masks) = output(&outputs, "masks", &self.decoder_path)?;
+                let (_, scores) = output(&outputs, "scores", &self.decoder_path)?;
                 let (m, lh, lw) = match **mshape {
                     [1, m, lh, lw] if m > 0 && lh > 0 && lw > 0 => {
                         (m as usize, lh as usize, lw as usize)

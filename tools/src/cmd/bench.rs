@@ -64,6 +64,16 @@ enum BenchKind {
         #[arg(long)]
         json: bool,
     },
+    /// The arm model's fused update (pose, Jacobian, mass matrix, Coriolis,
+    /// gravity) the control cycle runs, timed one call at a time.
+    Model {
+        /// Calls to time.
+        #[arg(long, default_value_t = 200_000)]
+        calls: u64,
+        /// Print the report as JSON on the last line of stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Vision latency per stage (detect, segment, merge) on rendered
     /// 10-object scenes, in the fast and the paper mode.
     Vision(VisionArgs),
@@ -194,6 +204,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
                 *json,
             )
         }
+        BenchKind::Model { calls, json } => run_model(*calls, *json),
         BenchKind::Vision(v) => run_vision(v),
         BenchKind::VisionAccuracy(v) => run_vision_accuracy(v),
         BenchKind::Plant { seconds, json } => {
@@ -226,6 +237,83 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             )
         }
     }
+}
+
+/// Figures of `bench model`.
+#[derive(Debug, serde::Serialize)]
+struct ModelBenchReport {
+    what: String,
+    calls: u64,
+    p50_ns: u64,
+    p99_ns: u64,
+    p999_ns: u64,
+    max_ns: u64,
+    mean_ns: f64,
+    goal: String,
+}
+
+fn run_model(calls: u64, json: bool) -> Result<ExitCode> {
+    use rand::{Rng, SeedableRng};
+    use robochop_shared::limits::{Q_MAX_RAD, Q_MIN_RAD};
+    use robochop_shared::model::{BladeDimensions, PandaModel, Tool};
+    if calls == 0 || calls > 100_000_000 {
+        return Err(BadInput(format!("--calls {calls}: must be 1..=100000000")).into());
+    }
+    let model = PandaModel::with_tool(Tool::blade(&BladeDimensions::default()));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+    let states: Vec<([f64; 7], [f64; 7])> = (0..1024)
+        .map(|_| {
+            let mut q = [0.0; 7];
+            let mut dq = [0.0; 7];
+            for i in 0..7 {
+                q[i] = rng.random_range(Q_MIN_RAD[i]..Q_MAX_RAD[i]);
+                dq[i] = rng.random_range(-2.0..2.0);
+            }
+            (q, dq)
+        })
+        .collect();
+    let mut hist = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 10_000_000, 3)?;
+    for k in 0..calls {
+        let (q, dq) = &states[(k % 1024) as usize];
+        let t = std::time::Instant::now();
+        std::hint::black_box(model.update(std::hint::black_box(q), std::hint::black_box(dq)));
+        let ns = t.elapsed().as_nanos() as u64;
+        hist.saturating_record(ns.max(1));
+    }
+    let report = ModelBenchReport {
+        what: "PandaModel::update (pose, zero Jacobian, M, C dq, g) with the blade, one timed call each (timer overhead included)".to_string(),
+        calls,
+        p50_ns: hist.value_at_quantile(0.5),
+        p99_ns: hist.value_at_quantile(0.99),
+        p999_ns: hist.value_at_quantile(0.999),
+        max_ns: hist.max(),
+        mean_ns: hist.mean(),
+        goal: "median under 5 us".to_string(),
+    };
+    eprintln!(
+        "model update: p50 {:.2} us, p99 {:.2} us, p99.9 {:.2} us, max {:.1} us over {calls} calls",
+        report.p50_ns as f64 / 1e3,
+        report.p99_ns as f64 / 1e3,
+        report.p999_ns as f64 / 1e3,
+        report.max_ns as f64 / 1e3
+    );
+    let panels = [Panel::Lines {
+        title: "model update time".to_string(),
+        x_label: "time (us)".to_string(),
+        y_label: "share of calls (%)".to_string(),
+        log_x: true,
+        series: vec![plots::Series {
+            name: "update".to_string(),
+            points: plots::latency_distribution(&hist, 20),
+        }],
+    }];
+    finish(
+        "model",
+        "robochop bench model: the arm model's update",
+        &report,
+        &panels,
+        json,
+    )
 }
 
 fn run_vision(args: &VisionArgs) -> Result<ExitCode> {

@@ -5,6 +5,7 @@
 //! publishes frames (30 fps or on request) so rendering never stalls the
 //! 1 kHz loop. Fault injection arrives on the plant-control service.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -14,9 +15,10 @@ use std::time::Duration;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use robochop_shared::food::FoodClass;
 use robochop_shared::ipc::{self, IpcError, MAX_FRAME_BYTES};
 use robochop_shared::messages::{PlantControlKind, RobotMode, TorqueCommand, Validate};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::camera::{CameraIntrinsics, Renderer};
 use crate::plant::{FrameRequest, Plant};
@@ -47,7 +49,7 @@ impl Default for PlantSimOptions {
 }
 
 /// What happened during a run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlantSimReport {
     /// 1 ms cycles run.
     pub cycles: u64,
@@ -69,6 +71,9 @@ pub struct PlantSimReport {
     pub final_mode: String,
     /// Simulated time at the end, seconds.
     pub sim_time_s: f64,
+    /// Pieces on the board at the end per food name, every food (the
+    /// plant's ground truth: for judging a run, never for steering it).
+    pub truth_counts: BTreeMap<String, u32>,
 }
 
 /// Why the plant process stopped early.
@@ -206,6 +211,11 @@ pub fn run(
         plant.state().robot_mode().unwrap_or(RobotMode::Idle)
     );
     report.sim_time_s = plant.time_s();
+    let truth = plant.truth();
+    report.truth_counts = FoodClass::ALL
+        .iter()
+        .map(|&f| (f.name().to_string(), truth.count(f) as u32))
+        .collect();
     camera.stop();
     report.frames_published = frames_published.load(Ordering::Relaxed);
     Ok(report)

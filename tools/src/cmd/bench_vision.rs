@@ -138,7 +138,7 @@ pub fn truth_scene(
     objects: (usize, usize),
     renderer: &mut Renderer,
 ) -> Result<TruthScene> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0f_5ce0e);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x05ee_d0f5_ce0e);
     let touching = rng.random_bool(1.0 / 3.0);
     let config = RandomSceneConfig {
         object_count: objects,

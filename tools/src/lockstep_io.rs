@@ -25,9 +25,7 @@ use robochop_vision::scene_detections::to_detections;
 /// One observation as vision saw it: the frame, the pipeline's result and
 /// the message the loop got.
 pub struct Observation {
-    /// Simulated time of capture, s.
-    pub time_s: f64,
-    /// The frame's header (capture pose, sequence).
+    /// The frame's header (capture pose and time, sequence).
     pub header: FrameHeader,
     /// The frame.
     pub image: RgbImage,
@@ -119,7 +117,7 @@ impl<'a> LockstepIo<'a> {
         let mut k = 0u64;
         let r = self.rig.run(plan, self.skill_timeout_s, |v| {
             k += 1;
-            if k % 10 == 0 {
+            if k.is_multiple_of(10) {
                 trace.push(TraceSample {
                     time_s: v.state.time_s,
                     tcp_height_m: v.state.o_t_ee[14] - board_z,
@@ -141,7 +139,6 @@ impl LoopIo for LockstepIo<'_> {
         }
         // Let the arm come to rest, as a camera exposure would need.
         self.rig.settle(0.1);
-        let time_s = self.rig.time_s();
         let frame = self.rig.plant_mut().capture();
         let header = frame.header;
         let image = RgbImage::from_raw(
@@ -171,7 +168,6 @@ impl LoopIo for LockstepIo<'_> {
         self.vision_wall_s += t0.elapsed().as_secs_f64();
         if let Some(hook) = self.on_observation.as_mut() {
             hook(&Observation {
-                time_s,
                 header,
                 image,
                 result,

@@ -5,9 +5,11 @@
 //! failed, 2 bad input.
 
 mod cmd;
+mod demo_processes;
 mod lockstep_io;
 mod output;
 mod plots;
+mod run_folder;
 
 use std::process::ExitCode;
 

@@ -162,7 +162,8 @@ pub struct TaskTrace {
     pub samples: Vec<TraceSample>,
 }
 
-fn counts(f: impl Fn(FoodClass) -> u32) -> Vec<Count> {
+/// Pieces of every food, from `f`.
+pub fn counts(f: impl Fn(FoodClass) -> u32) -> Vec<Count> {
     FoodClass::ALL
         .iter()
         .map(|&food| Count {
@@ -170,6 +171,56 @@ fn counts(f: impl Fn(FoodClass) -> u32) -> Vec<Count> {
             count: f(food),
         })
         .collect()
+}
+
+/// Judges a run from the plant's ground truth `true_counts` (every food;
+/// `None` when the truth could not be had, which is never a success): a
+/// success when the loop ended without `error` and every goal's food has
+/// exactly its target on the board. Observed counts and actions come from
+/// the loop's `report`; times are zero and `refused` false for the caller
+/// to fill in.
+pub fn judge(
+    goals: &[Goal],
+    true_counts: Option<Vec<Count>>,
+    report: Option<LoopReport>,
+    error: Option<String>,
+) -> TaskOutcome {
+    let success = error.is_none()
+        && true_counts.as_ref().is_some_and(|truth| {
+            goals.iter().all(|g| {
+                truth
+                    .iter()
+                    .any(|c| c.food == g.food.name() && c.count == g.pieces)
+            })
+        });
+    let observed_counts = match &report {
+        Some(r) => counts(|f| {
+            r.observed_counts
+                .iter()
+                .find(|c| c.food == f)
+                .map_or(0, |c| c.count)
+        }),
+        None => Vec::new(),
+    };
+    let actions = report.as_ref().map_or_else(Actions::default, |r| Actions {
+        observe: r.actions.observe,
+        cut: r.actions.cut,
+        push: r.actions.push,
+        disturb: r.actions.disturb,
+    });
+    TaskOutcome {
+        success,
+        goals: goals.to_vec(),
+        true_counts: true_counts.unwrap_or_default(),
+        observed_counts,
+        actions,
+        sim_time_s: 0.0,
+        wall_time_s: 0.0,
+        vision_wall_s: 0.0,
+        report,
+        error,
+        refused: false,
+    }
 }
 
 /// Reads a scene file as bad input when it is wrong.
@@ -211,7 +262,6 @@ pub fn run_lockstep(
     let chop = ChopLoop::new(spec.loop_config, board).map_err(|e| BadInput(e.to_string()))?;
     let result = chop.run(&spec.goals, &mut io, sink);
     let truth = io.plant().truth();
-    let true_counts = counts(|f| truth.count(f) as u32);
     let (report, error, refused) = match result {
         Ok(r) => (Some(r), None, false),
         Err(e) => {
@@ -222,39 +272,16 @@ pub fn run_lockstep(
             (None, Some(e.to_string()), refused)
         }
     };
-    let success = error.is_none()
-        && spec
-            .goals
-            .iter()
-            .all(|g| truth.count(g.food) as u32 == g.pieces);
-    let observed_counts = match &report {
-        Some(r) => counts(|f| {
-            r.observed_counts
-                .iter()
-                .find(|c| c.food == f)
-                .map_or(0, |c| c.count)
-        }),
-        None => Vec::new(),
-    };
-    let actions = report.as_ref().map_or_else(Actions::default, |r| Actions {
-        observe: r.actions.observe,
-        cut: r.actions.cut,
-        push: r.actions.push,
-        disturb: r.actions.disturb,
-    });
-    let outcome = TaskOutcome {
-        success,
-        goals: spec.goals.clone(),
-        true_counts,
-        observed_counts,
-        actions,
-        sim_time_s: io.time_s(),
-        wall_time_s: t0.elapsed().as_secs_f64(),
-        vision_wall_s: io.vision_wall_s,
+    let mut outcome = judge(
+        &spec.goals,
+        Some(counts(|f| truth.count(f) as u32)),
         report,
         error,
-        refused,
-    };
+    );
+    outcome.refused = refused;
+    outcome.sim_time_s = io.time_s();
+    outcome.wall_time_s = t0.elapsed().as_secs_f64();
+    outcome.vision_wall_s = io.vision_wall_s;
     Ok((
         outcome,
         TaskTrace {

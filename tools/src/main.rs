@@ -42,6 +42,9 @@ enum Command {
     Demo(cmd::demo::DemoArgs),
     /// One chopping task for scripts (lockstep); `--json` for the result.
     Run(cmd::run_task::RunArgs),
+    /// The paper's experiments (components, single chop, multi-object) in
+    /// lockstep, judged from ground truth, beside the paper's numbers.
+    Experiments(cmd::experiments::ExperimentsArgs),
     /// Show how a one-line goal is understood, as JSON.
     Parse(cmd::parse::ParseArgs),
     /// The sending process of `bench ipc` (started by it, not by hand).
@@ -60,6 +63,7 @@ fn main() -> ExitCode {
         Command::Detect(a) => cmd::detect::run(&a),
         Command::Demo(a) => cmd::demo::run(&a),
         Command::Run(a) => cmd::run_task::run(&a),
+        Command::Experiments(a) => cmd::experiments::run(&a),
         Command::BenchIpcPeer(a) => cmd::bench_ipc::peer(&a),
     };
     match result {

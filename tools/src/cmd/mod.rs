@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod demo;
 pub mod detect;
 pub mod doctor;
+pub mod experiments;
 pub mod parse;
 pub mod render;
 pub mod run_task;

@@ -1,0 +1,102 @@
+//! `robochop experiments --suite single-chop`, kept small (one food, one
+//! trial per style): the JSON's shape, the files it writes, and that every
+//! cell's success counts follow from its trials' ground-truth fields.
+
+use std::path::PathBuf;
+
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_robochop");
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn run(out: &std::path::Path, seed: u64) -> Value {
+    let o = std::process::Command::new(BIN)
+        .current_dir(repo())
+        .args([
+            "experiments",
+            "--suite",
+            "single-chop",
+            "--trials",
+            "1",
+            "--foods",
+            "apple",
+            "--json",
+            "--seed",
+            &seed.to_string(),
+            "--out",
+        ])
+        .arg(out)
+        .output()
+        .expect("robochop runs");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "exit {:?}: {stderr}", o.status.code());
+    assert!(
+        stderr.contains("single-chop apple"),
+        "per-trial lines on stderr: {stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("| apple | even |"),
+        "markdown table: {stdout}"
+    );
+    let last = stdout.lines().last().expect("a JSON line");
+    serde_json::from_str(last).expect("the last line is JSON")
+}
+
+fn u(v: &Value) -> u64 {
+    v.as_u64().expect("a count")
+}
+
+#[test]
+fn single_chop_json_matches_its_trials() {
+    let out = std::env::temp_dir().join(format!("robochop-experiments-{}", std::process::id()));
+    let j = run(&out, 3);
+    assert_eq!(j["suite"], "single-chop");
+    assert_eq!(j["seed"], 3);
+    assert_eq!(j["failures"], "all");
+    assert!(j["failure_modes"]["stuck_probability"].is_number());
+    assert_eq!(j["trials_per_cell"], 1);
+    let cells = j["cells"].as_array().expect("cells");
+    let trials = j["trials"].as_array().expect("trials");
+    assert_eq!(cells.len(), 2, "apple x {{even, long}}");
+    assert_eq!(trials.len(), 2);
+    for c in cells {
+        assert_eq!(c["food"], "apple");
+        assert!(c["paper_rate"].is_number());
+        let mine: Vec<&Value> = trials
+            .iter()
+            .filter(|t| t["food"] == c["food"] && t["style"] == c["style"])
+            .collect();
+        assert_eq!(u(&c["ours"]["judged"]), mine.len() as u64);
+        let ok = mine.iter().filter(|t| t["success"] == true).count() as u64;
+        assert_eq!(u(&c["ours"]["succeeded"]), ok, "{c}");
+        let strict = mine.iter().filter(|t| t["strict_success"] == true).count() as u64;
+        assert_eq!(u(&c["ours_strict"]["succeeded"]), strict, "{c}");
+    }
+    for t in trials {
+        // Success is the ground truth's count, nothing else.
+        let truth_ok = u(&t["true_count"]) == u(&t["target"]) && t["error"].is_null();
+        assert_eq!(t["success"].as_bool(), Some(truth_ok), "{t}");
+        let strict = truth_ok && u(&t["stuck_pieces"]) == 0 && t["loop_reached"] == true;
+        assert_eq!(t["strict_success"].as_bool(), Some(strict), "{t}");
+        assert_eq!(t["target"], 2);
+        assert_eq!(t["object"]["fraction"], 1.0);
+        assert!(u(&t["actions"]["observe"]) >= 1);
+    }
+    for ext in ["json", "md", "png"] {
+        let f = out.join(format!("single-chop.{ext}"));
+        assert!(f.exists(), "{} written", f.display());
+    }
+    let file: Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("single-chop.json")).expect("json file"),
+    )
+    .expect("valid JSON");
+    assert_eq!(
+        file["cells"], j["cells"],
+        "the file holds the printed result"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

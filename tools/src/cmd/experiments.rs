@@ -540,7 +540,7 @@ fn single_chop(
                         if trial.strict_success {
                             "success"
                         } else if o.success {
-                            "cut, not separated or not confirmed"
+                            "2 pieces, not confirmed by the loop"
                         } else {
                             "FAILED"
                         },
@@ -594,7 +594,7 @@ fn single_chop(
     let mut md = format!(
         "# Single chop (paper Table III), lockstep, failure modes on\n\n\
          `robochop experiments --suite single-chop --trials {n} --seed {}`\n\n\
-         | Food | Style | Ours: 2 pieces (truth) | Ours: 2 separated pieces, loop agrees | Paper |\n\
+         | Food | Style | Ours: 2 pieces (truth) | Ours: and none stuck, loop saw 2 | Paper |\n\
          |---|---|---|---|---|\n",
         args.seed
     );
@@ -628,7 +628,7 @@ fn single_chop(
                 result.cells.iter().map(|c| c.ours.percent()).collect(),
             ),
             (
-                "ours (separated, loop agrees)".to_string(),
+                "ours (none stuck, loop confirmed)".to_string(),
                 result
                     .cells
                     .iter()
@@ -950,7 +950,7 @@ fn multi_object(
     let _ = writeln!(
         md,
         "\n**Fully successful (truth counts): {}; with no stuck pieces left and the loop \
-         agreeing: {} (paper: {}/{}, {:.0} %)**\n",
+         confirming every goal: {} (paper: {}/{}, {:.0} %)**\n",
         result.ours.cell(),
         result.ours_strict.cell(),
         PAPER_MULTI_SUCCESS.0,
@@ -971,7 +971,7 @@ fn multi_object(
                 vec![result.ours.percent()],
             ),
             (
-                "ours (separated, loop agrees)".to_string(),
+                "ours (none stuck, loop confirmed)".to_string(),
                 vec![result.ours_strict.percent()],
             ),
             ("paper".to_string(), vec![100.0 * paper_rate]),
@@ -1950,7 +1950,11 @@ fn components_markdown(args: &ExperimentsArgs, r: &ComponentsResult) -> String {
     md.push_str(
         "\nThe simulated cut always splits what the blade presses to the board and the camera is \
          a renderer, so vision and cut rates reflect the seeded failure modes and the rendered \
-         frames, not real produce.\n",
+         frames, not real produce. The random scenes keep pieces at least 8 mm apart and the \
+         frames are rendered, so detection and segmentation at the first observation are easy \
+         here; the vision's weak point is after a cut, when two adjacent halves can read as one \
+         (the disturb row and the loop's 'still stuck' notes, with the truth showing them \
+         apart).\n",
     );
     md
 }

@@ -571,11 +571,27 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         },
                     )?;
                     let id = self.next_id();
-                    let purpose = format!("separate {food:?} pieces stuck at the last cut");
-                    self.act(
-                        SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
-                        purpose,
-                    )?;
+                    if disturbs % 2 == 1 && cfg.separate_push_m > 0.0 {
+                        // Slide the blade down the cut and sweep the pieces on
+                        // the side towards the board's centre away from it.
+                        let (s, c) = angle.sin_cos();
+                        let mut n = [-s, c];
+                        if n[0] * -xy[0] + n[1] * -xy[1] < 0.0 {
+                            n = [-n[0], -n[1]];
+                        }
+                        let to = [
+                            xy[0] + n[0] * cfg.separate_push_m,
+                            xy[1] + n[1] * cfg.separate_push_m,
+                        ];
+                        let purpose = format!("push the {food:?} pieces at the last cut apart");
+                        self.act(SkillRequest::push(id, xy, to, cfg.push_force_n), purpose)?;
+                    } else {
+                        let purpose = format!("separate {food:?} pieces stuck at the last cut");
+                        self.act(
+                            SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
+                            purpose,
+                        )?;
+                    }
                     disturbs += 1;
                     self.observe()?;
                     continue 'goal;

@@ -62,8 +62,16 @@ pub struct LoopConfig {
     /// slip from under the blade.
     pub min_piece_thickness_m: f64,
     /// Disturbs in a row (count stays below the expected one) before the
-    /// goal is reported unreachable. Default 3.
+    /// goal is reported unreachable. Default 3. Every second one is a
+    /// separating push instead (see `separate_push_m`).
     pub max_disturbs: u32,
+    /// How far a separating push moves the pieces on one side of the last
+    /// cut away from it, m (0 turns it off: every attempt is a disturb).
+    /// Default 0.03 m. Why: right after a clean cut the halves lie a blade's
+    /// thickness apart and the camera sees one piece; turning the blade in
+    /// the cut (the paper's disturb) frees pieces that stick, but only a
+    /// push opens a gap the detector can see.
+    pub separate_push_m: f64,
     /// Cuts in a row that do not reach the board before the goal is
     /// reported unreachable. Default 2 (so three attempts).
     pub max_cut_retries: u32,
@@ -109,6 +117,7 @@ impl Default for LoopConfig {
             min_piece_area_m2: 3e-4,
             min_piece_thickness_m: 0.01,
             max_disturbs: 3,
+            separate_push_m: 0.03,
             max_cut_retries: 2,
             max_clear_rounds: 3,
             max_roll_replans: 3,
@@ -135,6 +144,7 @@ impl LoopConfig {
             ("min_piece_area_m2", self.min_piece_area_m2),
             ("min_piece_thickness_m", self.min_piece_thickness_m),
             ("roll_tolerance_m", self.roll_tolerance_m),
+            ("separate_push_m", self.separate_push_m),
         ];
         for (field, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {

@@ -547,7 +547,9 @@ fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
         },
         "{events:#?}"
     );
-    assert_eq!(report.actions.disturb, 2);
+    // Two attempts: a disturb, then a push that opens the cut.
+    assert_eq!(report.actions.disturb, 1);
+    assert_eq!(report.actions.push, 1);
     assert_eq!(report.actions.cut, 1, "a stuck pair is never cut again");
     assert_eq!(glued.board.true_count(FoodClass::Apple), 2);
 }

@@ -151,10 +151,11 @@ pub enum Unreachable {
         /// Why.
         refusal: CutRefusal,
     },
-    /// The pieces stayed stuck through every disturb.
-    #[error("pieces still stuck after {disturbs} disturb(s)")]
+    /// The pieces stayed stuck through every attempt to part them
+    /// (disturbs and separating pushes, [`LoopConfig::max_disturbs`] in all).
+    #[error("pieces still stuck after {disturbs} attempt(s) to part them (disturbs and pushes)")]
     StuckAfterDisturbs {
-        /// Disturbs made.
+        /// Attempts made (disturbs and separating pushes).
         disturbs: u32,
     },
     /// The cut did not reach the board, every time.

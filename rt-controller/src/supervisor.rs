@@ -25,7 +25,7 @@ use crate::control_core::{ControlCore, CycleEvent, StopReason};
 use crate::control_thread::{self, ControlThreadSummary, RemoteCore};
 use crate::executor::{SkillExecutor, SkillResult};
 use crate::rt::{IntervalCollector, LatencyReport, RtThread};
-use crate::skills::{self, SegmentSpec, SkillContext, SkillPlan};
+use crate::skills::{self, SkillContext, SkillPlan};
 
 /// Why the controller could not run.
 #[derive(Debug, thiserror::Error)]
@@ -239,6 +239,12 @@ impl<'a> Supervisor<'a> {
         &self.instance
     }
 
+    /// The pose the arm holds now, from the control thread's newest report.
+    pub fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {
+        while self.remote.next_report().is_some() {}
+        self.remote.last_report().map(|r| r.hold.pose())
+    }
+
     /// What skills are planned with.
     pub fn skill_context(&self) -> &SkillContext {
         &self.ctx
@@ -449,19 +455,8 @@ impl<'a> Supervisor<'a> {
             while self.remote.next_report().is_some() {}
             let hold = self.remote.last_report().map(|r| r.hold);
             if let Some(hold) = hold {
-                let mut pose = hold.pose();
-                let clear_z = self.ctx.board_z_m() + self.ctx.config.lift_height_m;
-                if pose.translation.vector.z < clear_z {
-                    pose.translation.vector.z = clear_z;
-                    let plan = SkillPlan {
-                        kind: SkillKind::Home,
-                        segments: vec![SegmentSpec::MoveTo {
-                            pose,
-                            limits: self.ctx.config.contact_limits,
-                            contact: true,
-                        }],
-                    };
-                    match self.drive(plan, None, Duration::from_secs(5), false) {
+                match crate::skills::lift_clear(&self.ctx, &hold.pose()) {
+                    Some(plan) => match self.drive(plan, None, Duration::from_secs(5), false) {
                         PlanEnd::Finished(r) => {
                             lifted = r.state == SkillState::Done;
                             if !lifted {
@@ -474,9 +469,8 @@ impl<'a> Supervisor<'a> {
                         other => {
                             eprintln!("rt-controller: lifting the blade at shutdown: {other:?}")
                         }
-                    }
-                } else {
-                    lifted = true;
+                    },
+                    None => lifted = true,
                 }
             }
             if !lifted {

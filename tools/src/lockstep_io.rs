@@ -125,6 +125,14 @@ impl<'a> LockstepIo<'a> {
                 });
             }
         });
+        if r.state == SkillState::Failed {
+            // The blade may rest on a piece after a reflex stop: lift it
+            // straight up (contact allowed) before the next move.
+            let hold = robochop_rt::executor::CoreLink::hold_setpoint(self.rig.core()).pose();
+            if let Some(lift) = robochop_rt::skills::lift_clear(self.rig.context(), &hold) {
+                let _ = self.rig.run(lift, self.skill_timeout_s, |_| {});
+            }
+        }
         Ok(r)
     }
 }

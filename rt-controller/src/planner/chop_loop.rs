@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
 use super::cut_plan::{CutPlan, CutRefusal, count_of, plan_cut};
-use super::geometry::{centroid_xy, distance};
+use super::geometry::{centroid_xy, distance, object_polygon, point_in_polygon};
 use super::goals::Goal;
 use super::loop_config::{ConfigError, LoopConfig};
 use super::push_plan::{PushPlan, PushReason, plan_neighbour_push, plan_wall_push};
@@ -359,6 +359,17 @@ fn nearest_of(detections: &Detections, food: FoodClass, xy: [f64; 2]) -> Option<
         .filter(|o| o.food_class() == Some(food))
         .map(|o| distance(centroid_xy(o), xy))
         .min_by(f64::total_cmp)
+}
+
+/// Whether some piece of `food` covers the point `xy` (its outline contains
+/// it). Pieces stuck together after a cut still cover the cut point (it is
+/// on their seam); a piece that rolled off the blade's line no longer does.
+fn covered(detections: &Detections, food: FoodClass, xy: [f64; 2]) -> bool {
+    detections
+        .objects()
+        .iter()
+        .filter(|o| o.food_class() == Some(food))
+        .any(|o| point_in_polygon(xy, &object_polygon(o)))
 }
 
 fn counts(detections: &Detections) -> Vec<FoodCount> {
@@ -764,7 +775,9 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             cut_failures = 0;
             if self.count(food) <= n {
                 let nearest = nearest_of(self.current(), food, plan.cut_board_xy_m);
-                if nearest.is_none_or(|d| d > cfg.roll_tolerance_m) {
+                let moved = nearest.is_none_or(|d| d > cfg.roll_tolerance_m)
+                    || !covered(self.current(), food, plan.cut_board_xy_m);
+                if moved {
                     rolls += 1;
                     self.note(
                         food,

@@ -176,7 +176,12 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
         let kind = plan.kind;
         let timeout = Duration::from_secs_f64(self.config.skill_timeout_s);
         match self.supervisor.drive(plan, Some(id), timeout, true) {
-            PlanEnd::Finished(r) => Ok(r),
+            PlanEnd::Finished(r) => {
+                if r.state == SkillState::Failed {
+                    self.lift_clear();
+                }
+                Ok(r)
+            }
             PlanEnd::Interrupted => Err(LoopIoError::Interrupted),
             PlanEnd::TimedOut => Err(LoopIoError::Timeout {
                 what: format!(
@@ -187,6 +192,19 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
             PlanEnd::ControlThreadEnded => Err(LoopIoError::Backend {
                 detail: "the control thread ended".into(),
             }),
+        }
+    }
+
+    /// After a failed skill the blade may rest on a piece: lift it straight
+    /// up, contact allowed, so the next move does not trip the contact
+    /// reflex again. A lift that fails is left to the next skill to report.
+    fn lift_clear(&mut self) {
+        let Some(hold) = self.supervisor.hold_pose() else {
+            return;
+        };
+        if let Some(plan) = skills::lift_clear(self.supervisor.skill_context(), &hold) {
+            let timeout = Duration::from_secs_f64(self.config.skill_timeout_s);
+            let _ = self.supervisor.drive(plan, None, timeout, true);
         }
     }
 

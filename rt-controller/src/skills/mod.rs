@@ -164,6 +164,27 @@ impl SkillContext {
     }
 }
 
+/// A straight lift from `hold` (the pose the arm holds now) up to the
+/// clearance height above the board, with contact allowed: after a reflex
+/// stop the blade may rest on a piece, and a free-space move would trip the
+/// contact reflex again at once. `None` when the blade is already clear.
+pub fn lift_clear(ctx: &SkillContext, hold: &Isometry3<f64>) -> Option<SkillPlan> {
+    let clear_z = ctx.board_z_m() + ctx.config.lift_height_m;
+    if hold.translation.vector.z >= clear_z {
+        return None;
+    }
+    let mut pose = *hold;
+    pose.translation.vector.z = clear_z;
+    Some(SkillPlan {
+        kind: SkillKind::Home,
+        segments: vec![SegmentSpec::MoveTo {
+            pose,
+            limits: ctx.config.contact_limits,
+            contact: true,
+        }],
+    })
+}
+
 /// A blade yaw folded into (-90, 90] degrees: the blade is symmetric, and
 /// this keeps the wrist near its middle.
 pub fn fold_blade_yaw(yaw_rad: f64) -> f64 {

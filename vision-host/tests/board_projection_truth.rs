@@ -35,6 +35,26 @@ struct Errors {
     board_plane_mm: Vec<f64>,
 }
 
+/// A projector built from the plant's own camera, tool and board.
+fn plant_projector() -> BoardProjector {
+    let geometry = BoardGeometry::default();
+    let camera = WristCamera::default();
+    let tool = Tool::blade(&BladeDimensions::default());
+    let k = camera.intrinsics;
+    BoardProjector::new(
+        PinholeIntrinsics {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+        },
+        BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera),
+        BoardProjector::base_t_board_from(geometry.origin_in_base_m, geometry.yaw_in_base_deg),
+    )
+}
+
 fn max(v: &[f64]) -> f64 {
     v.iter().copied().fold(0.0, f64::max)
 }
@@ -57,18 +77,7 @@ fn run(seeds: std::ops::Range<u64>) -> Errors {
 
     // The vision's configuration.
     let k = camera.intrinsics;
-    let projector = BoardProjector::new(
-        PinholeIntrinsics {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-        },
-        BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera),
-        BoardProjector::base_t_board_from(geometry.origin_in_base_m, geometry.yaw_in_base_deg),
-    );
+    let projector = plant_projector();
     let pose = pose_from_column_major(&header.o_t_ee_at_capture).expect("rigid pose");
 
     let board_t_camera = camera.board_t_camera(&geometry, &base_t_flange);
@@ -218,22 +227,7 @@ fn silhouette_centroids_land_near_the_true_centroids() {
 /// board: the two cannot drift apart unnoticed.
 #[test]
 fn the_default_calibration_is_the_plants() {
-    let geometry = BoardGeometry::default();
-    let camera = WristCamera::default();
-    let tool = Tool::blade(&BladeDimensions::default());
-    let k = camera.intrinsics;
-    let plant = BoardProjector::new(
-        PinholeIntrinsics {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-        },
-        BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera),
-        BoardProjector::base_t_board_from(geometry.origin_in_base_m, geometry.yaw_in_base_deg),
-    );
+    let plant = plant_projector();
     let ours = robochop_vision::calibration::Calibration::default().projector();
     assert_eq!(ours.intrinsics, plant.intrinsics);
     let close = |a: &nalgebra::Isometry3<f64>, b: &nalgebra::Isometry3<f64>| {

@@ -141,13 +141,7 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
     if args.json {
         print_json(&outcome)?;
     }
-    Ok(if outcome.refused {
-        ExitCode::from(2)
-    } else if outcome.success {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok(outcome.exit_code())
 }
 
 /// The demo in one process, in simulated time.

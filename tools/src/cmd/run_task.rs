@@ -156,6 +156,20 @@ pub struct TaskOutcome {
     pub refused: bool,
 }
 
+impl TaskOutcome {
+    /// The command's exit code: 2 for a goal refused as bad input, 0 for
+    /// success, 1 otherwise.
+    pub fn exit_code(&self) -> ExitCode {
+        if self.refused {
+            ExitCode::from(2)
+        } else if self.success {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        }
+    }
+}
+
 /// Everything the run leaves behind for the demo's pictures.
 pub struct TaskTrace {
     /// TCP height and force every 10 ms.
@@ -374,11 +388,5 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     if args.json {
         print_json(&outcome)?;
     }
-    Ok(if outcome.refused {
-        ExitCode::from(2)
-    } else if outcome.success {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok(outcome.exit_code())
 }

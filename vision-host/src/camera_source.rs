@@ -256,9 +256,10 @@ mod tests {
 
     #[test]
     fn payload_with_stride_and_bgr() {
+        // Rows padded to 9 bytes (a stride must hold whole pixels).
         let mut h = FrameHeader::new(2, 2, PixelFormat::Bgr8);
-        h.stride_bytes = 8;
-        let payload = [1, 2, 3, 4, 5, 6, 0, 0, 7, 8, 9, 10, 11, 12, 0, 0];
+        h.stride_bytes = 9;
+        let payload = [1, 2, 3, 4, 5, 6, 0, 0, 0, 7, 8, 9, 10, 11, 12, 0, 0, 0];
         let f = frame_from_payload(&h, &payload).expect("frame");
         assert_eq!(f.image.get_pixel(0, 0).0, [3, 2, 1]);
         assert_eq!(f.image.get_pixel(1, 1).0, [12, 11, 10]);

@@ -361,15 +361,37 @@ fn nearest_of(detections: &Detections, food: FoodClass, xy: [f64; 2]) -> Option<
         .min_by(f64::total_cmp)
 }
 
-/// Whether some piece of `food` covers the point `xy` (its outline contains
-/// it). Pieces stuck together after a cut still cover the cut point (it is
-/// on their seam); a piece that rolled off the blade's line no longer does.
-fn covered(detections: &Detections, food: FoodClass, xy: [f64; 2]) -> bool {
+/// Whether some piece of `food` covers the point `xy`: its outline contains
+/// it or passes within `tolerance_m` of it. Pieces stuck together after a
+/// cut still cover the cut point (it is on their seam, which the outline of
+/// the larger half may leave just outside); a piece that rolled off the
+/// blade's line no longer does.
+fn covered(detections: &Detections, food: FoodClass, xy: [f64; 2], tolerance_m: f64) -> bool {
     detections
         .objects()
         .iter()
         .filter(|o| o.food_class() == Some(food))
-        .any(|o| point_in_polygon(xy, &object_polygon(o)))
+        .any(|o| {
+            let poly = object_polygon(o);
+            point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= tolerance_m
+        })
+}
+
+/// Distance from `p` to the nearest edge of a closed polygon, m.
+fn distance_to_outline(p: [f64; 2], poly: &[[f64; 2]]) -> f64 {
+    (0..poly.len())
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let ab = [b[0] - a[0], b[1] - a[1]];
+            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+            let t = if len2 > 0.0 {
+                (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            distance(p, [a[0] + t * ab[0], a[1] + t * ab[1]])
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn counts(detections: &Detections) -> Vec<FoodCount> {
@@ -776,7 +798,12 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             if self.count(food) <= n {
                 let nearest = nearest_of(self.current(), food, plan.cut_board_xy_m);
                 let moved = nearest.is_none_or(|d| d > cfg.roll_tolerance_m)
-                    || !covered(self.current(), food, plan.cut_board_xy_m);
+                    || !covered(
+                        self.current(),
+                        food,
+                        plan.cut_board_xy_m,
+                        0.5 * cfg.roll_tolerance_m,
+                    );
                 if moved {
                     rolls += 1;
                     self.note(

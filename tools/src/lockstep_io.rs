@@ -112,6 +112,11 @@ impl<'a> LockstepIo<'a> {
                 detail: format!("skill kind {} is not known", request.kind),
             }
         })?;
+        // As the supervisor does: a request after a stop is the decision to
+        // go on, so a stopped arm is reset (it then holds in contact).
+        if self.rig.core().stopped().is_some() {
+            self.rig.core_mut().reset();
+        }
         let board_z = self.board_z_m;
         let trace = &mut self.trace;
         let mut k = 0u64;
@@ -130,6 +135,9 @@ impl<'a> LockstepIo<'a> {
             // straight up (contact allowed) before the next move.
             let hold = robochop_rt::executor::CoreLink::hold_setpoint(self.rig.core()).pose();
             if let Some(lift) = robochop_rt::skills::lift_clear(self.rig.context(), &hold) {
+                if self.rig.core().stopped().is_some() {
+                    self.rig.core_mut().reset();
+                }
                 let _ = self.rig.run(lift, self.skill_timeout_s, |_| {});
             }
         }

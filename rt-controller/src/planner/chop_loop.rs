@@ -35,7 +35,9 @@
 
 use robochop_hil::board_geometry::BoardGeometry;
 use robochop_shared::food::FoodClass;
-use robochop_shared::messages::{Detections, SkillKind, SkillRequest, Validate};
+use robochop_shared::messages::{
+    Detections, SkillFailure, SkillKind, SkillRequest, SkillState, Validate,
+};
 use serde::{Deserialize, Serialize};
 
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
@@ -574,6 +576,8 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         let mut disturbs = 0;
         let mut cut_failures = 0;
         let mut rolls = 0;
+        // Cuts found not to have split the piece (bounded per goal).
+        let mut uncut = 0;
         let mut last_cut: Option<CutPlan> = None;
         let unreachable = |reason| GoalOutcome::Unreachable { reason };
 
@@ -621,10 +625,35 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         self.act(SkillRequest::push(id, xy, to, cfg.push_force_n), purpose)?;
                     } else {
                         let purpose = format!("separate {food:?} pieces stuck at the last cut");
-                        self.act(
+                        let r = self.act(
                             SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
                             purpose,
                         )?;
+                        if r.state == SkillState::Failed && r.failure == SkillFailure::Reflex {
+                            // The blade met a whole piece where the cut should
+                            // be: the cut did not split it (it rolled or slid
+                            // from under the blade). Plan the cut again.
+                            self.note(
+                                food,
+                                Note::CutNotCounted {
+                                    reason: format!(
+                                        "the disturb met a whole piece in the cut line: {}",
+                                        r.detail
+                                    ),
+                                },
+                            )?;
+                            cuts = cuts.saturating_sub(1);
+                            uncut += 1;
+                            if uncut > cfg.max_roll_replans {
+                                let reason = Unreachable::KeepsRollingAway { rolls: uncut };
+                                return Ok(self.finish(goal, start, cuts, unreachable(reason)));
+                            }
+                            expected = n;
+                            last_cut = None;
+                            disturbs = 0;
+                            self.observe()?;
+                            continue 'goal;
+                        }
                     }
                     disturbs += 1;
                     self.observe()?;

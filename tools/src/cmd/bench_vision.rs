@@ -11,9 +11,9 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use crate::output::progress_bar;
 use anyhow::Result;
 use image::RgbImage;
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robochop_hil::camera::{Renderer, Variation};
@@ -173,18 +173,6 @@ fn load_pipeline(options: &VisionBenchOptions) -> Result<(VisionPipeline, Vision
     Ok((VisionPipeline::from_config(&config)?, config))
 }
 
-fn progress(len: usize, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg:>14} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_message(what.to_string());
-    bar
-}
-
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -211,7 +199,7 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
         if let Some(s) = scenes.first() {
             pipeline.process(&s.image)?;
         }
-        let bar = progress(n, mode.name());
+        let bar = progress_bar(n, mode.name());
         let (mut det, mut seg, mut mer, mut geo, mut tot) =
             (vec![], vec![], vec![], vec![], vec![]);
         let (mut objs, mut enc, mut dec, mut cls) = (0usize, 0usize, 0usize, 0usize);
@@ -407,7 +395,7 @@ pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
         } else {
             options.scenes
         };
-        let bar = progress(n, mode.name());
+        let bar = progress_bar(n, mode.name());
         let mut all = GroupSums::default();
         let mut groups: BTreeMap<String, GroupSums> = BTreeMap::new();
         let (mut exact, mut touching, mut touching_exact) = (0usize, 0usize, 0usize);

@@ -26,7 +26,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robochop_hil::board_world::geometry::convex_polygons_separated;
@@ -54,7 +54,7 @@ use serde::Serialize;
 
 use super::run_task::{Actions, Failures, TaskOutcome, TaskSpec, counts, judge};
 use crate::lockstep_io::LockstepIo;
-use crate::output::{BadInput, bench_dir, print_json, write_json};
+use crate::output::{BadInput, bench_dir, print_json, progress_bar, write_json};
 use crate::plots::{Panel, write_png};
 
 /// Which experiment.
@@ -283,18 +283,6 @@ fn say(bar: &ProgressBar, line: String) {
     }
 }
 
-fn progress(len: usize, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg:>14} [{bar:30}] {pos}/{len} {elapsed_precise} eta {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_message(what.to_string());
-    bar
-}
-
 /// What every suite's JSON starts with.
 #[derive(Debug, Clone, Serialize)]
 pub struct Setup {
@@ -466,7 +454,7 @@ fn single_chop(
     };
     let n = args.trials.unwrap_or(5);
     let styles = [CutStyle::Even, CutStyle::Long];
-    let bar = progress(foods.len() * styles.len() * n, "single-chop");
+    let bar = progress_bar(foods.len() * styles.len() * n, "single-chop");
     let mut trials = Vec::new();
     let mut cells = Vec::new();
     for &food in &foods {
@@ -743,7 +731,7 @@ fn multi_object(
         foods.to_vec()
     };
     let n = args.trials.unwrap_or(10);
-    let bar = progress(n, "multi-object");
+    let bar = progress_bar(n, "multi-object");
     let mut trials = Vec::new();
     let mut rate = Rate::default();
     let mut strict = Rate::default();
@@ -1583,7 +1571,7 @@ fn components(args: &ExperimentsArgs, vision: &VisionHostConfig, dir: &Path) -> 
             args.trials.unwrap_or(10),
         ),
     ];
-    let bar = progress(sets.iter().map(|s| s.2).sum(), "components");
+    let bar = progress_bar(sets.iter().map(|s| s.2).sum(), "components");
     let loop_config = LoopConfig::default();
     let mut all = Vec::new();
     let mut summaries = Vec::new();

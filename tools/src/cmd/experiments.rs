@@ -30,12 +30,10 @@ use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robochop_hil::board_world::geometry::convex_polygons_separated;
-use robochop_hil::board_world::{FailureModes, PieceId, WorldConfig};
+use robochop_hil::board_world::{FailureModes, PieceId};
 use robochop_hil::camera::{Renderer, Variation};
-use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::{ObjectSpec, RandomSceneConfig, SceneSpec};
 use robochop_hil::truth::{GroundTruth, TruthPiece};
-use robochop_rt::config::ControllerConfig;
 use robochop_rt::executor::SkillResult;
 use robochop_rt::planner::chop_loop::{ChopLoop, GoalOutcome, LoopIo, LoopIoError};
 use robochop_rt::planner::cut_plan::CutRefusal;
@@ -46,8 +44,6 @@ use robochop_rt::planner::push_plan::PushReason;
 use robochop_rt::planner::run_record::{Decision, DecisionRecord, Note, RunEvent};
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{Detections, SkillRequest};
-use robochop_vision::VisionPipeline;
-use robochop_vision::calibration::Calibration;
 use robochop_vision::config::VisionHostConfig;
 use robochop_vision::mask_geometry::BinaryMask;
 use serde::Serialize;
@@ -1377,20 +1373,7 @@ fn judge_components(
 
 /// Runs one task with the probe.
 fn run_probe(spec: &TaskSpec, events: &mut Vec<RunEvent>) -> Result<(TaskOutcome, Probe<'static>)> {
-    let plant_config = PlantConfig {
-        seed: spec.seed,
-        world: WorldConfig {
-            failure_modes: spec.failures.modes(),
-            ..WorldConfig::default()
-        },
-        ..PlantConfig::default()
-    };
-    let plant = Plant::new(plant_config, &spec.scene)?;
-    let board = plant.config().board;
-    let pipeline =
-        VisionPipeline::from_config(&spec.vision).context("loading the vision models")?;
-    let projector = Calibration::default().projector();
-    let mut inner = LockstepIo::new(plant, &ControllerConfig::default(), pipeline, projector);
+    let (mut inner, board) = super::run_task::lockstep_io_for(spec)?;
     let first = Rc::new(RefCell::new(FirstMasks::default()));
     let hook_first = Rc::clone(&first);
     let mut taken = false;

@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::{FailureModes, WorldConfig};
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::SceneSpec;
@@ -248,14 +249,9 @@ pub fn goals_of(prompt: &str) -> Result<Vec<Goal>> {
         .map_err(|e| BadInput(format!("cannot understand the goal {prompt:?}: {e}")).into())
 }
 
-/// Runs a task in lockstep. `hook` sees every observation; `sink` gets the
-/// run record.
-pub fn run_lockstep(
-    spec: &TaskSpec,
-    hook: Option<ObservationHook<'_>>,
-    sink: &mut dyn RecordSink,
-) -> Result<(TaskOutcome, TaskTrace)> {
-    let t0 = Instant::now();
+/// The plant (scene, seed, failure modes), the controller and the vision
+/// models of a task in lockstep, and the board the loop plans on.
+pub fn lockstep_io_for<'a>(spec: &TaskSpec) -> Result<(LockstepIo<'a>, BoardGeometry)> {
     let plant_config = PlantConfig {
         seed: spec.seed,
         world: WorldConfig {
@@ -269,7 +265,19 @@ pub fn run_lockstep(
     let pipeline =
         VisionPipeline::from_config(&spec.vision).context("loading the vision models")?;
     let projector = Calibration::default().projector();
-    let mut io = LockstepIo::new(plant, &ControllerConfig::default(), pipeline, projector);
+    let io = LockstepIo::new(plant, &ControllerConfig::default(), pipeline, projector);
+    Ok((io, board))
+}
+
+/// Runs a task in lockstep. `hook` sees every observation; `sink` gets the
+/// run record.
+pub fn run_lockstep(
+    spec: &TaskSpec,
+    hook: Option<ObservationHook<'_>>,
+    sink: &mut dyn RecordSink,
+) -> Result<(TaskOutcome, TaskTrace)> {
+    let t0 = Instant::now();
+    let (mut io, board) = lockstep_io_for(spec)?;
     if let Some(h) = hook {
         io.on_observation(h);
     }

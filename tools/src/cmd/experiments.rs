@@ -384,25 +384,9 @@ pub struct SingleTrial {
     pub true_count: u32,
     /// Pieces in the loop's last observation.
     pub observed_count: u32,
-    /// Ground truth judged the task a success: exactly 2 pieces of the food
-    /// on the board (stuck pieces count as separate pieces) and no error.
-    pub success: bool,
-    /// Pieces of the food still stuck to another at the end (ground truth).
-    pub stuck_pieces: u32,
-    /// The loop itself reported the goal reached.
-    pub loop_reached: bool,
-    /// `success`, no stuck pieces left and the loop agreeing.
-    pub strict_success: bool,
-    /// Actions run.
-    pub actions: Actions,
-    /// The loop's notes.
-    pub notes: NoteCounts,
-    /// Goals given up, with the loop's reason.
-    pub unreachable: Vec<String>,
-    /// Why the loop stopped early.
-    pub error: Option<String>,
-    /// Simulated time, s.
-    pub sim_time_s: f64,
+    /// How the task ended.
+    #[serde(flatten)]
+    pub outcome: TrialOutcome,
 }
 
 /// One food x style cell.
@@ -504,15 +488,7 @@ fn single_chop(
                     target: 2,
                     true_count: true_count_of(&o, food),
                     observed_count: observed_count_of(&o, food),
-                    success: o.success,
-                    stuck_pieces: stuck,
-                    loop_reached: agreed,
-                    strict_success: o.success && stuck == 0 && agreed,
-                    actions: o.actions,
-                    notes: note_counts(&events),
-                    unreachable: unreachable_reasons(&o),
-                    error: o.error.clone(),
-                    sim_time_s: o.sim_time_s,
+                    outcome: TrialOutcome::of(&o, &events, stuck, agreed),
                 };
                 say(
                     &bar,
@@ -521,7 +497,7 @@ fn single_chop(
                         trial.food,
                         trial.style,
                         trial.trial,
-                        if trial.strict_success {
+                        if trial.outcome.strict_success {
                             "success"
                         } else if o.success {
                             "2 pieces, not confirmed by the loop"
@@ -529,11 +505,12 @@ fn single_chop(
                             "FAILED"
                         },
                         trial.true_count,
-                        trial.stuck_pieces,
+                        trial.outcome.stuck_pieces,
                         o.actions.cut,
                         o.actions.disturb,
-                        trial.notes.rolled_away,
+                        trial.outcome.notes.rolled_away,
                         trial
+                            .outcome
                             .unreachable
                             .first()
                             .map(|r| format!("; {r}"))
@@ -662,19 +639,11 @@ pub struct FoodTarget {
     pub final_true: u32,
 }
 
-/// One multi-object trial.
+/// How one trial's task ended: the fields every suite's trial shares.
 #[derive(Debug, Clone, Serialize)]
-pub struct MultiTrial {
-    /// Experiment number, from 1.
-    pub experiment: usize,
-    /// Scene and plant seed.
-    pub seed: u64,
-    /// Objects on the board at the start.
-    pub objects: usize,
-    /// Per food.
-    pub foods: Vec<FoodTarget>,
-    /// Every target reached exactly (ground truth; stuck pieces count as
-    /// separate pieces) and no error.
+pub struct TrialOutcome {
+    /// Ground truth judged the task a success: every target reached exactly
+    /// (stuck pieces count as separate pieces) and no error.
     pub success: bool,
     /// Pieces of the goals' foods still stuck to another (ground truth).
     pub stuck_pieces: u32,
@@ -692,6 +661,40 @@ pub struct MultiTrial {
     pub error: Option<String>,
     /// Simulated time, s.
     pub sim_time_s: f64,
+}
+
+impl TrialOutcome {
+    /// From a task's outcome, its record, the stuck pieces left and whether
+    /// the loop agreed.
+    fn of(o: &TaskOutcome, events: &[RunEvent], stuck: u32, agreed: bool) -> Self {
+        Self {
+            success: o.success,
+            stuck_pieces: stuck,
+            loop_reached: agreed,
+            strict_success: o.success && stuck == 0 && agreed,
+            actions: o.actions,
+            notes: note_counts(events),
+            unreachable: unreachable_reasons(o),
+            error: o.error.clone(),
+            sim_time_s: o.sim_time_s,
+        }
+    }
+}
+
+/// One multi-object trial.
+#[derive(Debug, Clone, Serialize)]
+pub struct MultiTrial {
+    /// Experiment number, from 1.
+    pub experiment: usize,
+    /// Scene and plant seed.
+    pub seed: u64,
+    /// Objects on the board at the start.
+    pub objects: usize,
+    /// Per food.
+    pub foods: Vec<FoodTarget>,
+    /// How the task ended.
+    #[serde(flatten)]
+    pub outcome: TrialOutcome,
 }
 
 /// `multi-object` results.
@@ -811,15 +814,7 @@ fn multi_object(
             seed,
             objects: scene.objects.len(),
             foods: per_food,
-            success: o.success,
-            stuck_pieces: stuck,
-            loop_reached: agreed,
-            strict_success: o.success && stuck == 0 && agreed,
-            actions: o.actions,
-            notes: note_counts(&events),
-            unreachable: unreachable_reasons(&o),
-            error: o.error.clone(),
-            sim_time_s: o.sim_time_s,
+            outcome: TrialOutcome::of(&o, &events, stuck, agreed),
         };
         say(
             &bar,
@@ -837,15 +832,16 @@ fn multi_object(
                     ))
                     .collect::<Vec<_>>()
                     .join(", "),
-                trial.stuck_pieces,
+                trial.outcome.stuck_pieces,
                 o.actions.cut,
                 o.actions.push,
                 o.actions.disturb,
-                trial.notes.rolled_away,
+                trial.outcome.notes.rolled_away,
                 trial
+                    .outcome
                     .unreachable
                     .first()
-                    .or(trial.error.as_ref())
+                    .or(trial.outcome.error.as_ref())
                     .map(|r| format!("; {r}"))
                     .unwrap_or_default()
             ),
@@ -926,9 +922,9 @@ fn multi_object(
         let _ = writeln!(
             md,
             " {} | {} | {} |",
-            t.stuck_pieces,
-            if t.loop_reached { "yes" } else { "no" },
-            if t.success { "Yes" } else { "No" }
+            t.outcome.stuck_pieces,
+            if t.outcome.loop_reached { "yes" } else { "no" },
+            if t.outcome.success { "Yes" } else { "No" }
         );
     }
     let _ = writeln!(

@@ -29,6 +29,7 @@ pub mod error;
 pub mod host;
 pub mod label_merge;
 pub mod mask_geometry;
+pub mod mask_nms;
 pub mod overlay;
 pub mod pipeline;
 pub mod runtime;

@@ -27,6 +27,7 @@ use crate::detector::{Detection, Detector};
 use crate::error::VisionError;
 use crate::label_merge::{self, MergeConfig, MergeOutcome};
 use crate::mask_geometry::{BinaryMask, GeometryConfig, MaskGeometry};
+use crate::mask_nms;
 use crate::segmenter::{ImageEmbedding, PointLabel, Prompt, Segmenter};
 
 /// How masks are found for the detector's boxes.
@@ -82,6 +83,14 @@ pub struct PipelineConfig {
     pub automatic_masks: AutoMaskConfig,
     /// Label-and-merge.
     pub merge: MergeConfig,
+    /// Two merged masks of the same food with at least this IoU are one
+    /// piece seen by two boxes; the less confident goes (above 1: off).
+    pub duplicate_mask_iou: f64,
+    /// A mask with at least this fraction of its area inside exactly one
+    /// other mask of its food is the same piece (the less confident of the
+    /// two goes); a mask with two or more such masks inside is a box over
+    /// touching pieces and goes instead (above 1: off).
+    pub nested_mask_fraction: f64,
 }
 
 impl Default for PipelineConfig {
@@ -93,6 +102,8 @@ impl Default for PipelineConfig {
             points_per_box: 0,
             automatic_masks: AutoMaskConfig::default(),
             merge: MergeConfig::default(),
+            duplicate_mask_iou: 0.6,
+            nested_mask_fraction: 0.6,
         }
     }
 }
@@ -104,6 +115,18 @@ impl PipelineConfig {
             return Err(VisionError::InvalidConfig(format!(
                 "crop_margin {} must be in [0, 1]",
                 self.crop_margin
+            )));
+        }
+        if !(self.duplicate_mask_iou > 0.0) {
+            return Err(VisionError::InvalidConfig(format!(
+                "duplicate_mask_iou {} must be above 0 (above 1 turns it off)",
+                self.duplicate_mask_iou
+            )));
+        }
+        if !(self.nested_mask_fraction > 0.0) {
+            return Err(VisionError::InvalidConfig(format!(
+                "nested_mask_fraction {} must be above 0 (above 1 turns it off)",
+                self.nested_mask_fraction
             )));
         }
         if self.points_per_box > 16 {
@@ -133,6 +156,21 @@ pub struct SceneObject {
     pub fallback: bool,
 }
 
+impl mask_nms::MaskedObject for SceneObject {
+    fn food(&self) -> Option<FoodClass> {
+        self.food
+    }
+    fn confidence(&self) -> f32 {
+        self.detection.confidence
+    }
+    fn bbox_px(&self) -> [f32; 4] {
+        self.detection.bbox_px
+    }
+    fn mask(&self) -> &BinaryMask {
+        &self.mask
+    }
+}
+
 /// Time spent per stage on one frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct StageTimings {
@@ -157,6 +195,8 @@ pub struct StageCounts {
     pub decoder_runs: usize,
     /// Detector passes on pasted masks.
     pub classifications: usize,
+    /// Detections dropped as a second mask of a piece already found.
+    pub duplicates: usize,
 }
 
 /// The result for one frame.
@@ -365,17 +405,25 @@ impl VisionPipeline {
 
             let t = Instant::now();
             let mask = BinaryMask::place(&window_mask, window[0], window[1], width, height);
-            let geometry = MaskGeometry::compute(&mask, &self.geometry);
-            timings.geometry += t.elapsed();
+            timings.merge += t.elapsed();
             objects.push(SceneObject {
                 food: FoodClass::from_name(&det.class_name),
                 detection: det,
                 mask,
-                geometry,
+                geometry: None,
                 merge: outcome,
                 fallback,
             });
         }
+        let t = Instant::now();
+        counts.duplicates = mask_nms::suppress(&mut objects, self.config.duplicate_mask_iou)
+            + mask_nms::suppress_nested(&mut objects, self.config.nested_mask_fraction);
+        timings.merge += t.elapsed();
+        let t = Instant::now();
+        for obj in &mut objects {
+            obj.geometry = MaskGeometry::compute(&obj.mask, &self.geometry);
+        }
+        timings.geometry += t.elapsed();
         timings.total = t0.elapsed();
         Ok(SceneResult {
             size: [width, height],

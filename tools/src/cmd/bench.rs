@@ -104,6 +104,10 @@ struct VisionArgs {
     /// vision-host TOML configuration (models, runtime threads).
     #[arg(long)]
     config: Option<std::path::PathBuf>,
+    /// vision-accuracy: write a picture of every scene whose piece counts
+    /// are wrong into this folder (detections left, true pieces right).
+    #[arg(long)]
+    errors_dir: Option<std::path::PathBuf>,
     /// Print the report as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -139,6 +143,7 @@ impl VisionArgs {
             objects,
             modes,
             config: self.config.clone(),
+            errors_dir: self.errors_dir.clone(),
         })
     }
 }

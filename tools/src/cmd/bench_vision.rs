@@ -23,6 +23,7 @@ use robochop_shared::food::FoodClass;
 use robochop_vision::calibration::Calibration;
 use robochop_vision::config::VisionHostConfig;
 use robochop_vision::mask_geometry::BinaryMask;
+use robochop_vision::overlay::{draw_scene, tint};
 use robochop_vision::pipeline::SceneResult;
 use robochop_vision::scene_detections::to_detections;
 use robochop_vision::{SegmentMode, VisionPipeline};
@@ -43,6 +44,9 @@ pub struct VisionBenchOptions {
     pub modes: Vec<SegmentMode>,
     /// vision-host configuration (models, runtime threads).
     pub config: Option<PathBuf>,
+    /// Accuracy bench: write an overlay of every scene whose counts are wrong
+    /// here (`<mode>-seed<N>.png`), so a person can see what was misread.
+    pub errors_dir: Option<PathBuf>,
 }
 
 /// Percentiles of one stage, ms.
@@ -382,6 +386,53 @@ fn match_pieces(
     truths.iter().map(|(k, _)| *k).zip(truth_iou).collect()
 }
 
+/// The detections drawn over the frame, beside the plant's true instances
+/// (one tint per piece), in one PNG.
+fn write_error_overlay(
+    dir: &std::path::Path,
+    mode: SegmentMode,
+    seed: u64,
+    scene: &TruthScene,
+    result: &SceneResult,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    let drawn = draw_scene(&scene.image, result);
+    let out = &scene.frame.output;
+    let mut truth = scene.image.clone();
+    for k in 0..scene.frame.foods.len() {
+        if let Some(m) =
+            BinaryMask::from_instance(out.width, out.height, &out.instance, k as u16 + 1)
+        {
+            // Neighbouring instances get far-apart hues so touching pieces show.
+            let hue = (k as f32 * 0.618_034).fract();
+            tint(&mut truth, &m, hue_colour(hue), 0.6);
+        }
+    }
+    let (w, h) = (drawn.width(), drawn.height());
+    let mut both = RgbImage::new(2 * w, h);
+    image::imageops::replace(&mut both, &drawn, 0, 0);
+    image::imageops::replace(&mut both, &truth, i64::from(w), 0);
+    let path = dir.join(format!("{}-seed{seed}.png", mode.name()));
+    both.save(&path)
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// A saturated colour for `hue` in [0, 1).
+fn hue_colour(hue: f32) -> image::Rgb<u8> {
+    let h = hue * 6.0;
+    let x = 1.0 - (h % 2.0 - 1.0).abs();
+    let (r, g, b) = match h as u32 {
+        0 => (1.0, x, 0.0),
+        1 => (x, 1.0, 0.0),
+        2 => (0.0, 1.0, x),
+        3 => (0.0, x, 1.0),
+        4 => (x, 0.0, 1.0),
+        _ => (1.0, 0.0, x),
+    };
+    image::Rgb([(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8])
+}
+
 /// Runs the accuracy bench.
 pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
     let (mut pipeline, _) = load_pipeline(options)?;
@@ -441,6 +492,9 @@ pub fn accuracy(options: &VisionBenchOptions) -> Result<VisionAccuracyReport> {
                         touching: scene.touching,
                     });
                 }
+            }
+            if !ok && let Some(dir) = &options.errors_dir {
+                write_error_overlay(dir, mode, options.seed + i as u64, &scene, &result)?;
             }
             exact += usize::from(ok);
             if scene.touching {

@@ -117,13 +117,13 @@ impl PipelineConfig {
                 self.crop_margin
             )));
         }
-        if !(self.duplicate_mask_iou > 0.0) {
+        if self.duplicate_mask_iou.is_nan() || self.duplicate_mask_iou <= 0.0 {
             return Err(VisionError::InvalidConfig(format!(
                 "duplicate_mask_iou {} must be above 0 (above 1 turns it off)",
                 self.duplicate_mask_iou
             )));
         }
-        if !(self.nested_mask_fraction > 0.0) {
+        if self.nested_mask_fraction.is_nan() || self.nested_mask_fraction <= 0.0 {
             return Err(VisionError::InvalidConfig(format!(
                 "nested_mask_fraction {} must be above 0 (above 1 turns it off)",
                 self.nested_mask_fraction

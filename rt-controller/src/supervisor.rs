@@ -512,7 +512,12 @@ pub fn plan_for(
     }
     Some(match request.kind()? {
         SkillKind::Observe => skills::observe(&ctx),
-        SkillKind::Cut => skills::cut(&ctx, request.target_board_m, request.angle_rad),
+        SkillKind::Cut => skills::cut(
+            &ctx,
+            request.target_board_m,
+            request.angle_rad,
+            request.push_to_board_m,
+        ),
         SkillKind::Push => skills::push(&ctx, request.target_board_m, request.push_to_board_m),
         SkillKind::Disturb => skills::disturb(&ctx, request.target_board_m, request.angle_rad),
         SkillKind::Home => skills::home(&ctx, model),

@@ -103,7 +103,7 @@ fn every_skill_tracks_its_path_in_free_space() {
         ("observe", skills::observe(&ctx)),
         ("cut approach and lift", {
             // The cut's moves without the press: free space.
-            let mut p = skills::cut(&ctx, [0.05, -0.04], 0.6);
+            let mut p = skills::cut(&ctx, [0.05, -0.04], 0.6, [0.0, 0.0]);
             p.segments.retain(|s| !matches!(s, SegmentSpec::Press(_)));
             p
         }),
@@ -154,7 +154,7 @@ fn a_cut_reaches_the_board_with_the_set_force_and_splits_the_apple() {
     let before = rig.plant().truth().count(FoodClass::Apple);
     let mut t = Tracking::default();
     let mut max_press_force: f64 = 0.0;
-    let r = rig.run(skills::cut(&ctx, [0.0, 0.0], 0.0), 30.0, |v| {
+    let r = rig.run(skills::cut(&ctx, [0.0, 0.0], 0.0, [0.0, 0.0]), 30.0, |v| {
         t.observe(v);
         if v.pressing {
             max_press_force = max_press_force.max(v.state.o_f_ext_hat_k[2]);

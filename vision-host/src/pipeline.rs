@@ -91,6 +91,10 @@ pub struct PipelineConfig {
     /// two goes); a mask with two or more such masks inside is a box over
     /// touching pieces and goes instead (above 1: off).
     pub nested_mask_fraction: f64,
+    /// A candidate mask needs at least this fraction of its area inside the
+    /// detector's box: the crop is larger than the box, and a mask mostly
+    /// outside it is a neighbour or the board, not the boxed object (0: off).
+    pub min_mask_in_box: f64,
 }
 
 impl Default for PipelineConfig {
@@ -104,6 +108,7 @@ impl Default for PipelineConfig {
             merge: MergeConfig::default(),
             duplicate_mask_iou: 0.6,
             nested_mask_fraction: 0.6,
+            min_mask_in_box: 0.5,
         }
     }
 }
@@ -127,6 +132,12 @@ impl PipelineConfig {
             return Err(VisionError::InvalidConfig(format!(
                 "nested_mask_fraction {} must be above 0 (above 1 turns it off)",
                 self.nested_mask_fraction
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.min_mask_in_box) {
+            return Err(VisionError::InvalidConfig(format!(
+                "min_mask_in_box {} must be in [0, 1]",
+                self.min_mask_in_box
             )));
         }
         if self.points_per_box > 16 {
@@ -370,6 +381,13 @@ impl VisionPipeline {
             timings.segment += t.elapsed();
 
             let t = Instant::now();
+            let local_box = [
+                f64::from(det.bbox_px[0]) - f64::from(window[0]),
+                f64::from(det.bbox_px[1]) - f64::from(window[1]),
+                f64::from(det.bbox_px[2]) - f64::from(window[0]),
+                f64::from(det.bbox_px[3]) - f64::from(window[1]),
+            ];
+            let candidates = keep_mostly_in_box(candidates, local_box, self.config.min_mask_in_box);
             let merged = label_merge::label_and_merge(
                 &mut self.detector,
                 &crop,
@@ -389,13 +407,7 @@ impl VisionPipeline {
                         self.segmenter.embed(&crop)?
                     }
                 };
-                let local = [
-                    f64::from(det.bbox_px[0]) - f64::from(window[0]),
-                    f64::from(det.bbox_px[1]) - f64::from(window[1]),
-                    f64::from(det.bbox_px[2]) - f64::from(window[0]),
-                    f64::from(det.bbox_px[3]) - f64::from(window[1]),
-                ];
-                let best = best_of(self.segmenter.decode(&emb, &Prompt::from_box(local))?);
+                let best = best_of(self.segmenter.decode(&emb, &Prompt::from_box(local_box))?);
                 counts.decoder_runs += 1;
                 timings.segment += t.elapsed();
                 (best, MergeOutcome::Empty, true)
@@ -474,6 +486,31 @@ impl VisionPipeline {
 }
 
 /// The best-scored mask of a decode, or an empty one.
+/// The candidates with at least `min_fraction` of their area inside `bbox`
+/// (crop pixels, x0, y0, x1, y1); empty masks go too.
+fn keep_mostly_in_box(
+    candidates: Vec<BinaryMask>,
+    bbox: [f64; 4],
+    min_fraction: f64,
+) -> Vec<BinaryMask> {
+    if min_fraction <= 0.0 {
+        return candidates;
+    }
+    candidates
+        .into_iter()
+        .filter(|m| {
+            let (mut inside, mut all) = (0u64, 0u64);
+            let w = m.width() as usize;
+            for (i, _) in m.as_slice().iter().enumerate().filter(|(_, b)| **b) {
+                all += 1;
+                let (u, v) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                inside += u64::from(u >= bbox[0] && u <= bbox[2] && v >= bbox[1] && v <= bbox[3]);
+            }
+            all > 0 && inside as f64 >= min_fraction * all as f64
+        })
+        .collect()
+}
+
 fn best_of(preds: Vec<crate::segmenter::MaskPrediction>) -> BinaryMask {
     preds
         .into_iter()
@@ -497,6 +534,30 @@ mod tests {
         // Never larger than the frame.
         let w = crop_window([0.0, 0.0, 640.0, 480.0], 0.5, 160, 640, 480);
         assert_eq!(w, [0, 0, 640, 480]);
+    }
+
+    #[test]
+    fn candidates_mostly_outside_the_box_go() {
+        let rect = |x0: u32, x1: u32| {
+            BinaryMask::from_fn(100, 50, move |u, v| (x0..x1).contains(&u) && v < 20)
+        };
+        let kept = keep_mostly_in_box(
+            vec![
+                rect(10, 40),
+                rect(30, 90),
+                rect(60, 90),
+                BinaryMask::new(100, 50),
+            ],
+            [0.0, 0.0, 50.0, 50.0],
+            0.5,
+        );
+        // Inside, a third inside (goes), outside (goes), empty (goes).
+        assert_eq!(kept.len(), 1);
+        assert_eq!(kept[0].area(), 30 * 20);
+        assert_eq!(
+            keep_mostly_in_box(vec![rect(60, 90)], [0.0, 0.0, 50.0, 50.0], 0.0).len(),
+            1
+        );
     }
 
     #[test]

@@ -41,9 +41,9 @@ use robochop_shared::messages::{
 use serde::{Deserialize, Serialize};
 
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
-use super::cut_plan::{CutPlan, CutRefusal, count_of, plan_cut};
+use super::cut_plan::{CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_on};
 use super::geometry::{centroid_xy, distance, object_polygon, point_in_polygon};
-use super::goals::Goal;
+use super::goals::{CutStyle, Goal};
 use super::loop_config::{ConfigError, LoopConfig};
 use super::push_plan::{PushPlan, PushReason, plan_neighbour_push, plan_wall_push};
 use super::run_record::{
@@ -363,6 +363,19 @@ fn nearest_of(detections: &Detections, food: FoodClass, xy: [f64; 2]) -> Option<
         .min_by(f64::total_cmp)
 }
 
+/// Where the seam of a cut's pieces is now, if they are still together:
+/// the cut point, or the end of the blade's slide when the nearest piece of
+/// the food sits nearer that (the stuck pair slid with the blade).
+fn seam_after(plan: &CutPlan, detections: &Detections, food: FoodClass) -> [f64; 2] {
+    let swept = plan.swept_board_xy_m();
+    let at_cut = nearest_of(detections, food, plan.cut_board_xy_m);
+    let at_swept = nearest_of(detections, food, swept);
+    match (at_cut, at_swept) {
+        (Some(c), Some(s)) if s < c => swept,
+        _ => plan.cut_board_xy_m,
+    }
+}
+
 /// Whether some piece of `food` covers the point `xy`: its outline contains
 /// it or passes within `tolerance_m` of it. Pieces stuck together after a
 /// cut still cover the cut point (it is on their seam, which the outline of
@@ -557,6 +570,30 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         id
     }
 
+    /// Another piece of `food` (largest first, not `blocked`) whose cut is
+    /// allowed and whose blade footprint is already clear of walls and
+    /// neighbours, with that footprint.
+    fn clear_alternative(
+        &self,
+        food: FoodClass,
+        style: CutStyle,
+        blocked: usize,
+        cfg: &LoopConfig,
+    ) -> Option<(CutPlan, BladeFootprint)> {
+        let detections = self.current();
+        pieces_by_area(detections, food)
+            .into_iter()
+            .filter(|&i| i != blocked)
+            .find_map(|i| {
+                let plan = plan_cut_on(detections, i, style, cfg).ok()?;
+                let footprint = BladeFootprint::for_cut(&plan, cfg);
+                let clear = wall_check(&footprint, self.board, cfg.wall_clearance_m)
+                    == WallCheck::Clear
+                    && colliding_objects(&footprint, detections, i).is_empty();
+                clear.then_some((plan, footprint))
+            })
+    }
+
     fn finish(&self, goal: &Goal, start: u32, cuts: u32, outcome: GoalOutcome) -> GoalReport {
         GoalReport {
             goal: *goal,
@@ -600,7 +637,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     if !self.room_for(1) {
                         return Ok(self.finish(goal, start, cuts, GoalOutcome::BudgetExhausted));
                     }
-                    let (xy, angle) = (cut.cut_board_xy_m, cut.angle_rad);
+                    let (xy, angle) = (seam_after(cut, self.current(), food), cut.angle_rad);
                     self.note(
                         food,
                         Note::Stuck {
@@ -747,6 +784,28 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                 match decision {
                     Decision::Cut => break plan,
                     Decision::GiveUp => {
+                        if wall != WallCheck::TooLarge
+                            && let Some((alt, alt_footprint)) =
+                                self.clear_alternative(food, goal.style, plan.target_index, &cfg)
+                        {
+                            self.note(
+                                food,
+                                Note::CutElsewhere {
+                                    blocked_index: plan.target_index,
+                                    instead_index: alt.target_index,
+                                },
+                            )?;
+                            self.sink.record(&RunEvent::Decision(DecisionRecord {
+                                step,
+                                cut: alt.clone(),
+                                footprint: alt_footprint,
+                                colliding: Vec::new(),
+                                wall: WallCheck::Clear,
+                                pushes: Vec::new(),
+                                decision: Decision::Cut,
+                            }))?;
+                            break alt;
+                        }
                         let reason = if wall == WallCheck::TooLarge {
                             Unreachable::FootprintTooLarge
                         } else {
@@ -825,14 +884,12 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             }
             cut_failures = 0;
             if self.count(food) <= n {
-                let nearest = nearest_of(self.current(), food, plan.cut_board_xy_m);
+                // Pieces that stayed stuck slid with the blade: their seam
+                // is where the slide ended, not where the cut went down.
+                let seam = seam_after(&plan, self.current(), food);
+                let nearest = nearest_of(self.current(), food, seam);
                 let moved = nearest.is_none_or(|d| d > cfg.roll_tolerance_m)
-                    || !covered(
-                        self.current(),
-                        food,
-                        plan.cut_board_xy_m,
-                        0.5 * cfg.roll_tolerance_m,
-                    );
+                    || !covered(self.current(), food, seam, 0.5 * cfg.roll_tolerance_m);
                 if moved {
                     rolls += 1;
                     self.note(

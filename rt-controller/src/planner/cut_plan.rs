@@ -97,13 +97,45 @@ pub struct CutPlan {
     pub chord_board_m: [[f64; 2]; 2],
     /// The two predicted pieces (left then right of the edge direction).
     pub pieces: [PiecePrediction; 2],
+    /// The blade's slide across the cut line after it reaches the board, an
+    /// offset in m: [`LoopConfig::cut_sweep_m`] along the cut's normal
+    /// towards the board's centre (zero: none).
+    #[serde(default)]
+    pub sweep_board_m: [f64; 2],
 }
 
 impl CutPlan {
     /// The cut as a skill request.
     pub fn request(&self, id: u64, force_n: f64) -> SkillRequest {
-        SkillRequest::cut(id, self.cut_board_xy_m, self.angle_rad, force_n)
+        SkillRequest::cut_and_sweep(
+            id,
+            self.cut_board_xy_m,
+            self.angle_rad,
+            force_n,
+            self.sweep_board_m,
+        )
     }
+
+    /// Where the seam between the two pieces is after the slide if they
+    /// stayed stuck together and moved as one: the cut point plus the slide.
+    pub fn swept_board_xy_m(&self) -> [f64; 2] {
+        [
+            self.cut_board_xy_m[0] + self.sweep_board_m[0],
+            self.cut_board_xy_m[1] + self.sweep_board_m[1],
+        ]
+    }
+}
+
+/// The slide after a cut at `centre` with edge normal `normal`: `length_m`
+/// along the normal, turned to point towards the board's centre (the
+/// origin), where the pushed piece has the most room.
+fn sweep_towards_centre(centre: [f64; 2], normal: [f64; 2], length_m: f64) -> [f64; 2] {
+    let sign = if dot(normal, [-centre[0], -centre[1]]) < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    [sign * normal[0] * length_m, sign * normal[1] * length_m]
 }
 
 /// Index and object of the food's piece with the largest mask area.
@@ -154,9 +186,41 @@ pub fn plan_cut(
     style: CutStyle,
     config: &LoopConfig,
 ) -> Result<CutPlan, CutRefusal> {
-    let (index, object) = largest_of(detections, food).ok_or_else(|| CutRefusal::NoObject {
+    let (index, _) = largest_of(detections, food).ok_or_else(|| CutRefusal::NoObject {
         food: food.name().to_owned(),
     })?;
+    plan_cut_on(detections, index, style, config)
+}
+
+/// The pieces of `food`, largest mask first: the order the loop tries them
+/// in when the largest cannot be cut.
+pub fn pieces_by_area(detections: &Detections, food: FoodClass) -> Vec<usize> {
+    let mut v: Vec<(usize, f32)> = detections
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.food_class() == Some(food))
+        .map(|(i, o)| (i, o.area_board_m2))
+        .collect();
+    v.sort_by(|a, b| b.1.total_cmp(&a.1));
+    v.into_iter().map(|(i, _)| i).collect()
+}
+
+/// Plans the cut of object `index` (any piece, not only the largest), with
+/// the same rules as [`plan_cut`].
+pub fn plan_cut_on(
+    detections: &Detections,
+    index: usize,
+    style: CutStyle,
+    config: &LoopConfig,
+) -> Result<CutPlan, CutRefusal> {
+    let object = detections
+        .objects()
+        .get(index)
+        .ok_or(CutRefusal::LineMissesObject { index })?;
+    let food = object
+        .food_class()
+        .ok_or(CutRefusal::LineMissesObject { index })?;
     let centre = centroid_xy(object);
     let angle_rad = cut_angle_rad(object, style);
     let along = unit(angle_rad);
@@ -217,6 +281,7 @@ pub fn plan_cut(
         style,
         chord_board_m: [at(lo), at(hi)],
         pieces,
+        sweep_board_m: sweep_towards_centre(centre, normal, config.cut_sweep_m),
     })
 }
 

@@ -5,6 +5,7 @@
 //! file may set any subset, and an unknown key is an error, so a typo
 //! cannot silently leave a default in force.
 
+use robochop_shared::messages::SkillRequest;
 use robochop_shared::model::BladeDimensions;
 use serde::{Deserialize, Serialize};
 
@@ -72,6 +73,12 @@ pub struct LoopConfig {
     /// the cut (the paper's disturb) frees pieces that stick, but only a
     /// push opens a gap the detector can see.
     pub separate_push_m: f64,
+    /// How far the blade slides across the cut line once a cut reaches the
+    /// board, towards the board's centre, before it lifts, m (0: no slide).
+    /// Default 0.02 m, at most the message's 0.05 m. The blade then stands
+    /// between the two pieces, so the slide opens a gap the camera sees
+    /// where two halves would otherwise touch and read as one piece.
+    pub cut_sweep_m: f64,
     /// Cuts in a row that do not reach the board before the goal is
     /// reported unreachable. Default 2 (so three attempts).
     pub max_cut_retries: u32,
@@ -118,6 +125,7 @@ impl Default for LoopConfig {
             min_piece_thickness_m: 0.01,
             max_disturbs: 3,
             separate_push_m: 0.03,
+            cut_sweep_m: 0.02,
             max_cut_retries: 2,
             max_clear_rounds: 3,
             max_roll_replans: 3,
@@ -145,6 +153,7 @@ impl LoopConfig {
             ("min_piece_thickness_m", self.min_piece_thickness_m),
             ("roll_tolerance_m", self.roll_tolerance_m),
             ("separate_push_m", self.separate_push_m),
+            ("cut_sweep_m", self.cut_sweep_m),
         ];
         for (field, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
@@ -154,6 +163,13 @@ impl LoopConfig {
                     why: "finite and >= 0",
                 });
             }
+        }
+        if self.cut_sweep_m > SkillRequest::MAX_CUT_SWEEP_M {
+            return Err(ConfigError {
+                field: "cut_sweep_m",
+                value: self.cut_sweep_m,
+                why: "at most 0.05 (a slide that parts the pieces, not a push)",
+            });
         }
         let positive = [
             ("blade_length_m", self.blade_length_m),

@@ -134,6 +134,39 @@ pub fn clearance_shift_m(
     best
 }
 
+/// Whether the convex `a` and `b` are at least `margin_m` apart on one of
+/// their edge normals (separating axes).
+fn separated(a: &[[f64; 2]], b: &[[f64; 2]], margin_m: f64) -> bool {
+    edge_normals(a)
+        .into_iter()
+        .chain(edge_normals(b))
+        .any(|axis| {
+            let (alo, ahi) = project(a, axis);
+            let (blo, bhi) = project(b, axis);
+            alo >= bhi + margin_m || ahi <= blo - margin_m
+        })
+}
+
+/// Whether `hull` moved by `shift` along `d` stays `margin_m` away from every
+/// object but those in `except`: a push that shoves one piece against
+/// another makes the camera see one piece where there are two.
+fn lands_clear(
+    detections: &Detections,
+    hull: &[[f64; 2]],
+    d: [f64; 2],
+    shift: f64,
+    except: &[usize],
+    margin_m: f64,
+) -> bool {
+    let moved: Vec<[f64; 2]> = hull.iter().map(|p| add_scaled(*p, d, shift)).collect();
+    detections
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !except.contains(i))
+        .all(|(_, o)| separated(&moved, &convex_hull(&object_polygon(o)), margin_m))
+}
+
 /// Inner half extents of the board less the wall clearance, m.
 fn limits(board: &BoardGeometry, config: &LoopConfig) -> [f64; 2] {
     let h = board.half_extents_m();
@@ -251,6 +284,10 @@ pub fn plan_neighbour_push(
             clears: true,
         }
     };
+    // Nearest the direct direction first: a direction that keeps off the
+    // walls and lands clear of the other pieces, else one that only keeps
+    // off the walls.
+    let mut off_walls: Option<PushPlan> = None;
     for dev in deviations {
         let d = unit(direct_rad + dev);
         let Some(shift) = clearance_shift_m(
@@ -268,8 +305,16 @@ pub fn plan_neighbour_push(
             .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
             .all(|p| inside(p, lim));
         if outline_inside && blade_inside {
-            return Some(plan);
+            let except = [target_index, neighbour_index];
+            let margin = config.push_clearance_m;
+            if lands_clear(detections, &n_hull, d, shift, &except, margin) {
+                return Some(plan);
+            }
+            off_walls.get_or_insert(plan);
         }
+    }
+    if let Some(plan) = off_walls {
+        return Some(plan);
     }
     // Best effort: the direct direction, shortened to stay inside.
     let d = unit(direct_rad);
@@ -304,16 +349,48 @@ pub fn plan_wall_push(
     if needed <= EPS_M {
         return None;
     }
-    let d = [shift_board_m[0] / needed, shift_board_m[1] / needed];
+    let away = [shift_board_m[0] / needed, shift_board_m[1] / needed];
     let lim = limits(board, config);
-    let room = max_shift_inside(&footprint.corners_board_m, d, lim);
-    let shift = if room > needed {
-        needed + config.push_clearance_m.min(room - needed)
-    } else {
-        needed
-    };
     let t_c = centroid_xy(target);
     let hull = convex_hull(&object_polygon(target));
+    // Straight off the wall, or turned up to 45 deg (pushed further, so the
+    // part away from the wall is the same) when straight would shove the
+    // target against another piece.
+    let shift_along = |d: [f64; 2]| {
+        let cos = dot(d, away).max(1e-3);
+        let need = needed / cos;
+        let room = max_shift_inside(&footprint.corners_board_m, d, lim);
+        if room > need {
+            need + config.push_clearance_m.min(room - need)
+        } else {
+            need
+        }
+    };
+    let step = config.push_direction_step_deg.to_radians().max(1e-3);
+    let away_rad = away[1].atan2(away[0]);
+    let mut candidates = vec![0.0];
+    let mut k = 1.0;
+    while k * step <= std::f64::consts::FRAC_PI_4 + 1e-12 {
+        candidates.extend([k * step, -k * step]);
+        k += 1.0;
+    }
+    let dev = candidates
+        .into_iter()
+        .find(|&dev| {
+            let d = unit(away_rad + dev);
+            let shift = shift_along(d);
+            lands_clear(
+                detections,
+                &hull,
+                d,
+                shift,
+                &[target_index],
+                config.push_clearance_m,
+            ) && hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim))
+        })
+        .unwrap_or(0.0);
+    let d = unit(away_rad + dev);
+    let shift = shift_along(d);
     // The wall behind the target: the board's inner extent against `d`.
     let h = board.half_extents_m();
     let behind = -(h[0] * d[0].abs() + h[1] * d[1].abs());
@@ -329,7 +406,7 @@ pub fn plan_wall_push(
         pushed_index: target_index,
         object_centroid_board_m: t_c,
         direction_rad: d[1].atan2(d[0]),
-        deviation_rad: 0.0,
+        deviation_rad: dev,
         start_board_m: start,
         end_board_m: end,
         standoff_m,

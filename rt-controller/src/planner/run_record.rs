@@ -194,6 +194,14 @@ pub enum Note {
         /// Distance to the nearest piece of the food, m.
         nearest_m: Option<f64>,
     },
+    /// The largest piece's path could not be cleared, so another piece of
+    /// the food whose path is already clear is cut instead.
+    CutElsewhere {
+        /// The piece that stayed blocked (index in the detections).
+        blocked_index: usize,
+        /// The piece cut instead.
+        instead_index: usize,
+    },
     /// No cut could be planned.
     CutRefused {
         /// Why.

@@ -15,7 +15,9 @@ wire_enum! {
         /// Move the camera over the board and hold still for fresh detections.
         Observe = 0,
         /// Cut down through `target_board_m` with the blade along `angle_rad`,
-        /// pressing with at most `force_n`, until the board is reached.
+        /// pressing with at most `force_n`, until the board is reached; then
+        /// slide the blade by the offset `push_to_board_m` (zero: no slide)
+        /// to part the pieces.
         Cut = 1,
         /// Push the piece at `target_board_m` to `push_to_board_m`, with at
         /// most `force_n` of contact force.
@@ -33,7 +35,8 @@ impl SkillKind {
     const fn uses(self) -> (bool, bool, bool, bool) {
         match self {
             SkillKind::Observe | SkillKind::Home => (false, false, false, false),
-            SkillKind::Cut | SkillKind::Disturb => (true, true, false, true),
+            SkillKind::Cut => (true, true, true, true),
+            SkillKind::Disturb => (true, true, false, true),
             SkillKind::Push => (true, false, true, true),
         }
     }
@@ -92,7 +95,9 @@ pub struct SkillRequest {
     pub target_board_m: [f64; 2],
     /// Blade or nudge direction in the board frame, rad.
     pub angle_rad: f64,
-    /// Where a push ends: x, y in m, board frame.
+    /// Push: where the push ends, x, y in m, board frame. Cut: the slide
+    /// after the board is reached, an offset from `target_board_m` in m
+    /// (zero: none; at most [`SkillRequest::MAX_CUT_SWEEP_M`] long).
     pub push_to_board_m: [f64; 2],
     /// Contact force limit, N (>= 0).
     pub force_n: f64,
@@ -101,6 +106,10 @@ pub struct SkillRequest {
 impl SkillRequest {
     /// `size_of::<SkillRequest>()`; changing the layout must be deliberate.
     pub const SIZE_BYTES: usize = 64;
+
+    /// Longest slide a cut may ask for after reaching the board, m: it parts
+    /// the pieces, it is not a push.
+    pub const MAX_CUT_SWEEP_M: f64 = 0.05;
 
     const fn bare(id: u64, kind: SkillKind) -> Self {
         Self {
@@ -124,6 +133,24 @@ impl SkillRequest {
             target_board_m,
             angle_rad,
             force_n,
+            ..Self::bare(id, SkillKind::Cut)
+        }
+    }
+
+    /// A cut that, once the board is reached, slides the blade by
+    /// `sweep_board_m` (an offset, m) to part the two pieces.
+    pub const fn cut_and_sweep(
+        id: u64,
+        target_board_m: [f64; 2],
+        angle_rad: f64,
+        force_n: f64,
+        sweep_board_m: [f64; 2],
+    ) -> Self {
+        Self {
+            target_board_m,
+            angle_rad,
+            force_n,
+            push_to_board_m: sweep_board_m,
             ..Self::bare(id, SkillKind::Cut)
         }
     }
@@ -193,6 +220,14 @@ impl Validate for SkillRequest {
         check_unused("target_board_m", target, &self.target_board_m)?;
         check_unused("angle_rad", angle, &[self.angle_rad])?;
         check_unused("push_to_board_m", push_to, &self.push_to_board_m)?;
+        if kind == SkillKind::Cut {
+            let [dx, dy] = self.push_to_board_m;
+            if libm::hypot(dx, dy) > Self::MAX_CUT_SWEEP_M {
+                return Err(MessageError::OutOfRange {
+                    field: "push_to_board_m",
+                });
+            }
+        }
         check_unused("force_n", force, &[self.force_n])
     }
 }
@@ -325,6 +360,20 @@ mod tests {
     }
 
     #[test]
+    fn a_cut_may_slide_a_little_after_the_board() {
+        let ok = SkillRequest::cut_and_sweep(1, [0.1, 0.0], 0.3, 90.0, [0.0, -0.02]);
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(round_trip(&ok), ok);
+        let far = SkillRequest::cut_and_sweep(1, [0.1, 0.0], 0.3, 90.0, [0.04, -0.04]);
+        assert_eq!(
+            far.validate(),
+            Err(MessageError::OutOfRange {
+                field: "push_to_board_m"
+            })
+        );
+    }
+
+    #[test]
     fn request_validation_errors() {
         let mut r = SkillRequest::home(1);
         r.kind = 5;
@@ -336,7 +385,7 @@ mod tests {
                 value: 5
             })
         );
-        let mut r = SkillRequest::cut(1, [0.0, 0.0], 0.0, 10.0);
+        let mut r = SkillRequest::disturb(1, [0.0, 0.0], 0.0, 10.0);
         r.push_to_board_m = [0.3, 0.0];
         assert!(matches!(
             r.validate(),

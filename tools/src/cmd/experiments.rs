@@ -692,6 +692,11 @@ pub struct MultiTrial {
     pub objects: usize,
     /// Per food.
     pub foods: Vec<FoodTarget>,
+    /// The goals as a prompt `robochop parse` reads.
+    pub prompt: String,
+    /// The command that replays this trial with pictures (the scene is
+    /// written beside the results).
+    pub rerun: String,
     /// How the task ended.
     #[serde(flatten)]
     pub outcome: TrialOutcome,
@@ -717,6 +722,22 @@ pub struct MultiObjectResult {
     pub notes: Vec<String>,
 }
 
+/// The goals as a prompt `robochop parse` reads back to the same goals.
+fn goal_prompt(goals: &[Goal]) -> String {
+    let parts: Vec<String> = goals
+        .iter()
+        .map(|g| {
+            format!(
+                "{} into {} {} pieces",
+                g.food.name(),
+                g.pieces,
+                style_name(g.style)
+            )
+        })
+        .collect();
+    format!("cut the {}", parts.join(" and the "))
+}
+
 fn multi_object(
     args: &ExperimentsArgs,
     foods: &[FoodClass],
@@ -730,6 +751,11 @@ fn multi_object(
         foods.to_vec()
     };
     let n = args.trials.unwrap_or(10);
+    // Every trial's scene is written so a failure can be replayed with
+    // pictures (`robochop demo --lockstep`, the command in the trial's JSON).
+    let scenes_dir = dir.join("multi-object-scenes");
+    std::fs::create_dir_all(&scenes_dir)
+        .with_context(|| format!("creating {}", scenes_dir.display()))?;
     let bar = progress_bar(n, "multi-object");
     let mut trials = Vec::new();
     let mut rate = Rate::default();
@@ -785,6 +811,17 @@ fn multi_object(
                 final_true: 0,
             });
         }
+        let prompt = goal_prompt(&goals);
+        let scene_path = scenes_dir.join(format!("trial-{:02}.toml", t + 1));
+        let toml = scene
+            .to_toml_string()
+            .map_err(|e| anyhow::anyhow!("trial {}: {e}", t + 1))?;
+        std::fs::write(&scene_path, toml)
+            .with_context(|| format!("writing {}", scene_path.display()))?;
+        let rerun = format!(
+            "robochop demo --lockstep --scene {} --seed {seed} --prompt \"{prompt}\"",
+            scene_path.display()
+        );
         let spec = TaskSpec {
             scene: scene.clone(),
             goals,
@@ -814,6 +851,8 @@ fn multi_object(
             seed,
             objects: scene.objects.len(),
             foods: per_food,
+            prompt,
+            rerun,
             outcome: TrialOutcome::of(&o, &events, stuck, agreed),
         };
         say(
@@ -1929,6 +1968,24 @@ fn components_markdown(args: &ExperimentsArgs, r: &ComponentsResult) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trial_prompts_parse_back_to_their_goals() {
+        let goals = vec![
+            Goal {
+                food: FoodClass::Apple,
+                pieces: 7,
+                style: CutStyle::Even,
+            },
+            Goal {
+                food: FoodClass::Cucumber,
+                pieces: 3,
+                style: CutStyle::Long,
+            },
+        ];
+        let back = robochop_rt::planner::goals::parse_goals(&goal_prompt(&goals));
+        assert_eq!(back.ok(), Some(goals));
+    }
 
     #[test]
     fn seeds_differ_per_part_and_repeat() {

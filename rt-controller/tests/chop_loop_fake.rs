@@ -13,6 +13,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use robochop_hil::board_geometry::BoardGeometry;
+use robochop_rt::planner::blade_placement::place_blade;
 use robochop_rt::executor::SkillResult;
 use robochop_rt::planner::chop_loop::{
     ChopLoop, GoalOutcome, LoopError, LoopIo, LoopIoError, LoopReport, Unreachable,
@@ -237,10 +238,13 @@ impl FakeBoard {
         let normal = unit(angle + FRAC_PI_2);
         if self.script.rolls > 0 {
             self.script.rolls -= 1;
+            // The blade's centre may sit off the piece (it slides along the
+            // cut line): the piece rolled is the one under the blade.
+            let blade = oriented_rectangle(xy, angle, BLADE_HALF_LENGTH_M, BLADE_HALF_THICKNESS_M);
             if let Some(p) = self
                 .pieces
                 .iter_mut()
-                .find(|p| point_in_polygon(xy, &p.polygon))
+                .find(|p| polygons_intersect(&p.polygon, &blade))
             {
                 translate(&mut p.polygon, [normal[0] * 0.05, normal[1] * 0.05]);
             }
@@ -261,7 +265,7 @@ impl FakeBoard {
             }
             translate(&mut a, [normal[0] * 0.001, normal[1] * 0.001]);
             translate(&mut b, [-normal[0] * 0.001, -normal[1] * 0.001]);
-            let group = if self.script.stuck_cuts > 0 && point_in_polygon(xy, &piece.polygon) {
+            let group = if self.script.stuck_cuts > 0 {
                 self.script.stuck_cuts -= 1;
                 self.next_group += 1;
                 Some(self.next_group)
@@ -789,6 +793,7 @@ fn the_record_replays_the_same_plans() {
             RunEvent::Decision(d) => {
                 let seen = last_seen.expect("observed before deciding");
                 let again = plan_cut(seen, FoodClass::Apple, CutStyle::Even, chop.config())
+                    .map(|p| place_blade(&p, seen, &BoardGeometry::default(), chop.config()))
                     .expect("plans again");
                 assert_eq!(again, d.cut);
                 decisions += 1;

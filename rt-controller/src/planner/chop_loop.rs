@@ -40,6 +40,7 @@ use robochop_shared::messages::{
 };
 use serde::{Deserialize, Serialize};
 
+use super::blade_placement::place_blade;
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
 use super::cut_plan::{CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_on};
 use super::geometry::{centroid_xy, distance, object_polygon, point_in_polygon};
@@ -586,6 +587,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             .filter(|&i| i != blocked)
             .find_map(|i| {
                 let plan = plan_cut_on(detections, i, style, cfg).ok()?;
+                let plan = place_blade(&plan, detections, self.board, cfg);
                 let footprint = BladeFootprint::for_cut(&plan, cfg);
                 let clear = wall_check(&footprint, self.board, cfg.wall_clearance_m)
                     == WallCheck::Clear
@@ -720,7 +722,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             let mut rounds = 0;
             let plan = loop {
                 let plan = match plan_cut(self.current(), food, goal.style, &cfg) {
-                    Ok(p) => p,
+                    Ok(p) => place_blade(&p, self.current(), self.board, &cfg),
                     Err(refusal) => {
                         self.note(
                             food,

@@ -61,7 +61,7 @@ impl BladeFootprint {
     /// The footprint of `plan` with the configured blade and margin.
     pub fn for_cut(plan: &CutPlan, config: &LoopConfig) -> Self {
         Self::new(
-            plan.cut_board_xy_m,
+            plan.blade_centre_board_m,
             plan.angle_rad,
             config.blade_length_m,
             config.blade_thickness_m,

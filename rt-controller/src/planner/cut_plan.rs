@@ -85,8 +85,13 @@ pub struct CutPlan {
     pub target_index: usize,
     /// The target's mask area, m^2.
     pub target_area_m2: f64,
-    /// Where the blade goes down: the target's centroid, board frame, m.
+    /// The point the cut goes through: the target's centroid, board frame, m.
     pub cut_board_xy_m: [f64; 2],
+    /// Where the blade's edge centre goes down, m: on the cut line, moved
+    /// along it from the centroid as far as keeps the chord on the blade
+    /// (see [`super::blade_placement`]), so the blade's length reaches away
+    /// from the neighbours.
+    pub blade_centre_board_m: [f64; 2],
     /// Direction of the blade's edge in the board frame, rad, `[0, pi)`,
     /// as [`crate::skills::cut`] reads `angle_rad`.
     pub angle_rad: f64,
@@ -109,7 +114,7 @@ impl CutPlan {
     pub fn request(&self, id: u64, force_n: f64) -> SkillRequest {
         SkillRequest::cut_and_sweep(
             id,
-            self.cut_board_xy_m,
+            self.blade_centre_board_m,
             self.angle_rad,
             force_n,
             self.sweep_board_m,
@@ -277,6 +282,7 @@ pub fn plan_cut_on(
         target_index: index,
         target_area_m2: mask_area,
         cut_board_xy_m: centre,
+        blade_centre_board_m: centre,
         angle_rad,
         style,
         chord_board_m: [at(lo), at(hi)],

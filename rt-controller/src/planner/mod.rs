@@ -5,6 +5,7 @@
 //! - [`chop_loop`]: the autonomous loop (Algorithm 1, made robust) over a
 //!   caller's [`chop_loop::LoopIo`].
 //! - [`cut_plan`]: the cut on the largest piece, and the minimum piece size.
+//! - [`blade_placement`]: where along the cut line the blade goes down.
 //! - [`collision`]: the blade's footprint against other pieces and walls.
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
 //! - [`iceoryx_io`]: the loop's robot and vision in the controller process
@@ -13,6 +14,7 @@
 //! - [`loop_config`]: the loop's settings.
 //! - [`geometry`]: the plane geometry these share.
 
+pub mod blade_placement;
 pub mod chop_loop;
 pub mod collision;
 pub mod cut_plan;

@@ -1,0 +1,168 @@
+//! Where along the cut line the blade goes down.
+//!
+//! The cut line is fixed (through the target's centroid, at the style's
+//! angle), but the blade is much longer than most pieces: 0.18 m against a
+//! chord of a few centimetres. Any blade position along the line that keeps
+//! the chord on the edge, with [`END_OVERHANG_M`] to spare at both ends,
+//! cuts the same. Centred on the centroid, the blade reaches equally far
+//! both ways, often over a neighbour or a wall; slid along the line it can
+//! reach into empty board instead, and the pushes it would have needed are
+//! not made at all.
+//!
+//! Candidates are spread evenly over the allowed range (the centred one
+//! included); the best has the fewest colliding neighbours, then a clear
+//! wall check, then the least slide.
+
+use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::messages::Detections;
+
+use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
+use super::cut_plan::CutPlan;
+use super::geometry::{add_scaled, dot, sub, unit};
+use super::loop_config::LoopConfig;
+
+/// Blade length kept beyond each end of the chord, m: the controller's
+/// tracking error and vision's centroid error stay well inside it.
+pub const END_OVERHANG_M: f64 = 0.015;
+
+/// Candidate positions tried on each side of the centroid.
+const STEPS_PER_SIDE: u32 = 6;
+
+/// The range of blade-centre offsets along the cut direction (from the
+/// centroid, m) that keep the chord on the blade with the overhang; `None`
+/// when the chord is longer than that allows (then the blade stays centred).
+pub fn offset_range_m(plan: &CutPlan, blade_length_m: f64) -> Option<(f64, f64)> {
+    let along = unit(plan.angle_rad);
+    let [a, b] = plan
+        .chord_board_m
+        .map(|p| dot(along, sub(p, plan.cut_board_xy_m)));
+    let (lo, hi) = (a.min(b), a.max(b));
+    let half = 0.5 * blade_length_m - END_OVERHANG_M;
+    let (min, max) = (hi - half, lo + half);
+    (min <= max).then_some((min, max))
+}
+
+/// The plan with its blade moved along the cut line to the best place (see
+/// the module text); the cut line, the pieces and the sweep are unchanged.
+pub fn place_blade(
+    plan: &CutPlan,
+    detections: &Detections,
+    board: &BoardGeometry,
+    config: &LoopConfig,
+) -> CutPlan {
+    let Some((min, max)) = offset_range_m(plan, config.blade_length_m) else {
+        return plan.clone();
+    };
+    let along = unit(plan.angle_rad);
+    let mut offsets = vec![0.0_f64.clamp(min, max)];
+    for k in 1..=STEPS_PER_SIDE {
+        let f = f64::from(k) / f64::from(STEPS_PER_SIDE);
+        offsets.push(f * max.max(0.0));
+        offsets.push(f * min.min(0.0));
+    }
+    let score = |offset: f64| {
+        let mut p = plan.clone();
+        p.blade_centre_board_m = add_scaled(plan.cut_board_xy_m, along, offset);
+        let footprint = BladeFootprint::for_cut(&p, config);
+        let colliding = colliding_objects(&footprint, detections, plan.target_index).len();
+        let wall = wall_check(&footprint, board, config.wall_clearance_m) != WallCheck::Clear;
+        ((colliding, wall, offset.abs()), p)
+    };
+    offsets
+        .into_iter()
+        .map(score)
+        .min_by(|(a, _), (b, _)| {
+            a.0.cmp(&b.0)
+                .then(a.1.cmp(&b.1))
+                .then(a.2.total_cmp(&b.2))
+        })
+        .map_or_else(|| plan.clone(), |(_, p)| p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::cut_plan::plan_cut;
+    use crate::planner::geometry::oriented_rectangle;
+    use crate::planner::goals::CutStyle;
+    use robochop_shared::fixed_vec::FixedVec;
+    use robochop_shared::food::FoodClass;
+    use robochop_shared::messages::DetectedObject;
+
+    /// A rectangle piece centred at (cx, cy), axis-aligned.
+    fn rect(food: FoodClass, cx: f64, cy: f64, hx: f64, hy: f64) -> DetectedObject {
+        let c: Vec<[f32; 2]> = oriented_rectangle([cx, cy], 0.0, hx, hy)
+            .iter()
+            .map(|p| [p[0] as f32, p[1] as f32])
+            .collect();
+        let mut o = DetectedObject {
+            centroid_board_m: [cx as f32, cy as f32, 0.02],
+            area_board_m2: (4.0 * hx * hy) as f32,
+            contour_board_m: FixedVec::from_slice(&c).unwrap(),
+            longest_diameter_board_m: if hx >= hy {
+                [[(cx - hx) as f32, cy as f32], [(cx + hx) as f32, cy as f32]]
+            } else {
+                [[cx as f32, (cy - hy) as f32], [cx as f32, (cy + hy) as f32]]
+            },
+            ..DetectedObject::default()
+        };
+        o.set_food_class(food);
+        o
+    }
+
+    fn scene(objects: &[DetectedObject]) -> Detections {
+        let mut d = Detections::new(1, 0.0);
+        for o in objects {
+            d.push(*o).unwrap();
+        }
+        d
+    }
+
+    #[test]
+    fn the_chord_always_stays_on_the_blade() {
+        let d = scene(&[rect(FoodClass::Apple, 0.0, 0.0, 0.03, 0.035)]);
+        let config = LoopConfig::default();
+        let plan = plan_cut(&d, FoodClass::Apple, CutStyle::Even, &config).unwrap();
+        let (min, max) = offset_range_m(&plan, config.blade_length_m).unwrap();
+        assert!(min < 0.0 && max > 0.0);
+        let half = 0.5 * config.blade_length_m;
+        // The chord's ends, seen from the blade centre at either extreme.
+        for offset in [min, max] {
+            let along = unit(plan.angle_rad);
+            for p in plan.chord_board_m {
+                let t = dot(along, sub(p, plan.cut_board_xy_m)) - offset;
+                assert!(t.abs() <= half - END_OVERHANG_M + 1e-9, "{t}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_blade_slides_away_from_a_neighbour_on_its_line() {
+        // An apple with a cucumber 6 cm beyond its end, on the line of an
+        // even cut (the cut runs along y for a piece longest along x).
+        let apple = rect(FoodClass::Apple, 0.0, 0.0, 0.035, 0.025);
+        let cucumber = rect(FoodClass::Cucumber, 0.0, 0.085, 0.05, 0.015);
+        let d = scene(&[apple, cucumber]);
+        let config = LoopConfig::default();
+        let board = BoardGeometry::default();
+        let plan = plan_cut(&d, FoodClass::Apple, CutStyle::Even, &config).unwrap();
+        let centred = BladeFootprint::for_cut(&plan, &config);
+        assert_eq!(colliding_objects(&centred, &d, 0), vec![1]);
+        let placed = place_blade(&plan, &d, &board, &config);
+        let footprint = BladeFootprint::for_cut(&placed, &config);
+        assert!(colliding_objects(&footprint, &d, 0).is_empty());
+        // Same cut: the line and the point it goes through are unchanged.
+        assert_eq!(placed.cut_board_xy_m, plan.cut_board_xy_m);
+        assert_eq!(placed.angle_rad, plan.angle_rad);
+        assert!(placed.blade_centre_board_m[1] < -0.01);
+    }
+
+    #[test]
+    fn with_nothing_around_the_blade_stays_centred() {
+        let d = scene(&[rect(FoodClass::Apple, 0.0, 0.0, 0.03, 0.035)]);
+        let config = LoopConfig::default();
+        let plan = plan_cut(&d, FoodClass::Apple, CutStyle::Even, &config).unwrap();
+        let placed = place_blade(&plan, &d, &BoardGeometry::default(), &config);
+        assert_eq!(placed.blade_centre_board_m, plan.cut_board_xy_m);
+    }
+}

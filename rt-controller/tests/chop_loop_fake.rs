@@ -13,8 +13,8 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use robochop_hil::board_geometry::BoardGeometry;
-use robochop_rt::planner::blade_placement::place_blade;
 use robochop_rt::executor::SkillResult;
+use robochop_rt::planner::blade_placement::place_blade;
 use robochop_rt::planner::chop_loop::{
     ChopLoop, GoalOutcome, LoopError, LoopIo, LoopIoError, LoopReport, Unreachable,
 };

@@ -71,11 +71,7 @@ pub fn place_blade(
     offsets
         .into_iter()
         .map(score)
-        .min_by(|(a, _), (b, _)| {
-            a.0.cmp(&b.0)
-                .then(a.1.cmp(&b.1))
-                .then(a.2.total_cmp(&b.2))
-        })
+        .min_by(|(a, _), (b, _)| a.0.cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.total_cmp(&b.2)))
         .map_or_else(|| plan.clone(), |(_, p)| p)
 }
 

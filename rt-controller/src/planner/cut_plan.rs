@@ -47,6 +47,22 @@ pub enum CutRefusal {
         /// Index of the target in the detections.
         index: usize,
     },
+    /// The cut line crosses more of the piece than the blade can cover in
+    /// one press (a long cut of a long carrot): the ends would stay joined.
+    #[error(
+        "the cut through object {index} is {chord_m:.3} m long, more than the blade's \
+         {blade_length_m:.3} m less {margin_m:.3} m at each end can cut in one press"
+    )]
+    ChordLongerThanBlade {
+        /// Index of the target in the detections.
+        index: usize,
+        /// Length of the cut line inside the outline, m.
+        chord_m: f64,
+        /// [`LoopConfig::blade_length_m`].
+        blade_length_m: f64,
+        /// [`CHORD_END_MARGIN_M`].
+        margin_m: f64,
+    },
     /// A piece would be smaller than the configured minimum.
     #[error(
         "cutting object {index} would leave a piece of {area_m2:.6} m^2 and {thickness_m:.4} m \
@@ -65,6 +81,10 @@ pub enum CutRefusal {
         min_thickness_m: f64,
     },
 }
+
+/// Blade length a cut's chord must leave free at each end, m: the arm's
+/// tracking and vision's outline error, so the edge surely spans the piece.
+pub const CHORD_END_MARGIN_M: f64 = 0.003;
 
 /// One piece a cut is predicted to leave.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -276,6 +296,14 @@ pub fn plan_cut_on(
             (lo.min(t), hi.max(t))
         });
     let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 0.0) };
+    if hi - lo > config.blade_length_m - 2.0 * CHORD_END_MARGIN_M {
+        return Err(CutRefusal::ChordLongerThanBlade {
+            index,
+            chord_m: hi - lo,
+            blade_length_m: config.blade_length_m,
+            margin_m: CHORD_END_MARGIN_M,
+        });
+    }
     let at = |t: f64| [centre[0] + t * along[0], centre[1] + t * along[1]];
     Ok(CutPlan {
         food,
@@ -338,6 +366,22 @@ mod tests {
     }
 
     #[test]
+    fn a_chord_longer_than_the_blade_is_refused() {
+        let config = LoopConfig::default();
+        // A 19 cm carrot cut lengthwise: the chord is its length.
+        let d = scene(&[bar(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.19, 0.025)]);
+        let r = plan_cut(&d, FoodClass::Carrot, CutStyle::Long, &config);
+        assert!(
+            matches!(r, Err(CutRefusal::ChordLongerThanBlade { chord_m, .. }) if chord_m > 0.18),
+            "{r:?}"
+        );
+        // Across, or a 15 cm one lengthwise, fits.
+        assert!(plan_cut(&d, FoodClass::Carrot, CutStyle::Even, &config).is_ok());
+        let d = scene(&[bar(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.15, 0.025)]);
+        assert!(plan_cut(&d, FoodClass::Carrot, CutStyle::Long, &config).is_ok());
+    }
+
+    #[test]
     fn picks_the_largest_piece_of_the_food() {
         let d = scene(&[
             bar(FoodClass::Cucumber, [0.0, 0.1], 0.0, 0.2, 0.04),
@@ -364,7 +408,8 @@ mod tests {
     #[test]
     fn even_cuts_across_and_long_cuts_along_the_longest_diameter() {
         let yaw = 0.4;
-        let d = scene(&[bar(FoodClass::Cucumber, [0.02, -0.03], yaw, 0.2, 0.04)]);
+        // 16 cm long: a lengthwise chord the 18 cm blade covers.
+        let d = scene(&[bar(FoodClass::Cucumber, [0.02, -0.03], yaw, 0.16, 0.04)]);
         let c = LoopConfig::default();
         let even = plan_cut(&d, FoodClass::Cucumber, CutStyle::Even, &c).unwrap();
         assert!(
@@ -373,12 +418,12 @@ mod tests {
             even.angle_rad
         );
         assert!((0.0..PI).contains(&even.angle_rad));
-        // Across a 4 cm wide bar: the chord is its width, the halves 10 cm long.
+        // Across a 4 cm wide bar: the chord is its width, the halves 8 cm long.
         let chord = super::super::geometry::distance(even.chord_board_m[0], even.chord_board_m[1]);
         assert!((chord - 0.04).abs() < 1e-6, "{chord}");
         for p in even.pieces {
-            assert!((p.area_m2 - 0.004).abs() < 1e-6);
-            assert!((p.thickness_m - 0.1).abs() < 1e-6);
+            assert!((p.area_m2 - 0.0032).abs() < 1e-6);
+            assert!((p.thickness_m - 0.08).abs() < 1e-6);
         }
         let long = plan_cut(&d, FoodClass::Cucumber, CutStyle::Long, &c).unwrap();
         assert!(angle_close(long.angle_rad, yaw), "{}", long.angle_rad);
@@ -387,9 +432,15 @@ mod tests {
         }
         // The request carries the plan as the cut skill reads it.
         let r = long.request(7, 80.0);
-        assert_eq!(r.target_board_m, long.cut_board_xy_m);
+        assert_eq!(r.target_board_m, long.blade_centre_board_m);
         assert_eq!(r.angle_rad, long.angle_rad);
         assert_eq!(r.force_n, 80.0);
+        // The slide after the cut: across the line, towards the board's centre.
+        assert_eq!(r.push_to_board_m, long.sweep_board_m);
+        let sweep = long.sweep_board_m;
+        assert!((sweep[0].hypot(sweep[1]) - c.cut_sweep_m).abs() < 1e-12);
+        assert!(super::super::geometry::dot(sweep, unit(long.angle_rad)).abs() < 1e-12);
+        assert!(super::super::geometry::dot(sweep, long.cut_board_xy_m) <= 0.0);
     }
 
     #[test]

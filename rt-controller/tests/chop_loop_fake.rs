@@ -495,6 +495,67 @@ fn a_neighbour_in_the_blade_path_is_pushed_before_the_cut() {
 }
 
 #[test]
+fn a_blocked_largest_piece_gives_way_to_a_clear_one() {
+    // The big apple's cut is blocked by the cucumber (as above) and no push
+    // round is allowed; a smaller apple lies in the open near the -y wall.
+    let small = ellipse(FoodClass::Apple, [0.1, -0.15], 0.0, 0.03, 0.025, 24);
+    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), small];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let config = LoopConfig {
+        max_clear_rounds: 0,
+        ..LoopConfig::default()
+    };
+    let (report, events) = run_with(
+        &mut board,
+        &[goal(FoodClass::Apple, 3, CutStyle::Even)],
+        config,
+    );
+    let report = report.expect("the run completes");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(board.true_count(FoodClass::Apple), 3);
+    assert_eq!(
+        board.true_count(FoodClass::Cucumber),
+        1,
+        "the cucumber was cut"
+    );
+    assert!(notes(&events).iter().any(|n| matches!(
+        n,
+        Note::CutElsewhere {
+            blocked_index: 0,
+            instead_index: 2
+        }
+    )));
+    assert!(requests_of(&board, SkillKind::Push).is_empty());
+    // The small apple's blade slid along its line off the -y wall, and the
+    // cut still went through the apple's centroid.
+    let cut = requests_of(&board, SkillKind::Cut)[0];
+    assert!(
+        cut.target_board_m[1] > -0.15 + 0.005,
+        "{:?}",
+        cut.target_board_m
+    );
+    assert!(
+        (cut.target_board_m[0] - 0.1).abs() < 1e-3,
+        "{:?}",
+        cut.target_board_m
+    );
+}
+
+#[test]
+fn a_cut_slides_its_blade_towards_the_centre_after_the_board() {
+    let mut board = FakeBoard::new(vec![apple([0.05, 0.1])], Script::default());
+    let (report, _) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    let cut = requests_of(&board, SkillKind::Cut)[0];
+    let sweep = cut.push_to_board_m;
+    let length = sweep[0].hypot(sweep[1]);
+    assert!((length - LoopConfig::default().cut_sweep_m).abs() < 1e-9);
+    // Across the blade, and towards the board's centre.
+    assert!(dot(sweep, unit(cut.angle_rad)).abs() < 1e-9);
+    assert!(dot(sweep, cut.target_board_m) < 0.0);
+}
+
+#[test]
 fn stuck_pieces_are_disturbed_apart() {
     let script = Script {
         stuck_cuts: 1,

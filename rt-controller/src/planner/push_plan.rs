@@ -506,6 +506,58 @@ mod tests {
     }
 
     #[test]
+    fn a_push_turns_rather_than_shove_the_neighbour_onto_another_piece() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default();
+        let target = square(0.0, 0.0, 0.03);
+        let neighbour = square(0.0, 0.07, 0.02);
+        // Straight behind the neighbour: the direct push would leave 5 mm
+        // between the two, under the clearance.
+        let behind = square(0.0, 0.17, 0.015);
+        let d = scene(&[target, neighbour, behind]);
+        let fp = BladeFootprint::new([0.0, 0.0], std::f64::consts::FRAC_PI_2, 0.18, 0.002, 0.01);
+        let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
+        assert!(p.clears);
+        assert!(p.deviation_rad.abs() > 1e-6, "the push should turn");
+        let dir = unit(p.direction_rad);
+        let after = moved(
+            &neighbour,
+            [dir[0] * p.object_shift_m, dir[1] * p.object_shift_m],
+        );
+        assert!(!polygons_intersect(&after, &fp.polygon()));
+        assert!(separated(
+            &after,
+            &convex_hull(&object_polygon(&behind)),
+            c.push_clearance_m
+        ));
+        // Without the third piece the same push goes straight.
+        let d = scene(&[target, neighbour]);
+        let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
+        assert_eq!(p.deviation_rad, 0.0);
+    }
+
+    #[test]
+    fn a_wall_push_turns_rather_than_shove_the_target_onto_another_piece() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default();
+        // Blade along y at y = 0.2 reaches over the +y wall; straight off
+        // the wall (-y) lands the target on a piece just below it.
+        let target = square(0.0, 0.2, 0.02);
+        let below = square(0.0, 0.13, 0.02);
+        let d = scene(&[target, below]);
+        let fp = BladeFootprint::new([0.0, 0.2], std::f64::consts::FRAC_PI_2, 0.18, 0.002, 0.01);
+        let WallCheck::Shift { shift_board_m } = wall_check(&fp, &board, c.wall_clearance_m) else {
+            panic!("the footprint should reach over the wall");
+        };
+        let p = plan_wall_push(&d, 0, &fp, shift_board_m, &board, &c).unwrap();
+        assert!(p.deviation_rad.abs() > 1e-6, "the push should turn");
+        let dir = unit(p.direction_rad);
+        // Still as far off the wall as needed.
+        let away = shift_board_m[0].hypot(shift_board_m[1]);
+        assert!(dir[1] * p.object_shift_m <= -away + 1e-9);
+    }
+
+    #[test]
     fn a_push_towards_a_wall_turns_away_from_it() {
         let c = LoopConfig::default();
         let board = BoardGeometry::default(); // |x| <= 0.175, |y| <= 0.25 inside

@@ -542,6 +542,43 @@ fn a_blocked_largest_piece_gives_way_to_a_clear_one() {
 }
 
 #[test]
+fn a_clear_piece_of_similar_size_is_cut_before_any_push() {
+    // As above, but the other apple is 70 % of the blocked one's area: it
+    // is cut at once, no push is made, and the count goes up all the same.
+    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), other_apple()];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 3, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(board.true_count(FoodClass::Apple), 3);
+    assert!(requests_of(&board, SkillKind::Push).is_empty());
+    assert!(notes(&events).iter().any(|n| matches!(
+        n,
+        Note::CutElsewhere {
+            instead_index: 2,
+            ..
+        }
+    )));
+    // Turned off, the loop pushes for the largest as the paper's loop does.
+    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), other_apple()];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let config = LoopConfig {
+        clear_piece_min_fraction: 2.0,
+        ..LoopConfig::default()
+    };
+    let (report, _) = run_with(
+        &mut board,
+        &[goal(FoodClass::Apple, 3, CutStyle::Even)],
+        config,
+    );
+    assert_eq!(report.expect("runs").goals[0].outcome, GoalOutcome::Reached);
+    assert!(!requests_of(&board, SkillKind::Push).is_empty());
+}
+
+fn other_apple() -> Piece {
+    ellipse(FoodClass::Apple, [0.1, -0.15], 0.0, 0.036, 0.031, 24)
+}
+
+#[test]
 fn a_cut_slides_its_blade_towards_the_centre_after_the_board() {
     let mut board = FakeBoard::new(vec![apple([0.05, 0.1])], Script::default());
     let (report, _) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);

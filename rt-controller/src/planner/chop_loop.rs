@@ -571,20 +571,56 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         id
     }
 
-    /// Another piece of `food` (largest first, not `blocked`) whose cut is
-    /// allowed and whose blade footprint is already clear of walls and
-    /// neighbours, with that footprint.
+    /// Notes and records that `alt` is cut because `blocked`'s path is not
+    /// clear.
+    fn cut_elsewhere(
+        &mut self,
+        food: FoodClass,
+        blocked: &CutPlan,
+        alt: &CutPlan,
+        footprint: BladeFootprint,
+    ) -> Result<(), LoopError> {
+        self.note(
+            food,
+            Note::CutElsewhere {
+                blocked_index: blocked.target_index,
+                instead_index: alt.target_index,
+            },
+        )?;
+        let step = self.actions.total();
+        self.sink.record(&RunEvent::Decision(DecisionRecord {
+            step,
+            cut: alt.clone(),
+            footprint,
+            colliding: Vec::new(),
+            wall: WallCheck::Clear,
+            pushes: Vec::new(),
+            decision: Decision::Cut,
+        }))?;
+        Ok(())
+    }
+
+    /// Another piece of `food` (largest first, not `blocked`, at least
+    /// `min_area_m2`) whose cut is allowed and whose blade footprint is
+    /// already clear of walls and neighbours, with that footprint.
     fn clear_alternative(
         &self,
         food: FoodClass,
         style: CutStyle,
         blocked: usize,
+        min_area_m2: f64,
         cfg: &LoopConfig,
     ) -> Option<(CutPlan, BladeFootprint)> {
         let detections = self.current();
         pieces_by_area(detections, food)
             .into_iter()
             .filter(|&i| i != blocked)
+            .filter(|&i| {
+                detections
+                    .objects()
+                    .get(i)
+                    .is_some_and(|o| f64::from(o.area_board_m2) >= min_area_m2)
+            })
             .find_map(|i| {
                 let plan = plan_cut_on(detections, i, style, cfg).ok()?;
                 let plan = place_blade(&plan, detections, self.board, cfg);
@@ -764,6 +800,19 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         .collect(),
                 };
                 let blocked = wall != WallCheck::Clear || !colliding.is_empty();
+                if blocked
+                    && rounds == 0
+                    && let Some((alt, alt_footprint)) = self.clear_alternative(
+                        food,
+                        goal.style,
+                        plan.target_index,
+                        cfg.clear_piece_min_fraction * plan.target_area_m2,
+                        &cfg,
+                    )
+                {
+                    self.cut_elsewhere(food, &plan, &alt, alt_footprint)?;
+                    break alt;
+                }
                 let decision = if wall == WallCheck::TooLarge
                     || (blocked && (rounds >= cfg.max_clear_rounds || pushes.is_empty()))
                 {
@@ -787,25 +836,15 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     Decision::Cut => break plan,
                     Decision::GiveUp => {
                         if wall != WallCheck::TooLarge
-                            && let Some((alt, alt_footprint)) =
-                                self.clear_alternative(food, goal.style, plan.target_index, &cfg)
-                        {
-                            self.note(
+                            && let Some((alt, alt_footprint)) = self.clear_alternative(
                                 food,
-                                Note::CutElsewhere {
-                                    blocked_index: plan.target_index,
-                                    instead_index: alt.target_index,
-                                },
-                            )?;
-                            self.sink.record(&RunEvent::Decision(DecisionRecord {
-                                step,
-                                cut: alt.clone(),
-                                footprint: alt_footprint,
-                                colliding: Vec::new(),
-                                wall: WallCheck::Clear,
-                                pushes: Vec::new(),
-                                decision: Decision::Cut,
-                            }))?;
+                                goal.style,
+                                plan.target_index,
+                                0.0,
+                                &cfg,
+                            )
+                        {
+                            self.cut_elsewhere(food, &plan, &alt, alt_footprint)?;
                             break alt;
                         }
                         let reason = if wall == WallCheck::TooLarge {

@@ -79,6 +79,13 @@ pub struct LoopConfig {
     /// between the two pieces, so the slide opens a gap the camera sees
     /// where two halves would otherwise touch and read as one piece.
     pub cut_sweep_m: f64,
+    /// When the largest piece's path is blocked, a piece of the same food
+    /// with at least this fraction of its area whose path is already clear
+    /// is cut instead, before any push (above 1: always push first).
+    /// Default 0.5. Why: every push risks shoving pieces together, which
+    /// the camera then counts as one; a clear piece of similar size reaches
+    /// the same count with no push at all.
+    pub clear_piece_min_fraction: f64,
     /// Cuts in a row that do not reach the board before the goal is
     /// reported unreachable. Default 2 (so three attempts).
     pub max_cut_retries: u32,
@@ -126,6 +133,7 @@ impl Default for LoopConfig {
             max_disturbs: 3,
             separate_push_m: 0.03,
             cut_sweep_m: 0.02,
+            clear_piece_min_fraction: 0.5,
             max_cut_retries: 2,
             max_clear_rounds: 3,
             max_roll_replans: 3,
@@ -154,6 +162,7 @@ impl LoopConfig {
             ("roll_tolerance_m", self.roll_tolerance_m),
             ("separate_push_m", self.separate_push_m),
             ("cut_sweep_m", self.cut_sweep_m),
+            ("clear_piece_min_fraction", self.clear_piece_min_fraction),
         ];
         for (field, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {

@@ -624,6 +624,11 @@ const PAPER_MULTI_SUCCESS: (u32, u32) = (7, 10);
 /// The largest target the paper's Table IV asked for (8 pieces).
 const PAPER_MAX_TARGET: u32 = 8;
 
+/// The largest target per start piece drawn: the paper's Table IV asked for
+/// at most 3.5 times the start count (2 apples to 7), never 5 or 8 pieces
+/// from a single one.
+const MAX_TARGET_PER_START_PIECE: u32 = 4;
+
 /// Pieces of one food at the start and the target.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct FoodTarget {
@@ -791,7 +796,10 @@ fn multi_object(
                 });
                 continue;
             }
-            let hi = PAPER_MAX_TARGET.max(initial + 1).min(MAX_PIECES);
+            let hi = PAPER_MAX_TARGET
+                .min(MAX_TARGET_PER_START_PIECE * initial)
+                .max(initial + 1)
+                .min(MAX_PIECES);
             let target = rng.random_range(initial + 1..=hi);
             let style = if rng.random_bool(0.5) {
                 CutStyle::Even
@@ -901,9 +909,10 @@ fn multi_object(
                 .join(", ")
         ),
         format!(
-            "Targets: for every food present, uniform in (count + 1)..=max({PAPER_MAX_TARGET}, \
-             count + 1) as the paper's Table IV (targets above the start count, at most 8); style \
-             even or long with equal odds (the paper does not say which it used)."
+            "Targets: for every food present, uniform in (count + 1)..=max(min({PAPER_MAX_TARGET}, \
+             {MAX_TARGET_PER_START_PIECE} x count), count + 1) as the paper's Table IV (targets \
+             above the start count, at most 8, at most 3.5x the start there); style even or long \
+             with equal odds (the paper does not say which it used)."
         ),
         "Success: every target reached exactly, judged from the plant's ground truth. The \
          simulated cut always splits what the blade presses to the board; failures come from the \

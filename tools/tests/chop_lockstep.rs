@@ -33,10 +33,23 @@ struct Run {
 
 /// Runs one task; `tag` names the test so parallel tests keep apart.
 fn run(tag: &str, scene_file: &str, prompt: &str, failures: &str, seed: u64) -> Run {
+    run_with(tag, scene_file, prompt, failures, seed, None)
+}
+
+/// [`run`] with the chop loop's settings (`--loop-config`) from `loop_toml`.
+fn run_with(
+    tag: &str,
+    scene_file: &str,
+    prompt: &str,
+    failures: &str,
+    seed: u64,
+    loop_toml: Option<&str>,
+) -> Run {
     let dir = std::env::temp_dir().join(format!("robochop-e2e-{}-{tag}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let record = dir.join(format!("{}-{seed}.jsonl", failures));
-    let out: Output = std::process::Command::new(BIN)
+    let mut command = std::process::Command::new(BIN);
+    command
         .current_dir(repo())
         .args(["run", "--lockstep", "--json", "--scene"])
         .arg(scene(scene_file))
@@ -49,9 +62,13 @@ fn run(tag: &str, scene_file: &str, prompt: &str, failures: &str, seed: u64) -> 
             &seed.to_string(),
             "--record",
         ])
-        .arg(&record)
-        .output()
-        .expect("robochop runs");
+        .arg(&record);
+    if let Some(text) = loop_toml {
+        let path = dir.join("loop.toml");
+        std::fs::write(&path, text).expect("loop config written");
+        command.arg("--loop-config").arg(path);
+    }
+    let out: Output = command.output().expect("robochop runs");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let json = stdout
         .lines()
@@ -125,8 +142,8 @@ fn one_apple_into_four_even_pieces() {
 fn a_neighbour_in_the_blades_path_is_pushed_first() {
     let r = run(
         "push",
-        "apple_beside_cucumber.toml",
-        "cut the apple in half",
+        "cucumber_between_apples.toml",
+        "cut the cucumber in half",
         "none",
         1,
     );
@@ -137,7 +154,7 @@ fn a_neighbour_in_the_blades_path_is_pushed_first() {
         "no push before the cut:\n{}",
         r.stderr
     );
-    assert_eq!(true_count(j, "cucumber"), 1, "the cucumber was cut");
+    assert_eq!(true_count(j, "apple"), 2, "an apple was cut");
     let first_push = r
         .record
         .iter()
@@ -151,18 +168,46 @@ fn a_neighbour_in_the_blades_path_is_pushed_first() {
 
 #[test]
 fn pieces_stuck_together_are_disturbed_apart() {
-    let r = run(
+    // With the cut's sideways slide off (the paper's cut): the slide itself
+    // often parts stuck halves, and this test is about the disturb.
+    let r = run_with(
         "stuck",
         "single_apple.toml",
         "cut the apple in half",
         "stuck",
         3,
+        Some("cut_sweep_m = 0.0\n"),
     );
     let j = expect_json(&r);
     assert!(actions(&r, "disturb") >= 1, "no disturb:\n{}", r.stderr);
     assert!(notes(&r, "stuck") >= 1);
     assert_eq!(j["success"], true, "{}\n{}", j, r.stderr);
     assert_eq!(true_count(j, "apple"), 2);
+}
+
+#[test]
+fn a_bad_loop_config_names_the_file_and_the_field() {
+    let r = run_with(
+        "badloop",
+        "single_apple.toml",
+        "cut the apple in half",
+        "none",
+        1,
+        Some("cut_sweep_m = 0.2\n"),
+    );
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("loop.toml"), "{}", r.stderr);
+    assert!(r.stderr.contains("cut_sweep_m"), "{}", r.stderr);
+    let r = run_with(
+        "badloop2",
+        "single_apple.toml",
+        "cut the apple in half",
+        "none",
+        1,
+        Some("cut_swep_m = 0.01\n"),
+    );
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("cut_swep_m"), "{}", r.stderr);
 }
 
 #[test]

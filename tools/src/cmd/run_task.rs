@@ -54,6 +54,11 @@ pub struct RunArgs {
     /// vision-host TOML configuration (models, mode, threads).
     #[arg(long)]
     vision_config: Option<PathBuf>,
+    /// The chop loop's settings: a TOML file with the fields of
+    /// rt-controller's `[chop_loop]` section at its top level (unset fields
+    /// keep their defaults).
+    #[arg(long)]
+    loop_config: Option<PathBuf>,
     /// Write the run record (JSON lines) here.
     #[arg(long)]
     record: Option<PathBuf>,
@@ -355,6 +360,19 @@ pub fn summary_lines(o: &TaskOutcome) -> Vec<String> {
 }
 
 /// Runs `robochop run`.
+/// Reads and checks a chop-loop settings file; errors name the file, and
+/// the line and field where TOML places them.
+pub fn load_loop_config(path: &Path) -> Result<LoopConfig> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| BadInput(format!("reading {}: {e}", path.display())))?;
+    let config: LoopConfig =
+        toml::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    config
+        .validate()
+        .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    Ok(config)
+}
+
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let scene = load_scene(&args.scene)?;
     let goals = goals_of(&args.prompt)?;
@@ -369,7 +387,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         seed: args.seed,
         failures: args.failures,
         vision: vision_config(args.vision_config.as_deref())?,
-        loop_config: LoopConfig::default(),
+        loop_config: match &args.loop_config {
+            Some(path) => load_loop_config(path)?,
+            None => LoopConfig::default(),
+        },
     };
     let mut events = Vec::new();
     let (outcome, _) = run_lockstep(&spec, None, &mut events)?;

@@ -79,39 +79,24 @@ pub fn place_blade(
 mod tests {
     use super::*;
     use crate::planner::cut_plan::plan_cut;
-    use crate::planner::geometry::oriented_rectangle;
     use crate::planner::goals::CutStyle;
-    use robochop_shared::fixed_vec::FixedVec;
+    use crate::planner::test_support::{bar, scene};
     use robochop_shared::food::FoodClass;
     use robochop_shared::messages::DetectedObject;
 
-    /// A rectangle piece centred at (cx, cy), axis-aligned.
+    /// An axis-aligned piece centred at (cx, cy), half extents hx, hy.
     fn rect(food: FoodClass, cx: f64, cy: f64, hx: f64, hy: f64) -> DetectedObject {
-        let c: Vec<[f32; 2]> = oriented_rectangle([cx, cy], 0.0, hx, hy)
-            .iter()
-            .map(|p| [p[0] as f32, p[1] as f32])
-            .collect();
-        let mut o = DetectedObject {
-            centroid_board_m: [cx as f32, cy as f32, 0.02],
-            area_board_m2: (4.0 * hx * hy) as f32,
-            contour_board_m: FixedVec::from_slice(&c).unwrap(),
-            longest_diameter_board_m: if hx >= hy {
-                [[(cx - hx) as f32, cy as f32], [(cx + hx) as f32, cy as f32]]
-            } else {
-                [[cx as f32, (cy - hy) as f32], [cx as f32, (cy + hy) as f32]]
-            },
-            ..DetectedObject::default()
-        };
-        o.set_food_class(food);
-        o
-    }
-
-    fn scene(objects: &[DetectedObject]) -> Detections {
-        let mut d = Detections::new(1, 0.0);
-        for o in objects {
-            d.push(*o).unwrap();
+        if hx >= hy {
+            bar(food, [cx, cy], 0.0, 2.0 * hx, 2.0 * hy)
+        } else {
+            bar(
+                food,
+                [cx, cy],
+                std::f64::consts::FRAC_PI_2,
+                2.0 * hy,
+                2.0 * hx,
+            )
         }
-        d
     }
 
     #[test]

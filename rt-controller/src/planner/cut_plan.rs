@@ -322,43 +322,8 @@ pub fn plan_cut_on(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robochop_shared::fixed_vec::FixedVec;
+    use crate::planner::test_support::{bar, scene};
     use std::f64::consts::{FRAC_PI_2, PI};
-
-    /// A rectangle `length` x `width` centred at `c`, long side at `yaw`.
-    fn bar(food: FoodClass, c: [f64; 2], yaw: f64, length: f64, width: f64) -> DetectedObject {
-        let corners = super::super::geometry::oriented_rectangle(c, yaw, length / 2.0, width / 2.0);
-        let u = unit(yaw);
-        let contour: Vec<[f32; 2]> = corners.iter().map(|p| [p[0] as f32, p[1] as f32]).collect();
-        let mut o = DetectedObject {
-            confidence: 0.9,
-            centroid_board_m: [c[0] as f32, c[1] as f32, 0.02],
-            area_board_m2: (length * width) as f32,
-            principal_axis_rad: fold_axis_angle(yaw as f32),
-            longest_diameter_board_m: [
-                [
-                    (c[0] - u[0] * length / 2.0) as f32,
-                    (c[1] - u[1] * length / 2.0) as f32,
-                ],
-                [
-                    (c[0] + u[0] * length / 2.0) as f32,
-                    (c[1] + u[1] * length / 2.0) as f32,
-                ],
-            ],
-            contour_board_m: FixedVec::from_slice(&contour).unwrap(),
-            ..DetectedObject::default()
-        };
-        o.set_food_class(food);
-        o
-    }
-
-    fn scene(objects: &[DetectedObject]) -> Detections {
-        let mut d = Detections::new(1, 0.0);
-        for o in objects {
-            d.push(*o).unwrap();
-        }
-        d
-    }
 
     fn angle_close(a: f64, b: f64) -> bool {
         let d = (a - b).rem_euclid(PI);

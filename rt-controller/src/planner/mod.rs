@@ -24,3 +24,5 @@ pub mod iceoryx_io;
 pub mod loop_config;
 pub mod push_plan;
 pub mod run_record;
+#[cfg(test)]
+mod test_support;

@@ -420,31 +420,12 @@ mod tests {
     use super::*;
     use crate::planner::collision::{WallCheck, wall_check};
     use crate::planner::geometry::{oriented_rectangle, polygons_intersect};
-    use robochop_shared::fixed_vec::FixedVec;
+    use crate::planner::test_support::{bar, scene};
     use robochop_shared::food::FoodClass;
     use robochop_shared::messages::DetectedObject;
 
     fn square(cx: f64, cy: f64, h: f64) -> DetectedObject {
-        let c: Vec<[f32; 2]> = oriented_rectangle([cx, cy], 0.0, h, h)
-            .iter()
-            .map(|p| [p[0] as f32, p[1] as f32])
-            .collect();
-        let mut o = DetectedObject {
-            centroid_board_m: [cx as f32, cy as f32, 0.02],
-            area_board_m2: (4.0 * h * h) as f32,
-            contour_board_m: FixedVec::from_slice(&c).unwrap(),
-            ..DetectedObject::default()
-        };
-        o.set_food_class(FoodClass::Apple);
-        o
-    }
-
-    fn scene(objects: &[DetectedObject]) -> Detections {
-        let mut d = Detections::new(1, 0.0);
-        for o in objects {
-            d.push(*o).unwrap();
-        }
-        d
+        bar(FoodClass::Apple, [cx, cy], 0.0, 2.0 * h, 2.0 * h)
     }
 
     fn moved(o: &DetectedObject, by: [f64; 2]) -> Vec<[f64; 2]> {

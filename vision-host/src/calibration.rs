@@ -40,14 +40,7 @@ impl Default for Calibration {
     /// The plant's camera, tool and board.
     fn default() -> Self {
         Self {
-            intrinsics: PinholeIntrinsics {
-                width: 640,
-                height: 480,
-                fx: 615.0,
-                fy: 615.0,
-                cx: 320.0,
-                cy: 240.0,
-            },
+            intrinsics: PinholeIntrinsics::d415_640x480(),
             flange_t_camera_m: [-0.0375, -0.05, 0.03],
             flange_t_camera_rpy_deg: [0.0, 0.0, 90.0],
             flange_t_ee_m: [0.0, 0.0, 0.15],

@@ -58,10 +58,7 @@ pub fn suppress<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold: f64) -> us
             }
         }
     }
-    let removed = keep.iter().filter(|k| !**k).count();
-    let mut k = keep.into_iter();
-    objects.retain(|_| k.next().unwrap_or(true));
-    removed
+    retain_kept(objects, keep)
 }
 
 /// Removes parts and unions (see the module text): `containment` is the
@@ -111,6 +108,11 @@ pub fn suppress_nested<T: MaskedObject>(objects: &mut Vec<T>, containment: f64) 
             _ => keep[big] = false,
         }
     }
+    retain_kept(objects, keep)
+}
+
+/// Keeps the objects whose flag is set, in order; returns how many went.
+fn retain_kept<T>(objects: &mut Vec<T>, keep: Vec<bool>) -> usize {
     let removed = keep.iter().filter(|k| !**k).count();
     let mut k = keep.into_iter();
     objects.retain(|_| k.next().unwrap_or(true));

@@ -112,15 +112,15 @@ pub fn clearance_shift_m(
     direction: [f64; 2],
     margin_m: f64,
 ) -> Option<f64> {
+    if separated(moving, fixed, margin_m) {
+        return Some(0.0);
+    }
     let mut axes = edge_normals(moving);
     axes.extend(edge_normals(fixed));
     let mut best: Option<f64> = None;
     for axis in axes {
         let (mlo, mhi) = project(moving, axis);
         let (flo, fhi) = project(fixed, axis);
-        if mlo >= fhi + margin_m || mhi <= flo - margin_m {
-            return Some(0.0);
-        }
         let k = dot(direction, axis);
         let s = if k > EPS_M {
             (fhi + margin_m - mlo) / k

@@ -727,6 +727,24 @@ pub struct MultiObjectResult {
     pub notes: Vec<String>,
 }
 
+/// A random scene of `foods` like the paper's, drawn again (up to 16 times,
+/// from seeds derived from `seed`) while it holds no food: such a scene
+/// would have no goal.
+fn random_scene_with_food(seed: u64, foods: &[FoodClass]) -> SceneSpec {
+    let config = RandomSceneConfig {
+        foods: foods.to_vec(),
+        ..RandomSceneConfig::default()
+    };
+    let mut scene = SceneSpec::default();
+    for k in 0..16u64 {
+        scene = SceneSpec::random(derive_seed(seed, &[k]), &config);
+        if !scene.objects.is_empty() {
+            break;
+        }
+    }
+    scene
+}
+
 /// The goals as a prompt `robochop parse` reads back to the same goals.
 fn goal_prompt(goals: &[Goal]) -> String {
     let parts: Vec<String> = goals
@@ -767,20 +785,7 @@ fn multi_object(
     let mut strict = Rate::default();
     for t in 0..n {
         let seed = derive_seed(args.seed, &[Suite::MultiObject.tag(), t as u64]);
-        // Scenes without any food would have no goal: draw again.
-        let mut scene = SceneSpec::default();
-        for k in 0..16u64 {
-            scene = SceneSpec::random(
-                derive_seed(seed, &[k]),
-                &RandomSceneConfig {
-                    foods: foods.clone(),
-                    ..RandomSceneConfig::default()
-                },
-            );
-            if !scene.objects.is_empty() {
-                break;
-            }
-        }
+        let scene = random_scene_with_food(seed, &foods);
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, &[0x7A59]));
         let mut goals = Vec::new();
         let mut per_food = Vec::new();
@@ -1606,19 +1611,7 @@ fn components(args: &ExperimentsArgs, vision: &VisionHostConfig, dir: &Path) -> 
         let mut trials = Vec::new();
         for t in 0..*n {
             let seed = derive_seed(args.seed, &[Suite::Components.tag(), si as u64, t as u64]);
-            let mut scene = SceneSpec::default();
-            for k in 0..16u64 {
-                scene = SceneSpec::random(
-                    derive_seed(seed, &[k]),
-                    &RandomSceneConfig {
-                        foods: foods.clone(),
-                        ..RandomSceneConfig::default()
-                    },
-                );
-                if !scene.objects.is_empty() {
-                    break;
-                }
-            }
+            let scene = random_scene_with_food(seed, foods);
             let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, &[0x7A59]));
             let present: Vec<FoodClass> = foods
                 .iter()

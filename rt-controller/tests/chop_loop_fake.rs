@@ -631,6 +631,7 @@ fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
     };
     let config = LoopConfig {
         max_disturbs: 2,
+        trust_cut_record: false,
         ..LoopConfig::default()
     };
     let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
@@ -654,6 +655,54 @@ fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
     assert_eq!(report.actions.push, 1);
     assert_eq!(report.actions.cut, 1, "a stuck pair is never cut again");
     assert_eq!(glued.board.true_count(FoodClass::Apple), 2);
+}
+
+#[test]
+fn pieces_that_stay_stuck_count_by_the_record_and_the_next_cut_takes_one_of_them() {
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut glued = GlueAfterDisturb {
+        board: FakeBoard::new(vec![apple([0.0, 0.0])], script),
+    };
+    let config = LoopConfig {
+        max_disturbs: 2,
+        ..LoopConfig::default()
+    };
+    let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
+    let mut events: Vec<RunEvent> = Vec::new();
+    let report = chop
+        .run(
+            &[goal(FoodClass::Apple, 3, CutStyle::Even)],
+            &mut glued,
+            &mut events,
+        )
+        .expect("runs");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    let from_record: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Note(n) => match &n.note {
+                Note::CountFromRecord {
+                    seam_board_xy_m, ..
+                } => Some(*seam_board_xy_m),
+                _ => None,
+            },
+            _ => None,
+        })
+        .collect();
+    // This board glues every cut's pieces for good, so both cuts count by
+    // the record, each with a seam on the glued mask.
+    assert_eq!(from_record.len(), 2, "{events:#?}");
+    assert!(
+        from_record.iter().all(Option::is_some),
+        "the pair's mask carries the seam"
+    );
+    // The stuck pair is cut once more, in one of its halves: three pieces,
+    // not four.
+    assert_eq!(report.actions.cut, 2);
+    assert_eq!(glued.board.true_count(FoodClass::Apple), 3, "{events:#?}");
 }
 
 /// A board whose disturbs do nothing (the pieces stay glued).

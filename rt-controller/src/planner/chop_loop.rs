@@ -11,7 +11,11 @@
 //! 2. While the food's count is below its target:
 //!    - if the count is below the one expected after the last counted cut
 //!      (pieces stuck together), disturb at that cut and observe, at most
-//!      [`LoopConfig::max_disturbs`] times in a row;
+//!      [`LoopConfig::max_disturbs`] times in a row. When the pieces still
+//!      read as one, the cut counts by the robot's record and its line is
+//!      kept as a seam that splits the mask ([`super::seams`],
+//!      [`LoopConfig::trust_cut_record`]); from then on the count is never
+//!      below the start plus the cuts counted;
 //!    - else plan the cut on the largest piece ([`plan_cut`]), check the
 //!      blade's footprint against the walls and the other pieces' contours,
 //!      push the target off a wall or each colliding neighbour out of the
@@ -21,8 +25,8 @@
 //!      and is retried (re-planned), at most [`LoopConfig::max_cut_retries`]
 //!      times in a row.
 //!    - A cut that reached the board without raising the count, with no
-//!      piece of the food left within [`LoopConfig::roll_tolerance_m`] of
-//!      the cut, means the target rolled away: not counted, re-planned, at
+//!      outline of the food left within half [`LoopConfig::roll_tolerance_m`]
+//!      of the cut, means the target rolled away: not counted, re-planned, at
 //!      most [`LoopConfig::max_roll_replans`] times in a row. With a piece
 //!      still there, the pieces are taken to be stuck (disturb).
 //! 3. A goal that cannot be reached (a cut refused for the minimum piece
@@ -43,7 +47,9 @@ use serde::{Deserialize, Serialize};
 use super::blade_placement::place_blade;
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
 use super::cut_plan::{CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_on};
-use super::geometry::{centroid_xy, distance, object_polygon, point_in_polygon};
+use super::geometry::{
+    centroid_xy, distance, distance_to_outline, object_polygon, point_in_polygon,
+};
 use super::goals::{CutStyle, Goal};
 use super::loop_config::{ConfigError, LoopConfig};
 use super::push_plan::{PushPlan, PushReason, plan_neighbour_push, plan_wall_push};
@@ -51,6 +57,7 @@ use super::run_record::{
     ActionRecord, Decision, DecisionRecord, FoodCount, Note, NoteRecord, ObservationRecord,
     RECORD_VERSION, RecordError, RecordSink, RunEvent, SkillOutcome, kind_name,
 };
+use super::seams::{Seam, follow, split_view};
 use crate::executor::SkillResult;
 
 /// What the loop needs from the robot and the vision.
@@ -315,7 +322,8 @@ impl ChopLoop {
             sink,
             actions: ActionCounts::default(),
             next_id: 1,
-            latest: Detections::default(),
+            view: Detections::default(),
+            seams: Vec::new(),
             last_sequence: None,
         };
         let result = run.all(goals);
@@ -340,11 +348,19 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     sink: &'a mut S,
     actions: ActionCounts,
     next_id: u64,
-    /// The last good observation (empty before the first).
-    latest: Detections,
+    /// The last good observation with the [`Seam`]s applied: what counting and planning see.
+    view: Detections,
+    /// Cuts whose pieces the camera reads as one (see [`super::seams`]).
+    seams: Vec<Seam>,
     /// Its frame sequence; `None` before the first.
     last_sequence: Option<u64>,
 }
+
+/// After a cut, a target whose nearest centroid lies more than this many
+/// [`LoopConfig::roll_tolerance_m`] from the cut point has rolled away even
+/// when its outline still reaches the end of the blade's slide: a stuck
+/// pair that slid with the blade stays within the slide (2 cm).
+const ROLL_CENTROID_FACTOR: f64 = 2.5;
 
 /// Where the target should be after a round of pushes.
 fn expected_target_xy(plan: &CutPlan, pushes: &[PushPlan]) -> [f64; 2] {
@@ -391,23 +407,6 @@ fn covered(detections: &Detections, food: FoodClass, xy: [f64; 2], tolerance_m: 
             let poly = object_polygon(o);
             point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= tolerance_m
         })
-}
-
-/// Distance from `p` to the nearest edge of a closed polygon, m.
-fn distance_to_outline(p: [f64; 2], poly: &[[f64; 2]]) -> f64 {
-    (0..poly.len())
-        .map(|i| {
-            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-            let ab = [b[0] - a[0], b[1] - a[1]];
-            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-            let t = if len2 > 0.0 {
-                (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            distance(p, [a[0] + t * ab[0], a[1] + t * ab[1]])
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 fn counts(detections: &Detections) -> Vec<FoodCount> {
@@ -470,8 +469,9 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         Ok(report)
     }
 
+    /// The newest observation with the kept seams splitting their masks.
     fn current(&self) -> &Detections {
-        &self.latest
+        &self.view
     }
 
     fn count(&self, food: FoodClass) -> u32 {
@@ -521,8 +521,16 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                             counts: counts(&d),
                             detections: d,
                         })))?;
-                    self.latest = d;
                     self.last_sequence = Some(d.frame_sequence);
+                    for seam in follow(&mut self.seams, &d) {
+                        self.note(
+                            seam.food,
+                            Note::SeamDropped {
+                                seam_board_xy_m: seam.board_xy_m,
+                            },
+                        )?;
+                    }
+                    self.view = split_view(&d, &self.seams);
                     return Ok(d);
                 }
                 Err(e) => {
@@ -658,20 +666,43 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
 
         'goal: loop {
             let n = self.count(food);
-            if n >= goal.pieces {
-                let outcome = if n == goal.pieces {
-                    GoalOutcome::Reached
-                } else {
-                    GoalOutcome::Exceeded { observed: n }
-                };
-                return Ok(self.finish(goal, start, cuts, outcome));
-            }
-            if n < expected {
-                if let Some(cut) = &last_cut {
-                    if disturbs >= cfg.max_disturbs {
+            if n < expected
+                && let Some(cut) = &last_cut
+            {
+                if disturbs >= cfg.max_disturbs {
+                    if !cfg.trust_cut_record {
                         let reason = Unreachable::StuckAfterDisturbs { disturbs };
                         return Ok(self.finish(goal, start, cuts, unreachable(reason)));
                     }
+                    // The pieces still read as one: count the cut by the
+                    // robot's record, and keep its line to split the mask.
+                    let xy = seam_after(cut, self.current(), food);
+                    let seam = Seam::on(
+                        self.current(),
+                        food,
+                        xy,
+                        cut.angle_rad,
+                        cfg.roll_tolerance_m,
+                    );
+                    self.note(
+                        food,
+                        Note::CountFromRecord {
+                            observed: n,
+                            expected,
+                            seam_board_xy_m: seam.map(|s| s.board_xy_m),
+                            seam_angle_rad: cut.angle_rad,
+                        },
+                    )?;
+                    if let Some(seam) = seam {
+                        self.seams.push(seam);
+                        self.view = split_view(&self.view, &[seam]);
+                    }
+                    last_cut = None;
+                    disturbs = 0;
+                    expected = self.count(food);
+                    continue 'goal;
+                }
+                {
                     if !self.room_for(1) {
                         return Ok(self.finish(goal, start, cuts, GoalOutcome::BudgetExhausted));
                     }
@@ -734,6 +765,25 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     self.observe()?;
                     continue 'goal;
                 }
+            }
+            // Pieces do not merge on a board; the camera merges touching
+            // ones. With the record trusted, the count is never below the
+            // start plus the cuts counted.
+            let floor = if cfg.trust_cut_record {
+                start + cuts
+            } else {
+                0
+            };
+            let counted = n.max(floor);
+            if counted >= goal.pieces {
+                let outcome = if counted == goal.pieces {
+                    GoalOutcome::Reached
+                } else {
+                    GoalOutcome::Exceeded { observed: counted }
+                };
+                return Ok(self.finish(goal, start, cuts, outcome));
+            }
+            if n < expected {
                 self.note(
                     food,
                     Note::CountDropped {
@@ -929,7 +979,13 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                 // is where the slide ended, not where the cut went down.
                 let seam = seam_after(&plan, self.current(), food);
                 let nearest = nearest_of(self.current(), food, seam);
-                let moved = nearest.is_none_or(|d| d > cfg.roll_tolerance_m)
+                // The outline decides, and the centroid only with a wide
+                // tolerance: pieces the camera merges with others have their
+                // centroid well off the cut. A whole piece that still covers
+                // the cut is found by the disturb (it meets the piece).
+                let from_cut = nearest_of(self.current(), food, plan.cut_board_xy_m);
+                let moved = from_cut
+                    .is_none_or(|d| d > ROLL_CENTROID_FACTOR * cfg.roll_tolerance_m)
                     || !covered(self.current(), food, seam, 0.5 * cfg.roll_tolerance_m);
                 if moved {
                     rolls += 1;

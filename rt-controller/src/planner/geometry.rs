@@ -89,6 +89,44 @@ pub fn signed_area(poly: &[[f64; 2]]) -> f64 {
     0.5 * s
 }
 
+/// Area centroid of a simple polygon; the vertex mean when its area is
+/// (near) zero.
+pub fn polygon_centroid(poly: &[[f64; 2]]) -> [f64; 2] {
+    let a = signed_area(poly);
+    if a.abs() <= EPS_M * EPS_M || poly.is_empty() {
+        let n = poly.len().max(1) as f64;
+        let s = poly
+            .iter()
+            .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+        return [s[0] / n, s[1] / n];
+    }
+    let mut c = [0.0, 0.0];
+    for (i, p) in poly.iter().enumerate() {
+        let q = poly[(i + 1) % poly.len()];
+        let w = cross(*p, q);
+        c[0] += (p[0] + q[0]) * w;
+        c[1] += (p[1] + q[1]) * w;
+    }
+    [c[0] / (6.0 * a), c[1] / (6.0 * a)]
+}
+
+/// Distance from `p` to the nearest edge of a closed polygon, m.
+pub fn distance_to_outline(p: [f64; 2], poly: &[[f64; 2]]) -> f64 {
+    (0..poly.len())
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let ab = [b[0] - a[0], b[1] - a[1]];
+            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+            let t = if len2 > 0.0 {
+                (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            distance(p, [a[0] + t * ab[0], a[1] + t * ab[1]])
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Convex hull (Andrew's monotone chain), counter-clockwise, without
 /// collinear points. Fewer than three distinct points give what there is.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {

@@ -66,6 +66,15 @@ pub struct LoopConfig {
     /// goal is reported unreachable. Default 3. Every second one is a
     /// separating push instead (see `separate_push_m`).
     pub max_disturbs: u32,
+    /// What the loop believes once those attempts are spent and the pieces
+    /// of the last cut still read as one. `true` (the default): the robot's
+    /// record, since the blade reached the board and the piece still
+    /// covers the cut point, so it did not roll away. The cut counts, its
+    /// line is kept as a seam that splits the mask for counting and
+    /// planning ([`super::seams`]), and the count never falls below the
+    /// pieces at the start plus the cuts counted. `false`: the camera; the
+    /// goal is reported unreachable as stuck (the paper's behaviour).
+    pub trust_cut_record: bool,
     /// How far a separating push moves the pieces on one side of the last
     /// cut away from it, m (0 turns it off: every attempt is a disturb).
     /// Default 0.03 m. Why: right after a clean cut the halves lie a blade's
@@ -96,10 +105,13 @@ pub struct LoopConfig {
     /// is reported unreachable. Default 3.
     pub max_roll_replans: u32,
     /// After a cut that did not raise the count, the target counts as
-    /// rolled away when no piece of its food lies within this distance of
-    /// the planned centroid, m. Default 0.012 m: stuck halves keep their
-    /// centroid within vision's 5 mm error plus the blade's width, a rolled
-    /// piece has moved at least clear of the blade.
+    /// rolled away when no outline of its food passes within half this
+    /// distance of the cut (or of the end of the blade's slide), or no
+    /// centroid lies within 2.5 times it, m; after a
+    /// push, when no piece's centroid lies within it of where the target
+    /// should be. Default 0.012 m: stuck halves keep the cut inside their
+    /// outline, or within vision's 5 mm error of it; a rolled piece has
+    /// moved at least clear of the blade.
     pub roll_tolerance_m: f64,
     /// Failed observations in a row (timeouts, stale or invalid detections)
     /// before the loop stops with an error. Default 2 retries.
@@ -131,6 +143,7 @@ impl Default for LoopConfig {
             min_piece_area_m2: 3e-4,
             min_piece_thickness_m: 0.01,
             max_disturbs: 3,
+            trust_cut_record: true,
             separate_push_m: 0.03,
             cut_sweep_m: 0.02,
             clear_piece_min_fraction: 0.5,

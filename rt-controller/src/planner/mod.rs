@@ -10,6 +10,8 @@
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
 //! - [`iceoryx_io`]: the loop's robot and vision in the controller process
 //!   (supervisor thread, iceoryx2), and [`iceoryx_io::run_task`].
+//! - [`seams`]: cuts whose pieces the camera reads as one, kept as lines
+//!   that split the mask for counting and planning.
 //! - [`run_record`]: every step as JSON-lines events, and their reader.
 //! - [`loop_config`]: the loop's settings.
 //! - [`geometry`]: the plane geometry these share.
@@ -24,5 +26,6 @@ pub mod iceoryx_io;
 pub mod loop_config;
 pub mod push_plan;
 pub mod run_record;
+pub mod seams;
 #[cfg(test)]
 mod test_support;

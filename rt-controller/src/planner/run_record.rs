@@ -157,6 +157,26 @@ pub enum Note {
         /// Expected.
         expected: u32,
     },
+    /// The last cut's pieces still read as one after every attempt to part
+    /// them; the cut counts by the robot's record (the blade reached the
+    /// board through a piece that did not roll away).
+    CountFromRecord {
+        /// Seen.
+        observed: u32,
+        /// Expected.
+        expected: u32,
+        /// The seam kept to split the mask with, board frame, m (absent:
+        /// no mask lies at the cut, so only the count is kept).
+        seam_board_xy_m: Option<[f64; 2]>,
+        /// The seam's direction, rad.
+        seam_angle_rad: f64,
+    },
+    /// The camera now sees a seam's pieces apart (or lost the pair): the
+    /// seam is no longer applied.
+    SeamDropped {
+        /// Where the seam was, board frame, m.
+        seam_board_xy_m: [f64; 2],
+    },
     /// Fewer pieces than before with no cut to blame (a push merged two in
     /// the camera's view, or one left the board): the expectation follows
     /// what is seen.

@@ -1,0 +1,377 @@
+//! Seams the camera cannot see.
+//!
+//! Right after a cut the two pieces often lie against each other, and the
+//! camera reads them as one. The loop first tries to part them (disturbs and
+//! separating pushes, as the paper's Algorithm 1 does). When they still read
+//! as one, the robot's own record is stronger evidence than the picture: the
+//! blade reached the board through the piece, and the piece still covers
+//! the cut point, so it did not roll away. The loop then keeps the cut's line
+//! as a [`Seam`] and splits the mask that covers it into the two pieces the
+//! blade made ([`split_view`]). Counting and planning work on that view, so
+//! the next cut goes into one of the pieces rather than across the seam
+//! through both, and a push planned against the other piece parts them.
+//!
+//! A seam follows its pieces when a push or disturb moves them (the mask of
+//! about the same area that lies nearest), and is dropped when the camera
+//! sees the pieces apart (the mask around the seam is much smaller than the
+//! pair was) or when nothing of that size is near any more.
+
+use robochop_shared::fixed_vec::FixedVec;
+use robochop_shared::food::FoodClass;
+use robochop_shared::messages::{DetectedObject, Detections, MAX_CONTOUR_POINTS, fold_axis_angle};
+
+use super::cut_plan::{count_of, plan_cut};
+use super::geometry::{
+    EPS_M, centroid_xy, clip_half_plane, convex_hull, distance, distance_to_outline, dot,
+    object_polygon, point_in_polygon, polygon_centroid, signed_area, sub, unit,
+};
+use super::goals::CutStyle;
+use super::loop_config::LoopConfig;
+
+/// A mask whose area differs from the pair's by less than this fraction
+/// (either way) is still the pair.
+const SAME_AREA_FRACTION: f64 = 0.3;
+
+/// Farthest a pair may have moved between two observations and still be
+/// followed, m: a push moves pieces by a few centimetres.
+const MAX_FOLLOW_M: f64 = 0.06;
+
+/// The smaller side of a split must hold at least this fraction of the
+/// mask; a line that leaves less does not run through the pair any more.
+const MIN_SIDE_FRACTION: f64 = 0.15;
+
+/// The line of a cut whose pieces the camera reads as one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Seam {
+    /// The food.
+    pub food: FoodClass,
+    /// A point on the seam, board frame, m.
+    pub board_xy_m: [f64; 2],
+    /// Direction of the seam (the blade edge's), board frame, rad.
+    pub angle_rad: f64,
+    /// Mask area of the pair when the seam was taken, m^2.
+    pub pair_area_m2: f64,
+    /// Mask centroid of the pair when last seen, board frame, m.
+    pub pair_centroid_m: [f64; 2],
+}
+
+impl Seam {
+    /// The seam of the cut at `board_xy_m` along `angle_rad`, on the
+    /// largest mask of `food` whose outline contains that point or passes
+    /// within `tolerance_m` of it (`None` when there is none). The seam of
+    /// a pair that slid with the blade may fall just outside its outline.
+    pub fn on(
+        detections: &Detections,
+        food: FoodClass,
+        board_xy_m: [f64; 2],
+        angle_rad: f64,
+        tolerance_m: f64,
+    ) -> Option<Self> {
+        let owner = detections
+            .objects()
+            .iter()
+            .filter(|o| o.food_class() == Some(food))
+            .filter(|o| {
+                let poly = object_polygon(o);
+                point_in_polygon(board_xy_m, &poly)
+                    || distance_to_outline(board_xy_m, &poly) <= tolerance_m
+            })
+            .max_by(|a, b| a.area_board_m2.total_cmp(&b.area_board_m2))?;
+        Some(Self {
+            food,
+            board_xy_m,
+            angle_rad,
+            pair_area_m2: f64::from(owner.area_board_m2),
+            pair_centroid_m: centroid_xy(owner),
+        })
+    }
+}
+
+/// The mask of `seam`'s food that is its pair: about the pair's area, the
+/// nearest to where the pair was, within [`MAX_FOLLOW_M`].
+fn pair_of<'d>(detections: &'d Detections, seam: &Seam) -> Option<(usize, &'d DetectedObject)> {
+    detections
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.food_class() == Some(seam.food))
+        .filter(|(_, o)| same_area(f64::from(o.area_board_m2), seam.pair_area_m2))
+        .map(|(i, o)| (i, o, distance(centroid_xy(o), seam.pair_centroid_m)))
+        .filter(|(_, _, d)| *d <= MAX_FOLLOW_M)
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+        .map(|(i, o, _)| (i, o))
+}
+
+fn same_area(a_m2: f64, b_m2: f64) -> bool {
+    (a_m2 - b_m2).abs() <= SAME_AREA_FRACTION * b_m2.max(EPS_M * EPS_M)
+}
+
+/// Moves each seam with its pair in the newest `detections`, and drops the
+/// seams whose pieces the camera now sees apart or cannot find. Returns the
+/// dropped ones.
+pub fn follow(seams: &mut Vec<Seam>, detections: &Detections) -> Vec<Seam> {
+    let mut dropped = Vec::new();
+    seams.retain_mut(|seam| {
+        let Some((_, pair)) = pair_of(detections, seam) else {
+            dropped.push(*seam);
+            return false;
+        };
+        let c = centroid_xy(pair);
+        let shift = sub(c, seam.pair_centroid_m);
+        seam.board_xy_m = [seam.board_xy_m[0] + shift[0], seam.board_xy_m[1] + shift[1]];
+        seam.pair_centroid_m = c;
+        true
+    });
+    dropped
+}
+
+/// `detections` with every mask a seam runs through replaced by the two
+/// pieces on either side of the seam. The pieces keep the mask's class,
+/// confidence and pixel fields; their board-frame outline, area (the
+/// mask's, shared in the outline's proportion), centroid, longest diameter
+/// (the widest pair of outline points) and principal axis are the side's.
+pub fn split_view(detections: &Detections, seams: &[Seam]) -> Detections {
+    let mut view = *detections;
+    for seam in seams {
+        let Some((index, &owner)) = pair_of(&view, seam) else {
+            continue;
+        };
+        let Some([a, b]) = split_object(&owner, seam) else {
+            continue;
+        };
+        if view.objects().len() >= robochop_shared::messages::MAX_OBJECTS {
+            continue;
+        }
+        let mut next = Detections {
+            objects: FixedVec::new(),
+            ..view
+        };
+        for (i, o) in view.objects().iter().enumerate() {
+            let o = if i == index { a } else { *o };
+            // Capacity was checked above: one more than `view` holds.
+            let _ = next.push(o);
+        }
+        let _ = next.push(b);
+        view = next;
+    }
+    view
+}
+
+/// The two sides of `object` on either side of `seam`'s line, or `None`
+/// when one side is too small to be a piece.
+fn split_object(object: &DetectedObject, seam: &Seam) -> Option<[DetectedObject; 2]> {
+    let along = unit(seam.angle_rad);
+    let normal = [-along[1], along[0]];
+    let poly = object_polygon(object);
+    let sides = [
+        clip_half_plane(&poly, seam.board_xy_m, normal),
+        clip_half_plane(&poly, seam.board_xy_m, [-normal[0], -normal[1]]),
+    ];
+    let areas = sides.each_ref().map(|s| signed_area(s).abs());
+    let total = areas[0] + areas[1];
+    if total <= EPS_M * EPS_M || areas[0].min(areas[1]) < MIN_SIDE_FRACTION * total {
+        return None;
+    }
+    let mask_area = f64::from(object.area_board_m2).max(0.0);
+    Some([0, 1].map(|k| with_outline(object, &sides[k], mask_area * areas[k] / total)))
+}
+
+/// `template` with its board-frame geometry replaced by `outline`'s: the
+/// contour, `area_m2`, the outline's centroid, its widest pair of points as
+/// the longest diameter and that direction as the principal axis. Class,
+/// confidence and pixel fields stay the template's.
+pub fn with_outline(
+    template: &DetectedObject,
+    outline: &[[f64; 2]],
+    area_m2: f64,
+) -> DetectedObject {
+    let mut piece = *template;
+    piece.contour_board_m = decimated(outline);
+    piece.area_board_m2 = area_m2 as f32;
+    let c = polygon_centroid(outline);
+    piece.centroid_board_m = [c[0] as f32, c[1] as f32, template.centroid_board_m[2]];
+    let [p, q] = widest_pair(outline);
+    piece.longest_diameter_board_m = [[p[0] as f32, p[1] as f32], [q[0] as f32, q[1] as f32]];
+    let d = sub(q, p);
+    piece.principal_axis_rad = fold_axis_angle(d[1].atan2(d[0]) as f32);
+    piece
+}
+
+/// How many pieces of `food` the loop's cut rules can make out of
+/// `detections`, up to `limit`, if every cut went as planned: the largest
+/// piece is cut ([`plan_cut`]), it splits along the planned line and the
+/// pieces lie apart. A refused cut (a piece below the minimum size, a chord
+/// longer than the blade) ends it. The experiments draw only targets this
+/// reaches on the true outlines, as a person setting a goal for the pieces
+/// on the board would.
+pub fn reachable_pieces(
+    detections: &Detections,
+    food: FoodClass,
+    style: CutStyle,
+    config: &LoopConfig,
+    limit: u32,
+) -> u32 {
+    let mut view = *detections;
+    let mut count = count_of(&view, food);
+    while count < limit {
+        let Ok(plan) = plan_cut(&view, food, style, config) else {
+            break;
+        };
+        let Some(target) = view.objects().get(plan.target_index) else {
+            break;
+        };
+        let seam = Seam {
+            food,
+            board_xy_m: plan.cut_board_xy_m,
+            angle_rad: plan.angle_rad,
+            pair_area_m2: f64::from(target.area_board_m2),
+            pair_centroid_m: centroid_xy(target),
+        };
+        let next = split_view(&view, &[seam]);
+        let n = count_of(&next, food);
+        if n <= count {
+            break;
+        }
+        (view, count) = (next, n);
+    }
+    count
+}
+
+/// The two outline points farthest apart (on the convex hull).
+fn widest_pair(poly: &[[f64; 2]]) -> [[f64; 2]; 2] {
+    let hull = convex_hull(poly);
+    let mut best = (0.0, [hull.first().copied().unwrap_or_default(); 2]);
+    for (i, p) in hull.iter().enumerate() {
+        for q in &hull[i + 1..] {
+            let d = dot(sub(*q, *p), sub(*q, *p));
+            if d > best.0 {
+                best = (d, [*p, *q]);
+            }
+        }
+    }
+    best.1
+}
+
+/// `poly` as a contour of at most [`MAX_CONTOUR_POINTS`], dropping evenly
+/// spaced vertices when the clip added too many.
+fn decimated(poly: &[[f64; 2]]) -> FixedVec<[f32; 2], MAX_CONTOUR_POINTS> {
+    let mut out = FixedVec::new();
+    let n = poly.len();
+    let keep = n.min(MAX_CONTOUR_POINTS);
+    for k in 0..keep {
+        let p = poly[k * n / keep];
+        // At most MAX_CONTOUR_POINTS pushes.
+        let _ = out.push([p[0] as f32, p[1] as f32]);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::test_support::{bar, scene};
+
+    /// Two 4 x 3 cm halves touching along x = 0 read as one 8 x 3 cm mask.
+    fn pair() -> Detections {
+        scene(&[bar(FoodClass::Apple, [0.0, 0.0], 0.0, 0.08, 0.03)])
+    }
+
+    #[test]
+    fn a_seam_splits_the_pair_into_its_two_pieces() {
+        let d = pair();
+        let seam = Seam::on(
+            &d,
+            FoodClass::Apple,
+            [0.0, 0.0],
+            std::f64::consts::FRAC_PI_2,
+            0.006,
+        )
+        .expect("the cut point is on the mask");
+        let view = split_view(&d, &[seam]);
+        assert_eq!(count_of(&view, FoodClass::Apple), 2);
+        let total: f32 = view.objects().iter().map(|o| o.area_board_m2).sum();
+        assert!((total - d.objects()[0].area_board_m2).abs() < 1e-6);
+        let mut xs: Vec<f32> = view
+            .objects()
+            .iter()
+            .map(|o| o.centroid_board_m[0])
+            .collect();
+        xs.sort_by(f32::total_cmp);
+        assert!(
+            (xs[0] + 0.02).abs() < 1e-3 && (xs[1] - 0.02).abs() < 1e-3,
+            "{xs:?}"
+        );
+        for o in view.objects() {
+            // Each half is 4 cm long along x, 3 cm across: its widest pair
+            // is the 5 cm diagonal.
+            assert!((o.longest_diameter_m() - 0.05).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn a_line_at_the_edge_does_not_split() {
+        let d = pair();
+        let seam = Seam {
+            board_xy_m: [0.038, 0.0],
+            ..Seam::on(
+                &d,
+                FoodClass::Apple,
+                [0.0, 0.0],
+                std::f64::consts::FRAC_PI_2,
+                0.006,
+            )
+            .expect("on the mask")
+        };
+        assert_eq!(count_of(&split_view(&d, &[seam]), FoodClass::Apple), 1);
+    }
+
+    #[test]
+    fn a_seam_follows_its_pair_and_is_dropped_once_the_pieces_read_apart() {
+        let d = pair();
+        let mut seams =
+            vec![Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.5, 0.006).expect("on the mask")];
+        let moved = scene(&[bar(FoodClass::Apple, [0.03, 0.01], 0.0, 0.08, 0.03)]);
+        assert!(follow(&mut seams, &moved).is_empty());
+        assert!((seams[0].board_xy_m[0] - 0.03).abs() < 1e-6);
+        assert!((seams[0].board_xy_m[1] - 0.01).abs() < 1e-6);
+        let apart = scene(&[
+            bar(FoodClass::Apple, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FoodClass::Apple, [0.07, 0.0], 0.0, 0.04, 0.03),
+        ]);
+        assert_eq!(follow(&mut seams, &apart).len(), 1);
+        assert!(seams.is_empty());
+    }
+
+    #[test]
+    fn reachable_pieces_stop_at_the_minimum_size() {
+        // 8 x 3 cm = 24 cm^2: even cuts halve it to 12, 6 and 3 cm^2
+        // pieces; the 3 cm^2 minimum allows four pieces by halving twice,
+        // then a cut of a 6 cm^2 piece (two 3 cm^2 pieces) gives more.
+        let d = pair();
+        let cfg = LoopConfig::default();
+        let n = reachable_pieces(&d, FoodClass::Apple, CutStyle::Even, &cfg, 20);
+        assert!((4..=8).contains(&n), "{n}");
+        assert_eq!(
+            reachable_pieces(&d, FoodClass::Apple, CutStyle::Even, &cfg, 3),
+            3
+        );
+        let strict = LoopConfig {
+            min_piece_area_m2: 1.3e-3,
+            ..cfg
+        };
+        assert_eq!(
+            reachable_pieces(&d, FoodClass::Apple, CutStyle::Even, &strict, 20),
+            1
+        );
+    }
+
+    #[test]
+    fn another_food_is_not_split() {
+        let d = pair();
+        let seam = Seam {
+            food: FoodClass::Cucumber,
+            ..Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.0, 0.006).expect("on the mask")
+        };
+        assert_eq!(split_view(&d, &[seam]).objects().len(), 1);
+    }
+}

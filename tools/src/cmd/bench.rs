@@ -13,7 +13,7 @@ use robochop_rt::rt::RealtimeConfig;
 
 use robochop_vision::SegmentMode;
 
-use super::{bench_ipc, bench_plant, bench_vision};
+use super::{bench_ipc, bench_plant, bench_soak, bench_vision};
 use crate::output::{BadInput, bench_dir, print_json, write_json};
 use crate::plots::{self, Panel};
 
@@ -60,6 +60,22 @@ enum BenchKind {
         /// Wall-clock seconds per phase (three phases).
         #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
         seconds: f64,
+        /// Print the report as JSON on the last line of stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The demo task (three processes, real time) repeated for a wall-clock
+    /// duration: success, overruns, wake-up tails and memory per run.
+    Soak {
+        /// Wall-clock minutes; no run starts after them. Default 30.
+        #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+        minutes: f64,
+        /// Run a CPU and memory load beside it (one thread per core).
+        #[arg(long)]
+        load: bool,
+        /// Folder for the runs and the report (default: target/bench/soak).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
         /// Print the report as JSON on the last line of stdout.
         #[arg(long)]
         json: bool,
@@ -168,6 +184,12 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             load,
             json,
         } => run_loop(*seconds, *load, *json),
+        BenchKind::Soak {
+            minutes,
+            load,
+            out,
+            json,
+        } => run_soak(*minutes, *load, out.clone(), *json),
         BenchKind::Ipc {
             seconds,
             samples,
@@ -455,6 +477,63 @@ fn finish<T: serde::Serialize>(
         print_json(report)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn run_soak(
+    minutes: f64,
+    load: bool,
+    out: Option<std::path::PathBuf>,
+    json: bool,
+) -> Result<ExitCode> {
+    if !(minutes.is_finite() && minutes > 0.0 && minutes <= 24.0 * 60.0) {
+        return Err(BadInput(format!(
+            "--minutes {minutes}: must be a positive number of minutes, at most 1440"
+        ))
+        .into());
+    }
+    let options = bench_soak::SoakOptions {
+        duration_s: minutes * 60.0,
+        load,
+        out,
+    };
+    let (r, dir) = bench_soak::run(&options)?;
+    eprintln!(
+        "soak: {} runs in {:.0} s{}, {} successful; {} overruns in {} cycles; worst wake-up p99.9 {:.0} us, max {:.0} us",
+        r.runs,
+        r.wall_s,
+        if r.load {
+            " with the load beside it"
+        } else {
+            ""
+        },
+        r.successes,
+        r.overruns,
+        r.cycles,
+        r.worst_wakeup_p999_us,
+        r.worst_wakeup_max_us
+    );
+    let [first, last] = r.child_peak_first_last_kib;
+    eprintln!(
+        "memory: robochop {} -> {} KiB (peak {}); peak per run, first -> last: plant-sim {} -> {}, vision-host {} -> {}, rt-controller {} -> {} KiB",
+        r.own_rss_kib[0],
+        r.own_rss_kib[1],
+        r.own_rss_kib[2],
+        first.plant_sim,
+        last.plant_sim,
+        first.vision_host,
+        last.vision_host,
+        first.rt_controller,
+        last.rt_controller
+    );
+    eprintln!("wrote {}", dir.join("soak.json").display());
+    if json {
+        print_json(&r)?;
+    }
+    Ok(if r.runs > 0 && r.successes == r.runs {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 fn run_loop(seconds: f64, load: bool, json: bool) -> Result<ExitCode> {

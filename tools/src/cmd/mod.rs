@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod bench_ipc;
 pub mod bench_plant;
+pub mod bench_soak;
 pub mod bench_vision;
 pub mod dataset;
 pub mod demo;

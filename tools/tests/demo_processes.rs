@@ -203,3 +203,67 @@ fn the_lockstep_demo_writes_the_same_run_folder() {
     );
     let _ = std::fs::remove_dir_all(&d.out);
 }
+
+#[test]
+fn a_soak_of_no_time_is_refused_with_exit_2() {
+    let out = Command::new(BIN)
+        .args(["bench", "soak", "--minutes", "0"])
+        .current_dir(repo())
+        .output()
+        .expect("robochop runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--minutes 0"), "{err}");
+}
+
+/// The soak the deployment issue asks for: the demo task repeated for 30
+/// minutes of wall clock with the load beside it. Run by hand:
+/// `cargo test --release -p robochop-tools --test demo_processes -- --ignored`
+/// (the figures go to `soak.json` in the printed folder).
+#[test]
+#[ignore = "30 minutes of wall clock: run by hand"]
+fn the_demo_task_repeated_for_30_minutes_with_the_load_keeps_succeeding() {
+    build_programs();
+    let out = std::env::temp_dir().join(format!("robochop-soak-{}", std::process::id()));
+    let run = Command::new(BIN)
+        .args([
+            "bench",
+            "soak",
+            "--minutes",
+            "30",
+            "--load",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .current_dir(repo())
+        .stderr(Stdio::inherit())
+        .output()
+        .expect("robochop runs");
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let report: Value = stdout
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("a JSON report on stdout: {stdout}"));
+    let runs = report["runs"].as_u64().expect("runs");
+    assert!(runs >= 10, "{report}");
+    assert_eq!(report["successes"].as_u64(), Some(runs), "{report}");
+    // Memory: no child grows from the first run to the last by more than a
+    // quarter (plus 16 MiB of allocator slack), nor does the soak itself.
+    let [first, last] = [0, 1].map(|k| &report["child_peak_first_last_kib"][k]);
+    for name in ["plant_sim", "vision_host", "rt_controller"] {
+        let (a, b) = (first[name].as_f64(), last[name].as_f64());
+        let (Some(a), Some(b)) = (a, b) else {
+            panic!("{name} peaks: {report}");
+        };
+        assert!(b <= 1.25 * a + 16384.0, "{name}: {a} -> {b} KiB");
+    }
+    let own = &report["own_rss_kib"];
+    let (a, b) = (
+        own[0].as_f64().unwrap_or(0.0),
+        own[1].as_f64().unwrap_or(0.0),
+    );
+    assert!(b <= 1.25 * a + 16384.0, "robochop: {a} -> {b} KiB");
+    eprintln!("soak folder: {}", out.display());
+}

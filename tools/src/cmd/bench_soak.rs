@@ -99,7 +99,8 @@ pub struct SoakReport {
     pub worst_wakeup_p999_us: f64,
     /// Worst wake-up of any run, us.
     pub worst_wakeup_max_us: f64,
-    /// This process's resident size at the first and last sample and its
+    /// This process's resident size at the end of the first run (once the
+    /// models and buffers are loaded), at the end of the last, and its
     /// peak, KiB.
     pub own_rss_kib: [u64; 3],
     /// Each child's peak in the first and in the last run, KiB.
@@ -237,6 +238,7 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
     let t0 = Instant::now();
     let mut per_run = Vec::new();
     let mut own: Vec<(f64, u64)> = Vec::new();
+    let mut own_after_first = 0;
     while t0.elapsed().as_secs_f64() < options.duration_s && !stop.load(Ordering::Relaxed) {
         let n = per_run.len() + 1;
         let run_dir = dir.join(format!("run-{n:03}"));
@@ -258,6 +260,9 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
         );
         let (peaks, samples) = sampler.finish();
         own.extend(samples);
+        if n == 1 {
+            own_after_first = own.last().map_or(0, |s| s.1);
+        }
         let (cycles, overruns, p99, p999, max) = controller_figures(&run_dir);
         let (success, error) = match outcome {
             Ok(o) => (o.success, o.error.clone()),
@@ -306,11 +311,7 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
         overruns: per_run.iter().map(|r| r.overruns).sum(),
         worst_wakeup_p999_us: per_run.iter().map(|r| r.wakeup_p999_us).fold(0.0, f64::max),
         worst_wakeup_max_us: per_run.iter().map(|r| r.wakeup_max_us).fold(0.0, f64::max),
-        own_rss_kib: [
-            own.first().map_or(0, |s| s.1),
-            own.last().map_or(0, |s| s.1),
-            own_peak,
-        ],
+        own_rss_kib: [own_after_first, own.last().map_or(0, |s| s.1), own_peak],
         child_peak_first_last_kib: [
             per_run.first().map(|r| r.peak_rss_kib).unwrap_or_default(),
             per_run.last().map(|r| r.peak_rss_kib).unwrap_or_default(),

@@ -356,6 +356,15 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     last_sequence: Option<u64>,
 }
 
+/// Whether a cut of `food` in `style` can roll the piece from under the
+/// blade: a round fruit under any blade, long produce only lengthwise,
+/// where the blade presses along its round side (the paper's failure).
+/// Across a cucumber or carrot nothing rolls: a cut there that left no
+/// more pieces in view left them together, however they moved.
+fn rolls_possible(food: FoodClass, style: CutStyle) -> bool {
+    style == CutStyle::Long || food == FoodClass::Apple
+}
+
 /// After a cut, a target whose nearest centroid lies more than this many
 /// [`LoopConfig::roll_tolerance_m`] from the cut point has rolled away even
 /// when its outline still reaches the end of the blade's slide: a stuck
@@ -735,10 +744,15 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                             SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
                             purpose,
                         )?;
-                        if r.state == SkillState::Failed && r.failure == SkillFailure::Reflex {
+                        if r.state == SkillState::Failed
+                            && r.failure == SkillFailure::Reflex
+                            && rolls_possible(food, cut.style)
+                        {
                             // The blade met a whole piece where the cut should
                             // be: the cut did not split it (it rolled or slid
                             // from under the blade). Plan the cut again.
+                            // Across a piece nothing rolls, so there the
+                            // blade met one of the pieces beside the seam.
                             self.note(
                                 food,
                                 Note::CutNotCounted {
@@ -987,7 +1001,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                 let moved = from_cut
                     .is_none_or(|d| d > ROLL_CENTROID_FACTOR * cfg.roll_tolerance_m)
                     || !covered(self.current(), food, seam, 0.5 * cfg.roll_tolerance_m);
-                if moved {
+                if moved && rolls_possible(food, plan.style) {
                     rolls += 1;
                     self.note(
                         food,

@@ -99,7 +99,9 @@ pub struct LoopConfig {
     /// reported unreachable. Default 2 (so three attempts).
     pub max_cut_retries: u32,
     /// Push rounds (push, observe, re-plan) to clear one cut's path before
-    /// the goal is reported unreachable. Default 3.
+    /// the goal is reported unreachable. Default 5: in clutter a push often
+    /// clears one neighbour and meets the next; at 3 rounds, 3 of 30
+    /// multi-object scenes gave up with a path that two more rounds clear.
     pub max_clear_rounds: u32,
     /// Times in a row the target may roll away from a cut before the goal
     /// is reported unreachable. Default 3.
@@ -148,7 +150,7 @@ impl Default for LoopConfig {
             cut_sweep_m: 0.02,
             clear_piece_min_fraction: 0.5,
             max_cut_retries: 2,
-            max_clear_rounds: 3,
+            max_clear_rounds: 5,
             max_roll_replans: 3,
             roll_tolerance_m: 0.012,
             observe_retries: 2,

@@ -59,6 +59,7 @@ fn single_chop_json_matches_its_trials() {
     assert_eq!(j["failures"], "all");
     assert!(j["failure_modes"]["stuck_probability"].is_number());
     assert_eq!(j["trials_per_cell"], 1);
+    assert!(j["pieces_redrawn"].is_u64());
     let cells = j["cells"].as_array().expect("cells");
     let trials = j["trials"].as_array().expect("trials");
     assert_eq!(cells.len(), 2, "apple x {{even, long}}");
@@ -83,7 +84,9 @@ fn single_chop_json_matches_its_trials() {
         let strict = truth_ok && u(&t["stuck_pieces"]) == 0 && t["loop_reached"] == true;
         assert_eq!(t["strict_success"].as_bool(), Some(strict), "{t}");
         assert_eq!(t["target"], 2);
-        assert_eq!(t["object"]["fraction"], 1.0);
+        // The paper's sizes: a whole piece down to an eighth.
+        let fraction = t["object"]["fraction"].as_f64().expect("fraction");
+        assert!((0.125..=1.0).contains(&fraction), "{t}");
         assert!(u(&t["actions"]["observe"]) >= 1);
     }
     for ext in ["json", "md", "png"] {

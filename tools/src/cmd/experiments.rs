@@ -415,6 +415,8 @@ pub struct SingleChopResult {
     pub setup: Setup,
     /// Trials per cell.
     pub trials_per_cell: usize,
+    /// Pieces drawn that the cut rules could not halve, and so drawn again.
+    pub pieces_redrawn: u32,
     /// Per cell.
     pub cells: Vec<SingleCell>,
     /// Every trial.
@@ -438,6 +440,9 @@ fn single_chop(
     let n = args.trials.unwrap_or(5);
     let styles = [CutStyle::Even, CutStyle::Long];
     let bar = progress_bar(foods.len() * styles.len() * n, "single-chop");
+    let loop_config = LoopConfig::default();
+    // Pieces drawn that the cut rules could not halve, drawn again.
+    let mut redrawn = 0u32;
     let mut trials = Vec::new();
     let mut cells = Vec::new();
     for &food in &foods {
@@ -454,15 +459,31 @@ fn single_chop(
                         t as u64,
                     ],
                 );
-                let scene = SceneSpec::random(
-                    seed,
-                    &RandomSceneConfig {
-                        object_count: (1, 1),
-                        foods: vec![food],
-                        fractions: vec![1.0],
-                        ..RandomSceneConfig::default()
-                    },
-                );
+                // The paper's sizes, whole to 1/8; a piece the cut rules
+                // could not halve even with a perfect cut (below the
+                // minimum piece size, or longer than the blade along the
+                // cut) is drawn again.
+                let mut scene = SceneSpec::default();
+                for k in 0..32u64 {
+                    let draw_seed = if k == 0 {
+                        seed
+                    } else {
+                        derive_seed(seed, &[0x51CE, k])
+                    };
+                    scene = SceneSpec::random(
+                        draw_seed,
+                        &RandomSceneConfig {
+                            object_count: (1, 1),
+                            foods: vec![food],
+                            ..RandomSceneConfig::default()
+                        },
+                    );
+                    let ideal = ideal_detections(&scene, draw_seed)?;
+                    if reachable_pieces(&ideal, food, style, &loop_config, 2) >= 2 {
+                        break;
+                    }
+                    redrawn += 1;
+                }
                 let goal = Goal {
                     food,
                     pieces: 2,
@@ -474,7 +495,7 @@ fn single_chop(
                     seed,
                     failures: Failures::All,
                     vision: vision.clone(),
-                    loop_config: LoopConfig::default(),
+                    loop_config,
                 };
                 let mut events = Vec::new();
                 let (o, probe) = run_probe(&spec, &mut events)?;
@@ -534,10 +555,13 @@ fn single_chop(
     }
     bar.finish_and_clear();
     let notes = vec![
-        "Placement: a random pose inside the walls (the paper placed the piece at the board centre) \
-         and a whole piece of random size within the food's nominal range (the paper varied the \
-         size from a whole to 1/8)."
-            .to_string(),
+        format!(
+            "Placement: a random pose inside the walls (the paper placed the piece at the board \
+             centre); as the paper, a piece from a whole to 1/8 of one, of random size within the \
+             food's nominal range. A piece the cut rules could not halve even with a perfect cut \
+             (a half below 3 cm^2 or 10 mm, or a cut longer than the 18 cm blade, as lengthwise \
+             through most whole cucumbers and carrots) is drawn again: {redrawn} were."
+        ),
         "The simulated cut always splits a piece the blade presses through to the board; what \
          fails is set by the seeded failure modes (stuck halves, rolls of round or long produce \
          on lengthwise cuts, slips at walls) with the plant's default probabilities listed under \
@@ -551,6 +575,7 @@ fn single_chop(
     let result = SingleChopResult {
         setup,
         trials_per_cell: n,
+        pieces_redrawn: redrawn,
         cells,
         trials,
         notes,

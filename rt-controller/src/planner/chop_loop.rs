@@ -40,7 +40,7 @@
 use robochop_hil::board_geometry::BoardGeometry;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{
-    Detections, SkillFailure, SkillKind, SkillRequest, SkillState, Validate,
+    DetectedObject, Detections, SkillFailure, SkillKind, SkillRequest, SkillState, Validate,
 };
 use serde::{Deserialize, Serialize};
 
@@ -357,12 +357,27 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
 }
 
 /// Whether a cut of `food` in `style` can roll the piece from under the
-/// blade: a round fruit under any blade, long produce only lengthwise,
-/// where the blade presses along its round side (the paper's failure).
-/// Across a cucumber or carrot nothing rolls: a cut there that left no
-/// more pieces in view left them together, however they moved.
-fn rolls_possible(food: FoodClass, style: CutStyle) -> bool {
-    style == CutStyle::Long || food == FoodClass::Apple
+/// blade: a whole round fruit (`round`: its outline fills most of the
+/// circle on its longest diameter) under any blade, long produce only
+/// lengthwise, where the blade presses along its round side (the paper's
+/// failure). A cut fruit lies on its flat face, and across a cucumber or
+/// carrot nothing rolls: a cut there that left no more pieces in view left
+/// them together, however they moved.
+fn rolls_possible(food: FoodClass, style: CutStyle, round: bool) -> bool {
+    match food {
+        FoodClass::Apple => round,
+        _ => style == CutStyle::Long,
+    }
+}
+
+/// A whole round fruit seen from above fills at least this fraction of the
+/// circle on its longest diameter (a half fills 0.5, a quarter less).
+const ROUND_FILL: f64 = 0.75;
+
+/// Whether `object`'s outline is round: see [`ROUND_FILL`].
+fn is_round(object: &DetectedObject) -> bool {
+    let d = f64::from(object.longest_diameter_m());
+    d > 0.0 && f64::from(object.area_board_m2) >= ROUND_FILL * std::f64::consts::FRAC_PI_4 * d * d
 }
 
 /// After a cut, a target whose nearest centroid lies more than this many
@@ -671,6 +686,8 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         // Cuts found not to have split the piece (bounded per goal).
         let mut uncut = 0;
         let mut last_cut: Option<CutPlan> = None;
+        // Whether the last cut's target was a whole round fruit.
+        let mut last_round = false;
         let unreachable = |reason| GoalOutcome::Unreachable { reason };
 
         'goal: loop {
@@ -746,7 +763,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         )?;
                         if r.state == SkillState::Failed
                             && r.failure == SkillFailure::Reflex
-                            && rolls_possible(food, cut.style)
+                            && rolls_possible(food, cut.style, last_round)
                         {
                             // The blade met a whole piece where the cut should
                             // be: the cut did not split it (it rolled or slid
@@ -969,6 +986,11 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                 food,
                 plan.style.name()
             );
+            let round = self
+                .current()
+                .objects()
+                .get(plan.target_index)
+                .is_some_and(is_round);
             let result = self.act(plan.request(id, cfg.cut_force_n), purpose)?;
             self.observe()?;
             if !result.board_reached {
@@ -998,10 +1020,15 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                 // centroid well off the cut. A whole piece that still covers
                 // the cut is found by the disturb (it meets the piece).
                 let from_cut = nearest_of(self.current(), food, plan.cut_board_xy_m);
-                let moved = from_cut
-                    .is_none_or(|d| d > ROLL_CENTROID_FACTOR * cfg.roll_tolerance_m)
-                    || !covered(self.current(), food, seam, 0.5 * cfg.roll_tolerance_m);
-                if moved && rolls_possible(food, plan.style) {
+                // A centroid still on the cut (within half the tolerance)
+                // has not rolled, whatever its outline: a roll moves the
+                // piece at least a centimetre sideways.
+                let moved = from_cut.is_none_or(|d| {
+                    d > ROLL_CENTROID_FACTOR * cfg.roll_tolerance_m
+                        || (d > 0.5 * cfg.roll_tolerance_m
+                            && !covered(self.current(), food, seam, 0.5 * cfg.roll_tolerance_m))
+                });
+                if moved && rolls_possible(food, plan.style, round) {
                     rolls += 1;
                     self.note(
                         food,
@@ -1021,6 +1048,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             cuts += 1;
             expected = n + 1;
             last_cut = Some(plan);
+            last_round = round;
         }
     }
 }

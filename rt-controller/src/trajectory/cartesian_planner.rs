@@ -20,11 +20,11 @@ use super::setpoint::{MAX_SETPOINTS, Setpoint, SetpointBuffer};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CartesianLimits {
-    /// Translation speed, m/s.
+    /// TCP translation speed (along the straight line, not per axis), m/s.
     pub velocity_m_s: f64,
-    /// Translation acceleration, m/s^2.
+    /// TCP translation acceleration, m/s^2.
     pub acceleration_m_s2: f64,
-    /// Translation jerk, m/s^3.
+    /// TCP translation jerk, m/s^3.
     pub jerk_m_s3: f64,
     /// Rotation speed, rad/s.
     pub angular_velocity_rad_s: f64,
@@ -183,9 +183,21 @@ impl CartesianPlanner {
             limits.angular_acceleration_rad_s2,
             limits.angular_jerk_rad_s3,
         );
-        self.input.max_velocity = vec![v, v, v, w];
-        self.input.max_acceleration = vec![a, a, a, dw];
-        self.input.max_jerk = vec![j, j, j, ddw];
+        // Each axis gets the limits in proportion to its share of the move,
+        // so the TCP's speed (not each axis's) stays within the limit: the
+        // speed guard judges the speed, and a diagonal move at the full
+        // per-axis limit would run at sqrt(3) times it. The floor keeps
+        // Ruckig's limits positive on axes that do not move.
+        let d = p1 - p0;
+        let share = if d.norm() > 1e-9 {
+            d.abs() / d.norm()
+        } else {
+            Vector3::repeat(1.0)
+        }
+        .map(|s| s.max(1e-3));
+        self.input.max_velocity = vec![v * share.x, v * share.y, v * share.z, w];
+        self.input.max_acceleration = vec![a * share.x, a * share.y, a * share.z, dw];
+        self.input.max_jerk = vec![j * share.x, j * share.y, j * share.z, ddw];
         let result = self.ruckig.calculate(&mut self.input, &mut self.trajectory);
         if !matches!(result, ruckig::Result::Working | ruckig::Result::Finished) {
             return Err(PlanError::Ruckig(format!("{result:?}")));
@@ -262,7 +274,8 @@ mod tests {
         assert!((last.pose().translation.vector - b.translation.vector).norm() < 1e-9);
         assert!(last.pose().rotation.angle_to(&b.rotation) < 1e-9);
         for s in buf.as_slice() {
-            assert!(s.velocity().amax() <= limits.velocity_m_s + 1e-6);
+            // The TCP's speed, not only each axis's.
+            assert!(s.velocity().norm() <= limits.velocity_m_s + 1e-6);
             assert!(s.angular_velocity().norm() <= limits.angular_velocity_rad_s + 1e-6);
         }
         // Consecutive setpoints agree with the velocities they carry.

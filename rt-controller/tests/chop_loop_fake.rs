@@ -620,8 +620,12 @@ fn stuck_pieces_are_disturbed_apart() {
     )));
 }
 
-#[test]
-fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
+/// One apple whose first cut's halves stay glued whatever is tried, cut
+/// towards `pieces` with two attempts to part them and `trust_cut_record`.
+fn glued_apple(
+    pieces: u32,
+    trust_cut_record: bool,
+) -> (GlueAfterDisturb, LoopReport, Vec<RunEvent>) {
     let script = Script {
         stuck_cuts: 1,
         ..Script::default()
@@ -631,18 +635,24 @@ fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
     };
     let config = LoopConfig {
         max_disturbs: 2,
-        trust_cut_record: false,
+        trust_cut_record,
         ..LoopConfig::default()
     };
     let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
     let mut events: Vec<RunEvent> = Vec::new();
     let report = chop
         .run(
-            &[goal(FoodClass::Apple, 2, CutStyle::Even)],
+            &[goal(FoodClass::Apple, pieces, CutStyle::Even)],
             &mut glued,
             &mut events,
         )
         .expect("runs");
+    (glued, report, events)
+}
+
+#[test]
+fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
+    let (glued, report, events) = glued_apple(2, false);
     assert_eq!(
         report.goals[0].outcome,
         GoalOutcome::Unreachable {
@@ -659,26 +669,7 @@ fn pieces_that_stay_stuck_make_the_goal_unreachable_after_the_bound() {
 
 #[test]
 fn pieces_that_stay_stuck_count_by_the_record_and_the_next_cut_takes_one_of_them() {
-    let script = Script {
-        stuck_cuts: 1,
-        ..Script::default()
-    };
-    let mut glued = GlueAfterDisturb {
-        board: FakeBoard::new(vec![apple([0.0, 0.0])], script),
-    };
-    let config = LoopConfig {
-        max_disturbs: 2,
-        ..LoopConfig::default()
-    };
-    let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
-    let mut events: Vec<RunEvent> = Vec::new();
-    let report = chop
-        .run(
-            &[goal(FoodClass::Apple, 3, CutStyle::Even)],
-            &mut glued,
-            &mut events,
-        )
-        .expect("runs");
+    let (glued, report, events) = glued_apple(3, true);
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
     let from_record: Vec<_> = events
         .iter()

@@ -14,8 +14,9 @@ use crate::produce::{PieceShape, WholeShape};
 ///
 /// The defaults are the realistic setting: about one cut in four leaves its
 /// pieces stuck (the paper needed `disturb` regularly), lengthwise cuts of
-/// round produce sometimes roll it away (rarely when the blade is centred,
-/// often when it is off centre), and a cut within a centimetre of a wall
+/// long produce roll it away as often as the paper's single chops failed
+/// (thin carrots more than cucumbers; more when the blade is off centre), a
+/// whole apple rarely, and a cut within a centimetre of a wall
 /// sometimes slips the piece along it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -25,8 +26,17 @@ pub struct FailureModes {
     /// Whether round produce (a whole apple) and long produce cut lengthwise
     /// may roll out from under the blade instead of being cut.
     pub roll_on_long_cut: bool,
-    /// Roll probability when the blade line passes through the footprint centroid.
+    /// Roll probability of a whole apple when the blade line passes through
+    /// the footprint centroid.
     pub roll_probability_centred: f64,
+    /// Roll probability of long produce cut lengthwise through the
+    /// centroid, at the two radii of [`FailureModes::long_roll_radii_m`]
+    /// (linear between them, held beyond): thin produce rolls more.
+    /// Default (0.6, 0.2), the paper's single-chop failures lengthwise:
+    /// 60 % of carrots (about 14 mm radius), 20 % of cucumbers (20.5 mm).
+    pub long_roll_probability_centred: (f64, f64),
+    /// The radii (the thick end's) those probabilities hold at, metres.
+    pub long_roll_radii_m: (f64, f64),
     /// Roll probability when the blade line is at the edge of the footprint;
     /// in between it is interpolated by the offset from the centroid.
     pub roll_probability_off_centre: f64,
@@ -66,6 +76,8 @@ impl Default for FailureModes {
             stuck_probability: 0.25,
             roll_on_long_cut: true,
             roll_probability_centred: 0.05,
+            long_roll_probability_centred: (0.6, 0.2),
+            long_roll_radii_m: (0.014, 0.0205),
             roll_probability_off_centre: 0.6,
             roll_max_angle_deg: 20.0,
             roll_distance_m: (0.01, 0.03),
@@ -89,6 +101,7 @@ impl FailureModes {
             stuck_probability: 0.0,
             roll_on_long_cut: false,
             roll_probability_centred: 0.0,
+            long_roll_probability_centred: (0.0, 0.0),
             roll_probability_off_centre: 0.0,
             wall_effects: false,
             wall_slip_probability: 0.0,
@@ -118,6 +131,7 @@ impl FailureModes {
         FailureModes {
             roll_on_long_cut: true,
             roll_probability_centred: p,
+            long_roll_probability_centred: (p, p),
             roll_probability_off_centre: p,
             ..FailureModes::none()
         }
@@ -142,10 +156,25 @@ impl FailureModes {
         {
             return 0.0;
         }
+        let centred = match shape.whole {
+            WholeShape::Sphere { .. } => self.roll_probability_centred,
+            WholeShape::Capsule {
+                radius_neg_m,
+                radius_pos_m,
+                ..
+            } => {
+                let (r0, r1) = self.long_roll_radii_m;
+                let (p0, p1) = self.long_roll_probability_centred;
+                let k = if r1 > r0 {
+                    ((radius_neg_m.max(radius_pos_m) - r0) / (r1 - r0)).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                p0 + (p1 - p0) * k
+            }
+        };
         let t = offset_ratio.clamp(0.0, 1.0);
-        (self.roll_probability_centred
-            + (self.roll_probability_off_centre - self.roll_probability_centred) * t)
-            .clamp(0.0, 1.0)
+        (centred + (self.roll_probability_off_centre - centred).max(0.0) * t).clamp(0.0, 1.0)
     }
 }
 

@@ -403,6 +403,9 @@ pub struct SingleCell {
     pub ours: Rate,
     /// Ours: trials with `strict_success`.
     pub ours_strict: Rate,
+    /// Ours: the first cut split the piece (2 pieces after one cut, no roll
+    /// re-planned): the paper's measure, a single chop.
+    pub first_chop: Rate,
     /// The paper's rate (Table III).
     pub paper_rate: f64,
 }
@@ -449,6 +452,7 @@ fn single_chop(
         for &style in &styles {
             let mut rate = Rate::default();
             let mut strict = Rate::default();
+            let mut first = Rate::default();
             for t in 0..n {
                 let seed = derive_seed(
                     args.seed,
@@ -503,6 +507,13 @@ fn single_chop(
                 let agreed = loop_reached(&o);
                 rate.add(o.success);
                 strict.add(o.success && stuck == 0 && agreed);
+                let notes = note_counts(&events);
+                first.add(
+                    o.success
+                        && o.actions.cut == 1
+                        && notes.rolled_away == 0
+                        && notes.cut_not_counted == 0,
+                );
                 let trial = SingleTrial {
                     food: food.name(),
                     style: style_name(style),
@@ -549,6 +560,7 @@ fn single_chop(
                 style: style_name(style),
                 ours: rate,
                 ours_strict: strict,
+                first_chop: first,
                 paper_rate: paper_single_chop(food, style),
             });
         }
@@ -565,9 +577,11 @@ fn single_chop(
         "The simulated cut always splits a piece the blade presses through to the board; what \
          fails is set by the seeded failure modes (stuck halves, rolls of round or long produce \
          on lengthwise cuts, slips at walls) with the plant's default probabilities listed under \
-         failure_modes. The loop retries a cut that rolled the piece and disturbs stuck halves, \
-         so a cell counts tasks reaching 2 pieces, not first-try chops; the paper counted single \
-         chops. Differences from the paper's numbers reflect these settings, not a better chop."
+         failure_modes; lengthwise rolls are calibrated to the paper's own single-chop failures \
+         (60 % of carrots, 20 % of cucumbers when the blade is centred). The loop retries a cut \
+         that rolled the piece and disturbs stuck halves, so the first columns count tasks \
+         reaching 2 pieces; 'the first chop split it' (one cut, no roll) is the paper's measure. \
+         Differences from the paper's numbers reflect these settings, not a better chop."
             .to_string(),
     ];
     let mut setup = setup(Suite::SingleChop, args.seed);
@@ -583,18 +597,19 @@ fn single_chop(
     let mut md = format!(
         "# Single chop (paper Table III), lockstep, failure modes on\n\n\
          `robochop experiments --suite single-chop --trials {n} --seed {}`\n\n\
-         | Food | Style | Ours: 2 pieces (truth) | Ours: and none stuck, loop saw 2 | Paper |\n\
-         |---|---|---|---|---|\n",
+         | Food | Style | Ours: 2 pieces (truth) | Ours: and none stuck, loop saw 2 | Ours: the first chop split it | Paper |\n\
+         |---|---|---|---|---|---|\n",
         args.seed
     );
     for c in &result.cells {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {:.0} % |",
+            "| {} | {} | {} | {} | {} | {:.0} % |",
             c.food,
             c.style,
             c.ours.cell(),
             c.ours_strict.cell(),
+            c.first_chop.cell(),
             100.0 * c.paper_rate
         );
     }
@@ -622,6 +637,14 @@ fn single_chop(
                     .cells
                     .iter()
                     .map(|c| c.ours_strict.percent())
+                    .collect(),
+            ),
+            (
+                "ours (the first chop split it)".to_string(),
+                result
+                    .cells
+                    .iter()
+                    .map(|c| c.first_chop.percent())
                     .collect(),
             ),
             (
@@ -670,6 +693,20 @@ pub struct FoodTarget {
     pub style: Option<&'static str>,
     /// Pieces at the end (ground truth).
     pub final_true: u32,
+}
+
+impl FoodTarget {
+    /// `food` with `initial` pieces and no goal (absent, or no target the
+    /// cut rules reach).
+    fn no_goal(food: FoodClass, initial: u32) -> Self {
+        Self {
+            food: food.name(),
+            initial,
+            target: 0,
+            style: None,
+            final_true: 0,
+        }
+    }
 }
 
 /// How one trial's task ended: the fields every suite's trial shares.
@@ -836,13 +873,7 @@ fn draw_targets(
     for &food in foods {
         let initial = scene.objects.iter().filter(|o| o.food == food).count() as u32;
         if initial == 0 {
-            per_food.push(FoodTarget {
-                food: food.name(),
-                initial,
-                target: 0,
-                style: None,
-                final_true: 0,
-            });
+            per_food.push(FoodTarget::no_goal(food, initial));
             continue;
         }
         let hi = PAPER_MAX_TARGET
@@ -862,13 +893,7 @@ fn draw_targets(
         if target > reachable {
             *redrawn += 1;
             if reachable <= initial {
-                per_food.push(FoodTarget {
-                    food: food.name(),
-                    initial,
-                    target: 0,
-                    style: None,
-                    final_true: 0,
-                });
+                per_food.push(FoodTarget::no_goal(food, initial));
                 continue;
             }
             target = rng.random_range(initial + 1..=reachable);

@@ -24,11 +24,13 @@
 //!    - A cut whose result says the board was not reached is not counted
 //!      and is retried (re-planned), at most [`LoopConfig::max_cut_retries`]
 //!      times in a row.
-//!    - A cut that reached the board without raising the count, with no
-//!      outline of the food left within half [`LoopConfig::roll_tolerance_m`]
-//!      of the cut, means the target rolled away: not counted, re-planned, at
-//!      most [`LoopConfig::max_roll_replans`] times in a row. With a piece
-//!      still there, the pieces are taken to be stuck (disturb).
+//!    - A cut that reached the board without raising the count, where a
+//!      roll is possible (a whole apple, or long produce cut lengthwise),
+//!      with no outline of the food left within half
+//!      [`LoopConfig::roll_tolerance_m`] of the cut, or no centroid within
+//!      2.5 times it, means the target rolled away: not counted,
+//!      re-planned, at most [`LoopConfig::max_roll_replans`] times in a row.
+//!      Otherwise the pieces are taken to be stuck (disturb).
 //! 3. A goal that cannot be reached (a cut refused for the minimum piece
 //!    size, retries exhausted, a path that cannot be cleared) ends with an
 //!    [`Unreachable`] reason and the loop moves on to the next goal. The
@@ -728,74 +730,72 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     expected = self.count(food);
                     continue 'goal;
                 }
-                {
-                    if !self.room_for(1) {
-                        return Ok(self.finish(goal, start, cuts, GoalOutcome::BudgetExhausted));
-                    }
-                    let (xy, angle) = (seam_after(cut, self.current(), food), cut.angle_rad);
-                    self.note(
-                        food,
-                        Note::Stuck {
-                            observed: n,
-                            expected,
-                        },
-                    )?;
-                    let id = self.next_id();
-                    if disturbs % 2 == 1 && cfg.separate_push_m > 0.0 {
-                        // Slide the blade down the cut and sweep the pieces on
-                        // the side towards the board's centre away from it.
-                        let (s, c) = angle.sin_cos();
-                        let mut n = [-s, c];
-                        if n[0] * -xy[0] + n[1] * -xy[1] < 0.0 {
-                            n = [-n[0], -n[1]];
-                        }
-                        let to = [
-                            xy[0] + n[0] * cfg.separate_push_m,
-                            xy[1] + n[1] * cfg.separate_push_m,
-                        ];
-                        let purpose = format!("push the {food:?} pieces at the last cut apart");
-                        self.act(SkillRequest::push(id, xy, to, cfg.push_force_n), purpose)?;
-                    } else {
-                        let purpose = format!("separate {food:?} pieces stuck at the last cut");
-                        let r = self.act(
-                            SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
-                            purpose,
-                        )?;
-                        if r.state == SkillState::Failed
-                            && r.failure == SkillFailure::Reflex
-                            && rolls_possible(food, cut.style, last_round)
-                        {
-                            // The blade met a whole piece where the cut should
-                            // be: the cut did not split it (it rolled or slid
-                            // from under the blade). Plan the cut again.
-                            // Across a piece nothing rolls, so there the
-                            // blade met one of the pieces beside the seam.
-                            self.note(
-                                food,
-                                Note::CutNotCounted {
-                                    reason: format!(
-                                        "the disturb met a whole piece in the cut line: {}",
-                                        r.detail
-                                    ),
-                                },
-                            )?;
-                            cuts = cuts.saturating_sub(1);
-                            uncut += 1;
-                            if uncut > cfg.max_roll_replans {
-                                let reason = Unreachable::KeepsRollingAway { rolls: uncut };
-                                return Ok(self.finish(goal, start, cuts, unreachable(reason)));
-                            }
-                            expected = n;
-                            last_cut = None;
-                            disturbs = 0;
-                            self.observe()?;
-                            continue 'goal;
-                        }
-                    }
-                    disturbs += 1;
-                    self.observe()?;
-                    continue 'goal;
+                if !self.room_for(1) {
+                    return Ok(self.finish(goal, start, cuts, GoalOutcome::BudgetExhausted));
                 }
+                let (xy, angle) = (seam_after(cut, self.current(), food), cut.angle_rad);
+                self.note(
+                    food,
+                    Note::Stuck {
+                        observed: n,
+                        expected,
+                    },
+                )?;
+                let id = self.next_id();
+                if disturbs % 2 == 1 && cfg.separate_push_m > 0.0 {
+                    // Slide the blade down the cut and sweep the pieces on
+                    // the side towards the board's centre away from it.
+                    let (s, c) = angle.sin_cos();
+                    let mut n = [-s, c];
+                    if n[0] * -xy[0] + n[1] * -xy[1] < 0.0 {
+                        n = [-n[0], -n[1]];
+                    }
+                    let to = [
+                        xy[0] + n[0] * cfg.separate_push_m,
+                        xy[1] + n[1] * cfg.separate_push_m,
+                    ];
+                    let purpose = format!("push the {food:?} pieces at the last cut apart");
+                    self.act(SkillRequest::push(id, xy, to, cfg.push_force_n), purpose)?;
+                } else {
+                    let purpose = format!("separate {food:?} pieces stuck at the last cut");
+                    let r = self.act(
+                        SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
+                        purpose,
+                    )?;
+                    if r.state == SkillState::Failed
+                        && r.failure == SkillFailure::Reflex
+                        && rolls_possible(food, cut.style, last_round)
+                    {
+                        // The blade met a whole piece where the cut should
+                        // be: the cut did not split it (it rolled or slid
+                        // from under the blade). Plan the cut again.
+                        // Across a piece nothing rolls, so there the
+                        // blade met one of the pieces beside the seam.
+                        self.note(
+                            food,
+                            Note::CutNotCounted {
+                                reason: format!(
+                                    "the disturb met a whole piece in the cut line: {}",
+                                    r.detail
+                                ),
+                            },
+                        )?;
+                        cuts = cuts.saturating_sub(1);
+                        uncut += 1;
+                        if uncut > cfg.max_roll_replans {
+                            let reason = Unreachable::KeepsRollingAway { rolls: uncut };
+                            return Ok(self.finish(goal, start, cuts, unreachable(reason)));
+                        }
+                        expected = n;
+                        last_cut = None;
+                        disturbs = 0;
+                        self.observe()?;
+                        continue 'goal;
+                    }
+                }
+                disturbs += 1;
+                self.observe()?;
+                continue 'goal;
             }
             // Pieces do not merge on a board; the camera merges touching
             // ones. With the record trusted, the count is never below the

@@ -175,7 +175,13 @@ pub struct ControlCore {
     /// external force has dropped, so lifting off is not a "collision".
     hold_in_contact: bool,
     initialised: bool,
+    /// The robot's sequence number in the last state seen.
+    last_sequence: Option<u64>,
 }
+
+/// The most robot cycles one controller cycle advances a trajectory by: a
+/// longer gap trips the robot's communication limit anyway.
+const MAX_ADVANCE_CYCLES: u64 = 50;
 
 impl ControlCore {
     /// A core for the arm `model` (with its tool), holding until told otherwise.
@@ -196,6 +202,7 @@ impl ControlCore {
             current_pose: Isometry3::identity(),
             hold_in_contact: false,
             initialised: false,
+            last_sequence: None,
         }
     }
 
@@ -294,6 +301,19 @@ impl ControlCore {
         self.hold_in_contact = true;
     }
 
+    /// Robot cycles since the last state seen, from its sequence number. 0
+    /// for a stale state (the robot sent nothing new), more than 1 when this
+    /// controller missed cycles; 1 for the first state or after the robot
+    /// restarted its count.
+    fn robot_cycles_since_last(&mut self, sequence: u64) -> u64 {
+        let cycles = match self.last_sequence {
+            Some(last) if sequence >= last => (sequence - last).min(MAX_ADVANCE_CYCLES),
+            _ => 1,
+        };
+        self.last_sequence = Some(sequence);
+        cycles
+    }
+
     fn begin_segment(&mut self) {
         self.segment_max_force_n = 0.0;
         self.segment_min_z_m = f64::INFINITY;
@@ -335,6 +355,13 @@ impl ControlCore {
             self.limiter.reset_to(&JointVector::from(state.tau_j_d_nm));
             self.initialised = true;
         }
+        // Trajectories advance in the robot's time, as libfranka's `period`
+        // does: a stale state holds the setpoint where it is, and cycles this
+        // controller missed are skipped. Advancing on its own clock instead
+        // let the setpoint run ahead of a stalled robot, which then had to
+        // catch up faster than planned.
+        let robot_cycles = self.robot_cycles_since_last(state.sequence);
+        let robot_dt_s = CONTROL_PERIOD_S * robot_cycles as f64;
         let mut event = CycleEvent::None;
         if self.stopped.is_none() && state.has_errors() {
             self.stop(StopReason::RobotError {
@@ -358,7 +385,7 @@ impl ControlCore {
         let mut stiffness = self.impedance.gains().translational_stiffness_n_m;
         let mut wrench_ff = Vector6::zeros();
         let contact_phase;
-        let mut integrate = true;
+        let mut integrate = robot_cycles > 0;
         let mut done: Option<SegmentOutcome> = None;
         let hold = self.hold;
         if self.hold_in_contact
@@ -377,18 +404,27 @@ impl ControlCore {
                 contact,
             } => {
                 contact_phase = *contact;
-                let sp = buffer.at(*index).copied().unwrap_or(hold);
-                *index += 1;
-                if *index >= buffer.len() {
-                    done = Some(SegmentOutcome {
-                        final_setpoint: sp,
-                        board_reached: false,
-                        max_force_n: 0.0,
-                        min_tcp_z_m: 0.0,
-                        contact_not_reached: false,
-                    });
+                if robot_cycles == 0 {
+                    // The last setpoint again; `index` is the next one.
+                    buffer.at(index.saturating_sub(1)).copied().unwrap_or(hold)
+                } else {
+                    let skipped = usize::try_from(robot_cycles - 1).unwrap_or(usize::MAX);
+                    *index = index
+                        .saturating_add(skipped)
+                        .min(buffer.len().saturating_sub(1));
+                    let sp = buffer.at(*index).copied().unwrap_or(hold);
+                    *index += 1;
+                    if *index >= buffer.len() {
+                        done = Some(SegmentOutcome {
+                            final_setpoint: sp,
+                            board_reached: false,
+                            max_force_n: 0.0,
+                            min_tcp_z_m: 0.0,
+                            contact_not_reached: false,
+                        });
+                    }
+                    sp
                 }
-                sp
             }
             Motion::Press {
                 params,
@@ -400,7 +436,7 @@ impl ControlCore {
             } => {
                 contact_phase = true;
                 integrate = false;
-                *elapsed_s += CONTROL_PERIOD_S;
+                *elapsed_s += robot_dt_s;
                 let floor = (params.board_z_m - 0.01).max(*start_z_m - params.max_travel_m);
                 let mut sp = hold;
                 sp.position_m[2] = (*start_z_m - params.down_speed_m_s * *elapsed_s).max(floor);
@@ -428,7 +464,7 @@ impl ControlCore {
                 let on_board =
                     tcp.z <= params.board_z_m + params.board_tolerance_m && vz.abs() < 0.02;
                 if on_board {
-                    *on_board_s += CONTROL_PERIOD_S;
+                    *on_board_s += robot_dt_s;
                     if *on_board_s >= 0.03 {
                         *board_reached = true;
                     }
@@ -444,7 +480,7 @@ impl ControlCore {
                     *releasing_s = Some(0.0);
                 }
                 if let Some(t) = releasing_s {
-                    *t += CONTROL_PERIOD_S;
+                    *t += robot_dt_s;
                 }
                 if releasing_s.is_some_and(|t| t >= 0.5 * params.ramp_s) {
                     // Hold where the blade ended, at the press height.

@@ -103,6 +103,36 @@ impl LockstepRig {
         result
     }
 
+    /// A stall of the controller (its machine did not schedule it): the
+    /// plant runs `cycles` cycles without a command, holding the last torque
+    /// as the robot does.
+    pub fn stall_controller(&mut self, cycles: u32) {
+        for _ in 0..cycles {
+            self.backend.plant_mut().step(None);
+        }
+    }
+
+    /// A stall of the robot's side: the controller runs `cycles` cycles on
+    /// the last state while the plant stands still; the robot gets the last
+    /// command when it runs again. Returns a skill's result if one ended.
+    pub fn stall_plant(&mut self, cycles: u32) -> Option<SkillResult> {
+        let state = self.backend.plant().state();
+        let mut result = None;
+        for _ in 0..cycles {
+            let (command, event) = self.core.cycle(&state);
+            let _ = self.backend.write_command(&command);
+            result = result.or(self.executor.service(&mut self.core, &event));
+        }
+        result
+    }
+
+    /// Start `plan`; [`Self::cycle`] then drives it to its end.
+    pub fn start(&mut self, plan: SkillPlan) {
+        self.executor.start(plan);
+        // Kick off the first segment.
+        let _ = self.executor.service(&mut self.core, &CycleEvent::None);
+    }
+
     /// Run `plan` to its end (or `timeout_s` of simulated time), calling
     /// `view` every cycle.
     pub fn run(
@@ -112,9 +142,7 @@ impl LockstepRig {
         mut view: impl FnMut(&CycleView<'_>),
     ) -> SkillResult {
         let kind = plan.kind;
-        self.executor.start(plan);
-        // Kick off the first segment.
-        let _ = self.executor.service(&mut self.core, &CycleEvent::None);
+        self.start(plan);
         let t_end = self.time_s() + timeout_s;
         while self.time_s() < t_end {
             if let Some(r) = self.cycle(&mut view) {

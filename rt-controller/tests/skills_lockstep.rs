@@ -274,3 +274,70 @@ fn an_unexpected_obstacle_stops_the_arm_quickly_below_the_force_cap() {
         "nothing was cut"
     );
 }
+
+/// The fastest the TCP moved (ground truth) while `plan` ran with a stall of
+/// `stall_cycles` every `every` cycles, on the controller's side or the
+/// robot's; and the skill's result.
+fn run_with_stalls(
+    rig: &mut LockstepRig,
+    plan: SkillPlan,
+    every: u32,
+    stall_cycles: u32,
+    plant_stalls: bool,
+) -> (f64, Option<robochop_rt::executor::SkillResult>) {
+    let tcp_speed = |rig: &LockstepRig| rig.plant().arm().tcp_twist().fixed_rows::<3>(0).norm();
+    let mut max_speed_m_s: f64 = 0.0;
+    let t_end = rig.time_s() + 20.0;
+    rig.start(plan);
+    let mut n = 0;
+    while rig.time_s() < t_end {
+        if let Some(r) = rig.cycle(|_| {}) {
+            return (max_speed_m_s, Some(r));
+        }
+        n += 1;
+        if n % every == 0 {
+            if plant_stalls {
+                if let Some(r) = rig.stall_plant(stall_cycles) {
+                    return (max_speed_m_s, Some(r));
+                }
+            } else {
+                for _ in 0..stall_cycles {
+                    rig.stall_controller(1);
+                    max_speed_m_s = max_speed_m_s.max(tcp_speed(rig));
+                }
+            }
+        }
+        max_speed_m_s = max_speed_m_s.max(tcp_speed(rig));
+    }
+    (max_speed_m_s, None)
+}
+
+/// Moves are planned at 0.25 m/s of TCP speed; the guard stops the arm at
+/// 0.6. A machine that stalls either process for 10 ms in every 20 must not
+/// make the arm go faster than planned: trajectories advance in the robot's
+/// time, so a stalled robot does not fall behind a setpoint it then races to
+/// catch (the soak's speed-guard trips before this was so).
+#[test]
+fn stalls_on_either_side_do_not_speed_the_arm_up() {
+    for plant_stalls in [false, true] {
+        let side = if plant_stalls { "robot" } else { "controller" };
+        let mut free = rig(EMPTY);
+        let ctx = *free.context();
+        let push = skills::push(&ctx, [0.10, 0.10], [0.04, 0.14]);
+        let (speed, r) = run_with_stalls(&mut free, push, 20, 10, plant_stalls);
+        let r = r.expect("the push finishes");
+        assert_eq!(r.state, SkillState::Done, "{side} stalls: {r:?}");
+        eprintln!("push, {side} stalls: max TCP speed {speed:.3} m/s");
+        assert!(speed < 0.3, "{side} stalls: TCP at {speed:.3} m/s");
+
+        let mut board = rig(APPLE_AT_CENTRE);
+        let ctx = *board.context();
+        let cut = skills::cut(&ctx, [0.0, 0.0], 0.0, [0.0, 0.0]);
+        let (speed, r) = run_with_stalls(&mut board, cut, 20, 10, plant_stalls);
+        let r = r.expect("the cut finishes");
+        assert_eq!(r.state, SkillState::Done, "{side} stalls: {r:?}");
+        assert!(r.board_reached, "{side} stalls: {r:?}");
+        eprintln!("cut, {side} stalls: max TCP speed {speed:.3} m/s");
+        assert!(speed < 0.3, "{side} stalls: TCP at {speed:.3} m/s");
+    }
+}

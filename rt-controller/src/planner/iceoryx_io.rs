@@ -248,6 +248,14 @@ impl LoopIo for IceoryxIo<'_, '_> {
         let plan = skills::observe(self.supervisor.skill_context());
         let r = self.drive(plan, 0)?;
         if r.state != SkillState::Done {
+            // Let the arm come to rest before the loop retries: a retry that
+            // starts while it still moves trips the same guard again.
+            if !self
+                .supervisor
+                .hold(Duration::from_secs_f64(self.config.settle_s.max(0.5)))
+            {
+                return Err(LoopIoError::Interrupted);
+            }
             return Err(LoopIoError::Backend {
                 detail: format!("the observe move failed: {}", r.detail),
             });

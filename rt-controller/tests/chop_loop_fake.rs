@@ -715,6 +715,53 @@ impl LoopIo for GlueAfterDisturb {
     }
 }
 
+/// A lengthwise cut of long food that still reads as one piece after the
+/// disturbs is taken for a roll (they roll far more often than their halves
+/// stay glued), not counted by the record: the cut is planned again.
+#[test]
+fn a_long_cut_that_stays_one_piece_after_the_disturbs_is_cut_again() {
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut glued = GlueAfterDisturb {
+        // A carrot shorter than the blade.
+        board: FakeBoard::new(
+            vec![ellipse(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.07, 0.015, 24)],
+            script,
+        ),
+    };
+    let config = LoopConfig {
+        max_disturbs: 2,
+        trust_cut_record: true,
+        ..LoopConfig::default()
+    };
+    let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
+    let mut events: Vec<RunEvent> = Vec::new();
+    let report = chop
+        .run(
+            &[goal(FoodClass::Carrot, 2, CutStyle::Long)],
+            &mut glued,
+            &mut events,
+        )
+        .expect("runs");
+    let notes = notes(&events);
+    assert!(
+        notes.iter().any(|n| matches!(
+            n,
+            Note::CutNotCounted { reason } if reason.contains("counted as a roll")
+        )),
+        "{events:#?}"
+    );
+    assert!(
+        !notes
+            .iter()
+            .any(|n| matches!(n, Note::CountFromRecord { .. })),
+        "{events:#?}"
+    );
+    assert!(report.actions.cut >= 2, "{events:#?}");
+}
+
 #[test]
 fn a_cut_that_misses_the_board_is_retried_not_counted() {
     let script = Script {

@@ -702,6 +702,32 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         let reason = Unreachable::StuckAfterDisturbs { disturbs };
                         return Ok(self.finish(goal, start, cuts, unreachable(reason)));
                     }
+                    if food != FoodClass::Apple && rolls_possible(food, cut.style, last_round) {
+                        // A lengthwise cut rolls long food more often than
+                        // its halves stay glued through the disturbs, and a
+                        // piece that rolled only a little still reads as one
+                        // where the cut was: the record proves nothing. Plan
+                        // the cut again. (Glued apple halves read as a whole
+                        // apple, so an apple's record is trusted.)
+                        self.note(
+                            food,
+                            Note::CutNotCounted {
+                                reason: "still one piece after the disturbs, and this cut can \
+                                         roll its piece: counted as a roll"
+                                    .to_owned(),
+                            },
+                        )?;
+                        cuts = cuts.saturating_sub(1);
+                        rolls += 1;
+                        if rolls > cfg.max_roll_replans {
+                            let reason = Unreachable::KeepsRollingAway { rolls };
+                            return Ok(self.finish(goal, start, cuts, unreachable(reason)));
+                        }
+                        expected = n;
+                        last_cut = None;
+                        disturbs = 0;
+                        continue 'goal;
+                    }
                     // The pieces still read as one: count the cut by the
                     // robot's record, and keep its line to split the mask.
                     let xy = seam_after(cut, self.current(), food);

@@ -715,11 +715,11 @@ impl LoopIo for GlueAfterDisturb {
     }
 }
 
-/// A lengthwise cut of long food that still reads as one piece after the
-/// disturbs is taken for a roll (they roll far more often than their halves
-/// stay glued), not counted by the record: the cut is planned again.
+/// A lengthwise cut of a carrot that still reads as one piece after the
+/// disturbs is taken for a roll (thin carrots roll far more often than their
+/// halves stay glued), not counted by the record: the cut is planned again.
 #[test]
-fn a_long_cut_that_stays_one_piece_after_the_disturbs_is_cut_again() {
+fn a_long_cut_of_a_carrot_still_one_piece_after_the_disturbs_is_cut_again() {
     let script = Script {
         stuck_cuts: 1,
         ..Script::default()

@@ -15,7 +15,9 @@
 //!      read as one, the cut counts by the robot's record and its line is
 //!      kept as a seam that splits the mask ([`super::seams`],
 //!      [`LoopConfig::trust_cut_record`]); from then on the count is never
-//!      below the start plus the cuts counted;
+//!      below the start plus the cuts counted. A carrot cut lengthwise is
+//!      the exception: it more likely rolled a little than stayed glued, so
+//!      the cut counts as a roll and is planned again;
 //!    - else plan the cut on the largest piece ([`plan_cut`]), check the
 //!      blade's footprint against the walls and the other pieces' contours,
 //!      push the target off a wall or each colliding neighbour out of the
@@ -702,13 +704,14 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         let reason = Unreachable::StuckAfterDisturbs { disturbs };
                         return Ok(self.finish(goal, start, cuts, unreachable(reason)));
                     }
-                    if food != FoodClass::Apple && rolls_possible(food, cut.style, last_round) {
-                        // A lengthwise cut rolls long food more often than
+                    if food == FoodClass::Carrot && cut.style == CutStyle::Long {
+                        // A lengthwise cut rolls a thin carrot more often than
                         // its halves stay glued through the disturbs, and a
-                        // piece that rolled only a little still reads as one
+                        // carrot that rolled only a little still reads as one
                         // where the cut was: the record proves nothing. Plan
-                        // the cut again. (Glued apple halves read as a whole
-                        // apple, so an apple's record is trusted.)
+                        // the cut again. (Glued halves of an apple or of a
+                        // wider cucumber are the likelier case: measured, a
+                        // re-cut there made pieces too many.)
                         self.note(
                             food,
                             Note::CutNotCounted {

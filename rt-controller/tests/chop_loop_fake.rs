@@ -109,6 +109,9 @@ struct Script {
     board_misses: u32,
     /// Cuts the target rolls away from (5 cm across the blade).
     rolls: u32,
+    /// How far a roll moves the piece across the blade instead, metres,
+    /// along the cut's normal (negative: the other way).
+    roll_distance_m: Option<f64>,
     /// Pushes after which the largest piece of this food moves by `drag_m`.
     drag_after_push: Option<(FoodClass, [f64; 2], u32)>,
     /// Observations that time out before a good one.
@@ -246,7 +249,8 @@ impl FakeBoard {
                 .iter_mut()
                 .find(|p| polygons_intersect(&p.polygon, &blade))
             {
-                translate(&mut p.polygon, [normal[0] * 0.05, normal[1] * 0.05]);
+                let d = self.script.roll_distance_m.unwrap_or(0.05);
+                translate(&mut p.polygon, [normal[0] * d, normal[1] * d]);
             }
             return Self::result(SkillKind::Cut, true);
         }
@@ -715,22 +719,14 @@ impl LoopIo for GlueAfterDisturb {
     }
 }
 
-/// A lengthwise cut of a carrot that still reads as one piece after the
-/// disturbs is taken for a roll (thin carrots roll far more often than their
-/// halves stay glued), not counted by the record: the cut is planned again.
-#[test]
-fn a_long_cut_of_a_carrot_still_one_piece_after_the_disturbs_is_cut_again() {
-    let script = Script {
-        stuck_cuts: 1,
-        ..Script::default()
-    };
-    let mut glued = GlueAfterDisturb {
-        // A carrot shorter than the blade.
-        board: FakeBoard::new(
-            vec![ellipse(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.07, 0.015, 24)],
-            script,
-        ),
-    };
+/// A thin carrot (7 cm by 3 cm) for lengthwise cuts: shorter than the blade.
+fn thin_carrot() -> Piece {
+    ellipse(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.07, 0.015, 24)
+}
+
+/// The loop on `io` for one lengthwise carrot goal of 2 pieces, trusting
+/// the cut record after two disturbs.
+fn halve_carrot_lengthwise(io: &mut dyn LoopIo) -> (LoopReport, Vec<RunEvent>) {
     let config = LoopConfig {
         max_disturbs: 2,
         trust_cut_record: true,
@@ -741,25 +737,66 @@ fn a_long_cut_of_a_carrot_still_one_piece_after_the_disturbs_is_cut_again() {
     let report = chop
         .run(
             &[goal(FoodClass::Carrot, 2, CutStyle::Long)],
-            &mut glued,
+            io,
             &mut events,
         )
         .expect("runs");
+    (report, events)
+}
+
+fn counted_as_roll(n: &Note) -> bool {
+    matches!(n, Note::CutNotCounted { reason } if reason.contains("counted as a roll"))
+}
+
+/// A carrot whose halves stay glued through the disturbs still lies across
+/// the cut's line: the cut counts by the record, and is not made again.
+#[test]
+fn glued_carrot_halves_across_the_cut_line_count_by_the_record() {
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut glued = GlueAfterDisturb {
+        board: FakeBoard::new(vec![thin_carrot()], script),
+    };
+    let (report, events) = halve_carrot_lengthwise(&mut glued);
     let notes = notes(&events);
+    assert!(!notes.iter().any(|n| counted_as_roll(n)), "{events:#?}");
     assert!(
-        notes.iter().any(|n| matches!(
-            n,
-            Note::CutNotCounted { reason } if reason.contains("counted as a roll")
-        )),
+        notes
+            .iter()
+            .any(|n| matches!(n, Note::CountFromRecord { .. })),
         "{events:#?}"
     );
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.cut, 1);
+    assert_eq!(glued.board.true_count(FoodClass::Carrot), 2);
+}
+
+/// A carrot that rolled only 2 cm (away from the blade's slide, which this
+/// fake does not push with), its outline still by the cut, reads as stuck
+/// halves; after the disturbs it lies beside the cut's line, not across it,
+/// so the cut is taken for a roll and made again.
+#[test]
+fn a_carrot_that_rolled_a_little_is_cut_again_after_the_disturbs() {
+    let script = Script {
+        rolls: 1,
+        roll_distance_m: Some(-0.02),
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(vec![thin_carrot()], script);
+    let (report, events) = halve_carrot_lengthwise(&mut board);
+    let notes = notes(&events);
+    assert!(notes.iter().any(|n| counted_as_roll(n)), "{events:#?}");
     assert!(
         !notes
             .iter()
             .any(|n| matches!(n, Note::CountFromRecord { .. })),
         "{events:#?}"
     );
-    assert!(report.actions.cut >= 2, "{events:#?}");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.cut, 2);
+    assert_eq!(board.true_count(FoodClass::Carrot), 2);
 }
 
 #[test]

@@ -15,9 +15,9 @@
 //!      read as one, the cut counts by the robot's record and its line is
 //!      kept as a seam that splits the mask ([`super::seams`],
 //!      [`LoopConfig::trust_cut_record`]); from then on the count is never
-//!      below the start plus the cuts counted. A carrot cut lengthwise is
-//!      the exception: it more likely rolled a little than stayed glued, so
-//!      the cut counts as a roll and is planned again;
+//!      below the start plus the cuts counted. Where the cut could roll its
+//!      piece and the piece lies beside the cut's line rather than across
+//!      it, it rolled a little instead: not counted, planned again;
 //!    - else plan the cut on the largest piece ([`plan_cut`]), check the
 //!      blade's footprint against the walls and the other pieces' contours,
 //!      push the target off a wall or each colliding neighbour out of the
@@ -52,7 +52,8 @@ use super::blade_placement::place_blade;
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
 use super::cut_plan::{CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_on};
 use super::geometry::{
-    centroid_xy, distance, distance_to_outline, object_polygon, point_in_polygon,
+    centroid_xy, clip_half_plane, distance, distance_to_outline, object_polygon, point_in_polygon,
+    signed_area, unit,
 };
 use super::goals::{CutStyle, Goal};
 use super::loop_config::{ConfigError, LoopConfig};
@@ -421,6 +422,44 @@ fn seam_after(plan: &CutPlan, detections: &Detections, food: FoodClass) -> [f64;
     }
 }
 
+/// Smallest share of a piece's area on either side of a cut line for the
+/// line to count as running through it.
+const STRADDLE_MIN_SHARE: f64 = 0.2;
+
+/// Whether the piece of `food` nearest `xy` lies on both sides of the line
+/// through `xy` along `angle_rad`, with at least [`STRADDLE_MIN_SHARE`] of
+/// its area on each: the blade went down through it, so a piece that still
+/// reads as one there is a glued pair. The blade reached the board, so a
+/// piece that rolled from under it lies beside the line, not across it.
+fn straddles(detections: &Detections, food: FoodClass, xy: [f64; 2], angle_rad: f64) -> bool {
+    let nearest = detections
+        .objects()
+        .iter()
+        .filter(|o| o.food_class() == Some(food))
+        .map(object_polygon)
+        .filter(|poly| poly.len() >= 3)
+        .min_by(|a, b| {
+            let d = |poly: &[[f64; 2]]| {
+                if point_in_polygon(xy, poly) {
+                    0.0
+                } else {
+                    distance_to_outline(xy, poly)
+                }
+            };
+            d(a).total_cmp(&d(b))
+        });
+    let Some(poly) = nearest else {
+        return false;
+    };
+    let total = signed_area(&poly).abs();
+    if total <= 0.0 {
+        return false;
+    }
+    let normal = unit(angle_rad + std::f64::consts::FRAC_PI_2);
+    let one_side = signed_area(&clip_half_plane(&poly, xy, normal)).abs() / total;
+    one_side.min(1.0 - one_side) >= STRADDLE_MIN_SHARE
+}
+
 /// Whether some piece of `food` covers the point `xy`: its outline contains
 /// it or passes within `tolerance_m` of it. Pieces stuck together after a
 /// cut still cover the cut point (it is on their seam, which the outline of
@@ -704,19 +743,18 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         let reason = Unreachable::StuckAfterDisturbs { disturbs };
                         return Ok(self.finish(goal, start, cuts, unreachable(reason)));
                     }
-                    if food == FoodClass::Carrot && cut.style == CutStyle::Long {
-                        // A lengthwise cut rolls a thin carrot more often than
-                        // its halves stay glued through the disturbs, and a
-                        // carrot that rolled only a little still reads as one
-                        // where the cut was: the record proves nothing. Plan
-                        // the cut again. (Glued halves of an apple or of a
-                        // wider cucumber are the likelier case: measured, a
-                        // re-cut there made pieces too many.)
+                    let xy = seam_after(cut, self.current(), food);
+                    if rolls_possible(food, cut.style, last_round)
+                        && !straddles(self.current(), food, xy, cut.angle_rad)
+                    {
+                        // The piece lies beside the cut's line: it rolled
+                        // from under the blade, a little, and the cut split
+                        // nothing. Plan the cut again.
                         self.note(
                             food,
                             Note::CutNotCounted {
-                                reason: "still one piece after the disturbs, and this cut can \
-                                         roll its piece: counted as a roll"
+                                reason: "still one piece after the disturbs, lying beside the \
+                                         cut's line: counted as a roll"
                                     .to_owned(),
                             },
                         )?;
@@ -731,9 +769,9 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         disturbs = 0;
                         continue 'goal;
                     }
-                    // The pieces still read as one: count the cut by the
-                    // robot's record, and keep its line to split the mask.
-                    let xy = seam_after(cut, self.current(), food);
+                    // The pieces still read as one across the cut's line:
+                    // count the cut by the robot's record, and keep its line
+                    // to split the mask.
                     let seam = Seam::on(
                         self.current(),
                         food,

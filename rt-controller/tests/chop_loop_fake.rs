@@ -719,6 +719,40 @@ impl LoopIo for GlueAfterDisturb {
     }
 }
 
+/// A board whose disturbs turn the piece nearest the blade by 40 degrees
+/// about its centroid (and part nothing), as the plant's turning blade can
+/// turn a whole carrot lying beside it.
+struct TurnOnDisturb {
+    board: FakeBoard,
+}
+
+impl LoopIo for TurnOnDisturb {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        if request.kind() != Some(SkillKind::Disturb) {
+            return self.board.run_skill(request);
+        }
+        self.board.requests.push(*request);
+        let at = request.target_board_m;
+        let nearest = self.board.pieces.iter_mut().min_by(|a, b| {
+            let d = |p: &Piece| distance_to_outline(at, &p.polygon);
+            d(a).total_cmp(&d(b))
+        });
+        if let Some(piece) = nearest {
+            let c = polygon_centroid(&piece.polygon);
+            let (sin, cos) = 40f64.to_radians().sin_cos();
+            for q in &mut piece.polygon {
+                let (x, y) = (q[0] - c[0], q[1] - c[1]);
+                *q = [c[0] + cos * x - sin * y, c[1] + sin * x + cos * y];
+            }
+        }
+        Ok(FakeBoard::result(SkillKind::Disturb, false))
+    }
+}
+
 /// A thin carrot (7 cm by 3 cm) for lengthwise cuts: shorter than the blade.
 fn thin_carrot() -> Piece {
     ellipse(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.07, 0.015, 24)
@@ -1030,4 +1064,26 @@ fn the_record_replays_the_same_plans() {
         again.record(e).unwrap();
     }
     assert_eq!(again.into_inner(), bytes);
+}
+
+/// The same small roll, with disturbs that turn the whole carrot across the
+/// cut's line: where it lay is judged on the first look after the cut, so
+/// the cut is still taken for a roll.
+#[test]
+fn a_carrot_that_rolled_a_little_and_was_turned_by_the_disturbs_is_cut_again() {
+    let script = Script {
+        rolls: 1,
+        roll_distance_m: Some(-0.02),
+        ..Script::default()
+    };
+    let mut turning = TurnOnDisturb {
+        board: FakeBoard::new(vec![thin_carrot()], script),
+    };
+    let (report, events) = halve_carrot_lengthwise(&mut turning);
+    assert!(
+        notes(&events).iter().any(|n| counted_as_roll(n)),
+        "{events:#?}"
+    );
+    assert_eq!(report.actions.cut, 2, "{events:#?}");
+    assert_eq!(turning.board.true_count(FoodClass::Carrot), 2);
 }

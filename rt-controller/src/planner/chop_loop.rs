@@ -16,8 +16,9 @@
 //!      kept as a seam that splits the mask ([`super::seams`],
 //!      [`LoopConfig::trust_cut_record`]); from then on the count is never
 //!      below the start plus the cuts counted. Where the cut could roll its
-//!      piece and the piece lies beside the cut's line rather than across
-//!      it, it rolled a little instead: not counted, planned again;
+//!      piece and the piece lay beside the cut's line on the first look
+//!      after the cut, rather than across it, it rolled a little instead:
+//!      not counted, planned again;
 //!    - else plan the cut on the largest piece ([`plan_cut`]), check the
 //!      blade's footprint against the walls and the other pieces' contours,
 //!      push the target off a wall or each colliding neighbour out of the
@@ -731,6 +732,9 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         let mut last_cut: Option<CutPlan> = None;
         // Whether the last cut's target was a whole round fruit.
         let mut last_round = false;
+        // Whether the piece lay beside the last cut's line on the first look
+        // after it (see `straddles`); unset until that look.
+        let mut beside_after_cut: Option<bool> = None;
         let unreachable = |reason| GoalOutcome::Unreachable { reason };
 
         'goal: loop {
@@ -738,23 +742,27 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             if n < expected
                 && let Some(cut) = &last_cut
             {
+                // Judged on the first look after the cut: a disturb can turn
+                // a whole piece that lay beside the line across it.
+                let beside_line = *beside_after_cut.get_or_insert_with(|| {
+                    let xy = seam_after(cut, self.current(), food);
+                    rolls_possible(food, cut.style, last_round)
+                        && !straddles(self.current(), food, xy, cut.angle_rad)
+                });
                 if disturbs >= cfg.max_disturbs {
                     if !cfg.trust_cut_record {
                         let reason = Unreachable::StuckAfterDisturbs { disturbs };
                         return Ok(self.finish(goal, start, cuts, unreachable(reason)));
                     }
-                    let xy = seam_after(cut, self.current(), food);
-                    if rolls_possible(food, cut.style, last_round)
-                        && !straddles(self.current(), food, xy, cut.angle_rad)
-                    {
-                        // The piece lies beside the cut's line: it rolled
+                    if beside_line {
+                        // The piece lay beside the cut's line: it rolled
                         // from under the blade, a little, and the cut split
                         // nothing. Plan the cut again.
                         self.note(
                             food,
                             Note::CutNotCounted {
-                                reason: "still one piece after the disturbs, lying beside the \
-                                         cut's line: counted as a roll"
+                                reason: "still one piece after the disturbs, and it lay beside \
+                                         the cut's line: counted as a roll"
                                     .to_owned(),
                             },
                         )?;
@@ -769,9 +777,10 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         disturbs = 0;
                         continue 'goal;
                     }
-                    // The pieces still read as one across the cut's line:
+                    // The pieces still read as one, across the cut's line:
                     // count the cut by the robot's record, and keep its line
                     // to split the mask.
+                    let xy = seam_after(cut, self.current(), food);
                     let seam = Seam::on(
                         self.current(),
                         food,
@@ -1115,6 +1124,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             cuts += 1;
             expected = n + 1;
             last_cut = Some(plan);
+            beside_after_cut = None;
             last_round = round;
         }
     }

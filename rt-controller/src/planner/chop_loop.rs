@@ -427,38 +427,53 @@ fn seam_after(plan: &CutPlan, detections: &Detections, food: FoodClass) -> [f64;
 /// line to count as running through it.
 const STRADDLE_MIN_SHARE: f64 = 0.2;
 
-/// Whether the piece of `food` nearest `xy` lies on both sides of the line
-/// through `xy` along `angle_rad`, with at least [`STRADDLE_MIN_SHARE`] of
-/// its area on each: the blade went down through it, so a piece that still
-/// reads as one there is a glued pair. The blade reached the board, so a
-/// piece that rolled from under it lies beside the line, not across it.
-fn straddles(detections: &Detections, food: FoodClass, xy: [f64; 2], angle_rad: f64) -> bool {
-    let nearest = detections
+/// Largest ratio between the target's mask area before a cut and a piece's
+/// after it (either way) for the piece to be the target, whole.
+const WHOLE_AREA_RATIO: f64 = 1.3;
+
+/// Whether the target rolled clear of the cut, judged on the first look
+/// after it. The blade reached the board, so a piece that rolled from
+/// under it lies beside the cut's line, whole. Glued halves lie across the
+/// line, through the cut point or through the end of the blade's slide
+/// (they slid with it), with at least [`STRADDLE_MIN_SHARE`] of their area
+/// on each side. So: no piece of `food` within `reach_m` of either point
+/// lies across the line through either, and one of them has the target's
+/// area (within [`WHOLE_AREA_RATIO`]); a half that merged in the picture
+/// with a neighbour has neither, and keeps the record.
+fn rolled_clear_of_cut(
+    detections: &Detections,
+    food: FoodClass,
+    plan: &CutPlan,
+    reach_m: f64,
+) -> bool {
+    let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
+    let normal = unit(plan.angle_rad + std::f64::consts::FRAC_PI_2);
+    let near: Vec<(Vec<[f64; 2]>, f64)> = detections
         .objects()
         .iter()
         .filter(|o| o.food_class() == Some(food))
-        .map(object_polygon)
-        .filter(|poly| poly.len() >= 3)
-        .min_by(|a, b| {
-            let d = |poly: &[[f64; 2]]| {
-                if point_in_polygon(xy, poly) {
-                    0.0
-                } else {
-                    distance_to_outline(xy, poly)
-                }
-            };
-            d(a).total_cmp(&d(b))
-        });
-    let Some(poly) = nearest else {
-        return false;
-    };
-    let total = signed_area(&poly).abs();
-    if total <= 0.0 {
-        return false;
-    }
-    let normal = unit(angle_rad + std::f64::consts::FRAC_PI_2);
-    let one_side = signed_area(&clip_half_plane(&poly, xy, normal)).abs() / total;
-    one_side.min(1.0 - one_side) >= STRADDLE_MIN_SHARE
+        .map(|o| (object_polygon(o), f64::from(o.area_board_m2)))
+        .filter(|(poly, _)| poly.len() >= 3 && signed_area(poly).abs() > 0.0)
+        .filter(|(poly, _)| {
+            points
+                .iter()
+                .any(|&xy| point_in_polygon(xy, poly) || distance_to_outline(xy, poly) <= reach_m)
+        })
+        .collect();
+    let across = near.iter().any(|(poly, _)| {
+        let total = signed_area(poly).abs();
+        points.iter().any(|&xy| {
+            let one_side = signed_area(&clip_half_plane(poly, xy, normal)).abs() / total;
+            one_side.min(1.0 - one_side) >= STRADDLE_MIN_SHARE
+        })
+    });
+    let whole = near.iter().any(|&(_, area_m2)| {
+        area_m2 > 0.0
+            && plan.target_area_m2 > 0.0
+            && (area_m2 / plan.target_area_m2).max(plan.target_area_m2 / area_m2)
+                <= WHOLE_AREA_RATIO
+    });
+    !across && whole
 }
 
 /// Whether some piece of `food` covers the point `xy`: its outline contains
@@ -733,7 +748,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         // Whether the last cut's target was a whole round fruit.
         let mut last_round = false;
         // Whether the piece lay beside the last cut's line on the first look
-        // after it (see `straddles`); unset until that look.
+        // after it (see `rolled_clear_of_cut`); unset until that look.
         let mut beside_after_cut: Option<bool> = None;
         let unreachable = |reason| GoalOutcome::Unreachable { reason };
 
@@ -745,9 +760,9 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                 // Judged on the first look after the cut: a disturb can turn
                 // a whole piece that lay beside the line across it.
                 let beside_line = *beside_after_cut.get_or_insert_with(|| {
-                    let xy = seam_after(cut, self.current(), food);
+                    let reach_m = 2.0 * cfg.roll_tolerance_m;
                     rolls_possible(food, cut.style, last_round)
-                        && !straddles(self.current(), food, xy, cut.angle_rad)
+                        && rolled_clear_of_cut(self.current(), food, cut, reach_m)
                 });
                 if disturbs >= cfg.max_disturbs {
                     if !cfg.trust_cut_record {

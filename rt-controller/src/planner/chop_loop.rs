@@ -764,128 +764,117 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     rolls_possible(food, cut.style, last_round)
                         && rolled_clear_of_cut(self.current(), food, cut, reach_m)
                 });
-                if disturbs >= cfg.max_disturbs {
+                // Why the last cut is found not to have split its piece.
+                let not_split: String;
+                let acted = disturbs < cfg.max_disturbs;
+                if !acted {
                     if !cfg.trust_cut_record {
                         let reason = Unreachable::StuckAfterDisturbs { disturbs };
                         return Ok(self.finish(goal, start, cuts, unreachable(reason)));
                     }
-                    if beside_line {
-                        // The piece lay beside the cut's line: it rolled
-                        // from under the blade, a little, and the cut split
-                        // nothing. Plan the cut again.
+                    if !beside_line {
+                        // The pieces still read as one, across the cut's
+                        // line: count the cut by the robot's record, and keep
+                        // its line to split the mask.
+                        let xy = seam_after(cut, self.current(), food);
+                        let seam = Seam::on(
+                            self.current(),
+                            food,
+                            xy,
+                            cut.angle_rad,
+                            cfg.roll_tolerance_m,
+                        );
                         self.note(
                             food,
-                            Note::CutNotCounted {
-                                reason: "still one piece after the disturbs, and it lay beside \
-                                         the cut's line: counted as a roll"
-                                    .to_owned(),
+                            Note::CountFromRecord {
+                                observed: n,
+                                expected,
+                                seam_board_xy_m: seam.map(|s| s.board_xy_m),
+                                seam_angle_rad: cut.angle_rad,
                             },
                         )?;
-                        cuts = cuts.saturating_sub(1);
-                        rolls += 1;
-                        if rolls > cfg.max_roll_replans {
-                            let reason = Unreachable::KeepsRollingAway { rolls };
-                            return Ok(self.finish(goal, start, cuts, unreachable(reason)));
+                        if let Some(seam) = seam {
+                            self.seams.push(seam);
+                            self.view = split_view(&self.view, &[seam]);
                         }
-                        expected = n;
                         last_cut = None;
                         disturbs = 0;
+                        expected = self.count(food);
                         continue 'goal;
                     }
-                    // The pieces still read as one, across the cut's line:
-                    // count the cut by the robot's record, and keep its line
-                    // to split the mask.
-                    let xy = seam_after(cut, self.current(), food);
-                    let seam = Seam::on(
-                        self.current(),
-                        food,
-                        xy,
-                        cut.angle_rad,
-                        cfg.roll_tolerance_m,
-                    );
+                    // The piece lay beside the cut's line: it rolled from
+                    // under the blade, a little, and the cut split nothing.
+                    not_split = "still one piece after the disturbs, and it lay beside the \
+                                 cut's line: counted as a roll"
+                        .to_owned();
+                } else {
+                    if !self.room_for(1) {
+                        return Ok(self.finish(goal, start, cuts, GoalOutcome::BudgetExhausted));
+                    }
+                    let (xy, angle) = (seam_after(cut, self.current(), food), cut.angle_rad);
                     self.note(
                         food,
-                        Note::CountFromRecord {
+                        Note::Stuck {
                             observed: n,
                             expected,
-                            seam_board_xy_m: seam.map(|s| s.board_xy_m),
-                            seam_angle_rad: cut.angle_rad,
                         },
                     )?;
-                    if let Some(seam) = seam {
-                        self.seams.push(seam);
-                        self.view = split_view(&self.view, &[seam]);
+                    let id = self.next_id();
+                    if disturbs % 2 == 1 && cfg.separate_push_m > 0.0 {
+                        // Slide the blade down the cut and sweep the pieces
+                        // on the side towards the board's centre away from it.
+                        let (s, c) = angle.sin_cos();
+                        let mut n = [-s, c];
+                        if n[0] * -xy[0] + n[1] * -xy[1] < 0.0 {
+                            n = [-n[0], -n[1]];
+                        }
+                        let to = [
+                            xy[0] + n[0] * cfg.separate_push_m,
+                            xy[1] + n[1] * cfg.separate_push_m,
+                        ];
+                        let purpose = format!("push the {food:?} pieces at the last cut apart");
+                        self.act(SkillRequest::push(id, xy, to, cfg.push_force_n), purpose)?;
+                        disturbs += 1;
+                        self.observe()?;
+                        continue 'goal;
                     }
-                    last_cut = None;
-                    disturbs = 0;
-                    expected = self.count(food);
-                    continue 'goal;
-                }
-                if !self.room_for(1) {
-                    return Ok(self.finish(goal, start, cuts, GoalOutcome::BudgetExhausted));
-                }
-                let (xy, angle) = (seam_after(cut, self.current(), food), cut.angle_rad);
-                self.note(
-                    food,
-                    Note::Stuck {
-                        observed: n,
-                        expected,
-                    },
-                )?;
-                let id = self.next_id();
-                if disturbs % 2 == 1 && cfg.separate_push_m > 0.0 {
-                    // Slide the blade down the cut and sweep the pieces on
-                    // the side towards the board's centre away from it.
-                    let (s, c) = angle.sin_cos();
-                    let mut n = [-s, c];
-                    if n[0] * -xy[0] + n[1] * -xy[1] < 0.0 {
-                        n = [-n[0], -n[1]];
-                    }
-                    let to = [
-                        xy[0] + n[0] * cfg.separate_push_m,
-                        xy[1] + n[1] * cfg.separate_push_m,
-                    ];
-                    let purpose = format!("push the {food:?} pieces at the last cut apart");
-                    self.act(SkillRequest::push(id, xy, to, cfg.push_force_n), purpose)?;
-                } else {
                     let purpose = format!("separate {food:?} pieces stuck at the last cut");
                     let r = self.act(
                         SkillRequest::disturb(id, xy, angle, cfg.disturb_force_n),
                         purpose,
                     )?;
-                    if r.state == SkillState::Failed
-                        && r.failure == SkillFailure::Reflex
-                        && rolls_possible(food, cut.style, last_round)
+                    if r.state != SkillState::Failed
+                        || r.failure != SkillFailure::Reflex
+                        || !rolls_possible(food, cut.style, last_round)
                     {
-                        // The blade met a whole piece where the cut should
-                        // be: the cut did not split it (it rolled or slid
-                        // from under the blade). Plan the cut again.
-                        // Across a piece nothing rolls, so there the
-                        // blade met one of the pieces beside the seam.
-                        self.note(
-                            food,
-                            Note::CutNotCounted {
-                                reason: format!(
-                                    "the disturb met a whole piece in the cut line: {}",
-                                    r.detail
-                                ),
-                            },
-                        )?;
-                        cuts = cuts.saturating_sub(1);
-                        uncut += 1;
-                        if uncut > cfg.max_roll_replans {
-                            let reason = Unreachable::KeepsRollingAway { rolls: uncut };
-                            return Ok(self.finish(goal, start, cuts, unreachable(reason)));
-                        }
-                        expected = n;
-                        last_cut = None;
-                        disturbs = 0;
+                        disturbs += 1;
                         self.observe()?;
                         continue 'goal;
                     }
+                    // The blade met a whole piece where the cut should be:
+                    // the cut did not split it (it rolled or slid from under
+                    // the blade). Across a piece nothing rolls, so there the
+                    // blade met one of the pieces beside the seam.
+                    not_split = format!(
+                        "the disturb met a whole piece in the cut line: {}",
+                        r.detail
+                    );
                 }
-                disturbs += 1;
-                self.observe()?;
+                // The cut is not counted and is planned again, at most
+                // `max_roll_replans` times in a goal.
+                self.note(food, Note::CutNotCounted { reason: not_split })?;
+                cuts = cuts.saturating_sub(1);
+                uncut += 1;
+                if uncut > cfg.max_roll_replans {
+                    let reason = Unreachable::KeepsRollingAway { rolls: uncut };
+                    return Ok(self.finish(goal, start, cuts, unreachable(reason)));
+                }
+                expected = n;
+                last_cut = None;
+                disturbs = 0;
+                if acted {
+                    self.observe()?;
+                }
                 continue 'goal;
             }
             // Pieces do not merge on a board; the camera merges touching

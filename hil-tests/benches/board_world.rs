@@ -9,9 +9,9 @@
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::{BladeState, BoardWorld, FailureModes, WorldConfig};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_shared::cell::BoardGeometry;
 
 fn ten_piece_world() -> BoardWorld {
     let cfg = RandomSceneConfig {

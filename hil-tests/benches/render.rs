@@ -10,12 +10,10 @@ use std::time::Instant;
 use nalgebra::Isometry3;
 
 use criterion::{Criterion, criterion_group};
-use robochop_hil::board_geometry::BoardGeometry;
-use robochop_hil::camera::{
-    CameraIntrinsics, RenderPiece, RenderScene, Renderer, Variation, WristCamera,
-    default_observe_flange_pose_base,
-};
+use robochop_hil::camera::{RenderPiece, RenderScene, Renderer, Variation};
 use robochop_hil::produce::{FoodDimensions, fraction_piece};
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::{PinholeIntrinsics, WristCamera, default_observe_flange_pose_base};
 use robochop_shared::food::FoodClass;
 
 fn scene() -> RenderScene {
@@ -54,7 +52,7 @@ fn bench_render(c: &mut Criterion) {
     let scene = scene();
     let board_t_camera =
         WristCamera::default().board_t_camera(&scene.geometry, &default_observe_flange_pose_base());
-    let k = CameraIntrinsics::d415_640x480();
+    let k = PinholeIntrinsics::d415_640x480();
     let var = Variation::default();
     let mut renderer = Renderer::new();
     c.bench_function("render_640x480_10_pieces", |b| {
@@ -66,7 +64,7 @@ fn bench_render(c: &mut Criterion) {
 /// frames); `pose(i)` gives the camera pose of frame `i`.
 fn timed(frames: usize, pose: impl Fn(usize) -> Isometry3<f64>) -> Vec<f64> {
     let scene = scene();
-    let k = CameraIntrinsics::d415_640x480();
+    let k = PinholeIntrinsics::d415_640x480();
     let mut renderer = Renderer::new();
     let mut times_ms = Vec::with_capacity(frames);
     for i in 0..frames + 5 {
@@ -97,7 +95,7 @@ fn write_json() -> std::io::Result<()> {
         Isometry3::translation(0.0005 * (i % 7) as f64, -0.0004 * (i % 5) as f64, 0.0) * observe
     });
     let median = parked[frames / 2];
-    let k = CameraIntrinsics::d415_640x480();
+    let k = PinholeIntrinsics::d415_640x480();
     let json = serde_json::json!({
         "bench": "render",
         "width": k.width,

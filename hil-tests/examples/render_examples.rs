@@ -13,12 +13,10 @@ use std::process::ExitCode;
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use robochop_hil::board_geometry::BoardGeometry;
-use robochop_hil::camera::{
-    CameraIntrinsics, RenderPiece, RenderScene, Renderer, Variation, WristCamera,
-    default_observe_flange_pose_base,
-};
+use robochop_hil::camera::{RenderPiece, RenderScene, Renderer, Variation};
 use robochop_hil::produce::{FoodDimensions, HalfPlane, PieceShape, fraction_piece};
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::{PinholeIntrinsics, WristCamera, default_observe_flange_pose_base};
 use robochop_shared::food::FoodClass;
 
 fn piece(id: u32, food: FoodClass, fraction: f64, pose_board: [f64; 3]) -> Option<RenderPiece> {
@@ -175,7 +173,7 @@ fn main() -> ExitCode {
     let geometry = BoardGeometry::default();
     let camera = WristCamera::default();
     let board_t_camera = camera.board_t_camera(&geometry, &default_observe_flange_pose_base());
-    let k = CameraIntrinsics::d415_640x480();
+    let k = PinholeIntrinsics::d415_640x480();
     // Sensor noise off: it is incompressible and would push each PNG past 400 KB.
     let variation = Variation {
         noise_sigma_levels: 0.0,

@@ -25,11 +25,12 @@ use rand_chacha::ChaCha8Rng;
 use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
-use crate::board_geometry::BoardGeometry;
 use crate::camera::{
-    CameraError, RenderPiece, RenderScene, Renderer, Variation, WristCamera,
-    default_observe_flange_pose_base, instance_stats, save_instance_u16_png, save_rgb_png,
+    CameraError, RenderPiece, RenderScene, Renderer, Variation, instance_stats,
+    save_instance_u16_png, save_rgb_png,
 };
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::{WristCamera, default_observe_flange_pose_base};
 
 /// The paper's augmentations, each drawn per image.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

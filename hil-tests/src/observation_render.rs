@@ -6,12 +6,10 @@ use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{FrameHeader, PixelFormat};
 use robochop_shared::model::{BladeDimensions, Tool};
 
-use crate::board_geometry::BoardGeometry;
-use crate::camera::{
-    RenderOutput, RenderPiece, RenderScene, Renderer, Variation, WristCamera,
-    default_observe_flange_pose_base,
-};
+use crate::camera::{RenderOutput, RenderPiece, RenderScene, Renderer, Variation};
 use crate::scene::{SceneError, SceneSpec};
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::{WristCamera, default_observe_flange_pose_base};
 
 /// A rendered observation.
 #[derive(Debug, Clone)]

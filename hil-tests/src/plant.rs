@@ -12,24 +12,25 @@ use robochop_shared::messages::{FrameHeader, PixelFormat, RobotState, TorqueComm
 use serde::{Deserialize, Serialize};
 
 use crate::arm::{ArmConfig, ArmPlant, TcpWrench};
-use crate::board_geometry::BoardGeometry;
 use crate::board_world::{BladeContact, BladeState, BoardWorld, CutEvent, WorldConfig};
-use crate::camera::{RenderOutput, RenderScene, Renderer, Variation, WristCamera};
+use crate::camera::{RenderOutput, RenderScene, Renderer, Variation};
 use crate::scene::{SceneError, SceneSpec};
 use crate::truth::GroundTruth;
+use robochop_shared::cell::WorkCell;
 
 /// Everything that defines a plant apart from the scene on the board.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
-    /// The arm and its blade.
+    /// The simulated arm (how it differs from the nominal model).
     pub arm: ArmConfig,
-    /// The board's size and placement.
-    pub board: BoardGeometry,
+    /// The work cell: board, walls, camera, observe pose and blade. It comes
+    /// from the cell file every process shares (`--cell`), not from the
+    /// plant's own file.
+    #[serde(skip)]
+    pub cell: WorkCell,
     /// Physics of the produce and the failure modes.
     pub world: WorldConfig,
-    /// The wrist camera.
-    pub camera: WristCamera,
     /// Seed of every random effect (failure modes, lighting, noise).
     pub seed: u64,
 }
@@ -59,9 +60,10 @@ pub struct Plant {
 impl Plant {
     /// A plant with the arm at its initial pose and `scene` on the board.
     pub fn new(config: PlantConfig, scene: &SceneSpec) -> Result<Plant, SceneError> {
-        let world = BoardWorld::from_scene(scene, config.board, config.world.clone(), config.seed)?;
+        let world =
+            BoardWorld::from_scene(scene, config.cell.board, config.world.clone(), config.seed)?;
         Ok(Plant {
-            arm: ArmPlant::new(config.arm.clone()),
+            arm: ArmPlant::new(config.arm.clone(), &config.cell.blade),
             world,
             renderer: Renderer::new(),
             last_contact: BladeContact::default(),
@@ -124,7 +126,7 @@ impl Plant {
     /// The blade as the board world sees it: edge centre, direction and
     /// velocity in the board frame.
     pub fn blade_state(&self) -> BladeState {
-        let base_t_board = self.config.board.base_t_board();
+        let base_t_board = self.config.cell.board.base_t_board();
         let board_t_base = base_t_board.inverse();
         let o_t_ee = self.arm.o_t_ee();
         let board_t_tcp = board_t_base * o_t_ee;
@@ -133,7 +135,7 @@ impl Plant {
         let x_axis = board_t_tcp.rotation * Vector3::x();
         let twist = self.arm.tcp_twist();
         let v_board = board_t_base.rotation * Vector3::new(twist[0], twist[1], twist[2]);
-        let blade = self.config.arm.blade;
+        let blade = self.config.cell.blade;
         BladeState {
             edge_centre_board_m: [edge.x, edge.y, edge.z],
             yaw_rad: x_axis.y.atan2(x_axis.x),
@@ -147,7 +149,7 @@ impl Plant {
     pub fn step(&mut self, command: Option<&TorqueCommand>) -> RobotState {
         let blade = self.blade_state();
         let contact = self.world.step(CONTROL_PERIOD_S, Some(&blade));
-        let base_r_board = self.config.board.base_t_board().rotation;
+        let base_r_board = self.config.cell.board.base_t_board().rotation;
         let f = contact.force_on_blade_board_n;
         let wrench = TcpWrench {
             force_n: base_r_board * Vector3::new(f[0], f[1], f[2]),
@@ -175,7 +177,7 @@ impl Plant {
         let base_t_flange = self.base_t_flange();
         self.frame_sequence += 1;
         let state = self.arm.state();
-        let k = self.config.camera.intrinsics;
+        let k = self.config.cell.camera.intrinsics;
         let mut header = FrameHeader::new(k.width, k.height, PixelFormat::Rgb8);
         header.capture_time_s = state.time_s;
         header.o_t_ee_at_capture = state.o_t_ee;
@@ -184,8 +186,9 @@ impl Plant {
             scene: self.render_scene(),
             board_t_camera: self
                 .config
+                .cell
                 .camera
-                .board_t_camera(&self.config.board, &base_t_flange),
+                .board_t_camera(&self.config.cell.board, &base_t_flange),
             variation: Variation {
                 seed: self.config.seed ^ self.frame_sequence,
                 ..Variation::default()
@@ -197,7 +200,7 @@ impl Plant {
     /// Take a picture with the wrist camera from where the arm is now.
     pub fn capture(&mut self) -> CameraFrame<'_> {
         let request = self.frame_request();
-        let k = self.config.camera.intrinsics;
+        let k = self.config.cell.camera.intrinsics;
         let render = self.renderer.render(
             &request.scene,
             &request.board_t_camera,

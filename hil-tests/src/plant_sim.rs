@@ -20,9 +20,10 @@ use robochop_shared::ipc::{self, IpcError, MAX_FRAME_BYTES};
 use robochop_shared::messages::{PlantControlKind, RobotMode, TorqueCommand, Validate};
 use serde::{Deserialize, Serialize};
 
-use crate::camera::{CameraIntrinsics, Renderer};
+use crate::camera::Renderer;
 use crate::plant::{FrameRequest, Plant};
 use crate::wall_clock::{PeriodicTimer, monotonic_ns};
+use robochop_shared::cell::PinholeIntrinsics;
 
 /// How to run the plant process.
 #[derive(Debug, Clone)]
@@ -120,7 +121,7 @@ pub fn run(
     let frames_published = Arc::new(AtomicU64::new(0));
     let camera = CameraThread::start(
         options.instance.clone(),
-        plant.config().camera.intrinsics,
+        plant.config().cell.camera.intrinsics,
         Arc::clone(&frames_published),
     )?;
 
@@ -230,7 +231,7 @@ struct CameraThread {
 impl CameraThread {
     fn start(
         instance: String,
-        intrinsics: CameraIntrinsics,
+        intrinsics: PinholeIntrinsics,
         published: Arc<AtomicU64>,
     ) -> Result<Self, PlantSimError> {
         // One frame in flight: a request made while the renderer is busy is

@@ -24,9 +24,9 @@ use rand_chacha::ChaCha8Rng;
 use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
-use crate::board_geometry::BoardGeometry;
 use crate::board_world::geometry::{convex_polygons_separated, rotate, transform_polygon};
 use crate::produce::{FoodDimensions, PieceShape, fraction_piece, polygon_centroid};
+use robochop_shared::cell::BoardGeometry;
 
 /// The fractions of a whole a scene may hold (the paper's sizes).
 pub const FRACTIONS: [f64; 4] = [1.0, 0.5, 0.25, 0.125];

@@ -95,9 +95,9 @@ impl BoardWorld {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::board_geometry::BoardGeometry;
     use crate::board_world::WorldConfig;
     use crate::produce::{FoodDimensions, PieceShape, fraction_piece};
+    use robochop_shared::cell::BoardGeometry;
 
     #[test]
     fn counts_and_fractions() {

@@ -3,6 +3,7 @@
 use robochop_hil::arm::{ArmConfig, ArmPlant, TcpWrench};
 use robochop_shared::limits::{DTAU_MAX_NM_S, Q_MAX_RAD, Q_MIN_RAD, TAU_MAX_NM};
 use robochop_shared::messages::{RobotMode, TorqueCommand, robot_errors};
+use robochop_shared::model::BladeDimensions;
 
 fn zero_command(seq: u64) -> TorqueCommand {
     TorqueCommand::new([0.0; 7], seq)
@@ -17,7 +18,7 @@ fn max_abs_diff(a: &[f64; 7], b: &[f64; 7]) -> f64 {
 
 #[test]
 fn zero_torque_leaves_the_arm_still_with_gravity_compensation() {
-    let mut arm = ArmPlant::new(ArmConfig::default());
+    let mut arm = ArmPlant::new(ArmConfig::default(), &BladeDimensions::default());
     let q0 = arm.q_rad();
     for k in 0..2000 {
         arm.step(Some(&zero_command(k)), &TcpWrench::default());
@@ -35,7 +36,7 @@ fn without_compensation_the_arm_falls_and_stops_at_its_limits() {
         brake_on_joint_limit: false,
         ..ArmConfig::default()
     };
-    let mut arm = ArmPlant::new(config);
+    let mut arm = ArmPlant::new(config, &BladeDimensions::default());
     let q0 = arm.q_rad();
     let mut max_speed: f64 = 0.0;
     for k in 0..8000 {
@@ -75,7 +76,7 @@ fn hitting_a_limit_brakes_the_robot_with_a_reflex() {
         gravity_compensation: false,
         ..ArmConfig::default()
     };
-    let mut arm = ArmPlant::new(config);
+    let mut arm = ArmPlant::new(config, &BladeDimensions::default());
     let mut stopped_at = None;
     for k in 0..5000 {
         arm.step(Some(&zero_command(k)), &TcpWrench::default());
@@ -96,7 +97,7 @@ fn hitting_a_limit_brakes_the_robot_with_a_reflex() {
 
 #[test]
 fn twenty_missed_commands_stop_the_arm() {
-    let mut arm = ArmPlant::new(ArmConfig::default());
+    let mut arm = ArmPlant::new(ArmConfig::default(), &BladeDimensions::default());
     for k in 0..10 {
         arm.step(Some(&zero_command(k)), &TcpWrench::default());
     }
@@ -118,7 +119,7 @@ fn twenty_missed_commands_stop_the_arm() {
 
 #[test]
 fn torques_are_saturated_and_rate_limited() {
-    let mut arm = ArmPlant::new(ArmConfig::default());
+    let mut arm = ArmPlant::new(ArmConfig::default(), &BladeDimensions::default());
     let wild = TorqueCommand::new([500.0, -500.0, 500.0, -500.0, 500.0, -500.0, 500.0], 0);
     let step_nm = DTAU_MAX_NM_S * 0.001;
     let mut prev = [0.0; 7];
@@ -143,7 +144,7 @@ fn torques_are_saturated_and_rate_limited() {
 #[test]
 fn same_inputs_give_the_same_trajectory() {
     let run = || {
-        let mut arm = ArmPlant::new(ArmConfig::perturbed());
+        let mut arm = ArmPlant::new(ArmConfig::perturbed(), &BladeDimensions::default());
         for k in 0..500 {
             let cmd = TorqueCommand::new([0.0, 2.0, 0.0, -1.0, 0.0, 0.5, 0.1], k);
             arm.step(Some(&cmd), &TcpWrench::default());
@@ -155,7 +156,7 @@ fn same_inputs_give_the_same_trajectory() {
 
 #[test]
 fn a_contact_force_pushes_the_tcp() {
-    let mut arm = ArmPlant::new(ArmConfig::default());
+    let mut arm = ArmPlant::new(ArmConfig::default(), &BladeDimensions::default());
     let z0 = arm.o_t_ee().translation.vector.z;
     let push_up = TcpWrench {
         force_n: nalgebra::Vector3::new(0.0, 0.0, 20.0),

@@ -3,7 +3,6 @@
 //! kinematic or compliant drivers, as the arm model would drive it.
 
 use proptest::prelude::*;
-use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::geometry::{convex_polygons_separated, transform_polygon};
 use robochop_hil::board_world::{
     BladeContact, BladeState, BoardWorld, FailureModes, PieceId, WorldConfig,
@@ -12,6 +11,7 @@ use robochop_hil::produce::{
     FoodDimensions, PieceShape, fraction_piece, polygon_area_m2, polygon_centroid,
 };
 use robochop_hil::scene::{RandomSceneConfig, SceneError, SceneSpec};
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::food::FoodClass;
 
 const DT: f64 = 0.001;

@@ -6,13 +6,13 @@ use std::cell::Cell;
 use std::path::PathBuf;
 
 use nalgebra::{Isometry3, Point3};
-use robochop_hil::board_geometry::BoardGeometry;
-use robochop_hil::camera::{
-    CameraIntrinsics, RenderOutput, RenderPiece, RenderScene, Renderer, Variation, WristCamera,
-    default_observe_flange_pose_base, project_board_point,
-};
+use robochop_hil::camera::{RenderOutput, RenderPiece, RenderScene, Renderer, Variation};
 use robochop_hil::dataset::{AugmentOptions, DatasetOptions, write_dataset};
 use robochop_hil::produce::{FoodDimensions, fraction_piece, polygon_area_m2};
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::{
+    PinholeIntrinsics, WristCamera, default_observe_flange_pose_base, project_board_point,
+};
 use robochop_shared::food::FoodClass;
 
 /// Counts heap allocations per thread, so tests running in parallel do not
@@ -58,11 +58,11 @@ fn allocations() -> usize {
     ALLOCATIONS.with(|c| c.get())
 }
 
-fn observe_camera() -> (BoardGeometry, Isometry3<f64>, CameraIntrinsics) {
+fn observe_camera() -> (BoardGeometry, Isometry3<f64>, PinholeIntrinsics) {
     let geometry = BoardGeometry::default();
     let board_t_camera =
         WristCamera::default().board_t_camera(&geometry, &default_observe_flange_pose_base());
-    (geometry, board_t_camera, CameraIntrinsics::d415_640x480())
+    (geometry, board_t_camera, PinholeIntrinsics::d415_640x480())
 }
 
 fn piece(id: u32, food: FoodClass, fraction: f64, pose_board: [f64; 3]) -> RenderPiece {
@@ -112,8 +112,8 @@ fn a_board_point_projects_where_the_pinhole_model_says() {
 fn the_observe_pose_sees_the_whole_walled_board() {
     let (g, board_t_camera, _) = observe_camera();
     for k in [
-        CameraIntrinsics::d415_640x480(),
-        CameraIntrinsics::d415_848x480(),
+        PinholeIntrinsics::d415_640x480(),
+        PinholeIntrinsics::d415_848x480(),
     ] {
         let centre = project_board_point(&board_t_camera, &k, &Point3::origin()).expect("in front");
         assert!(
@@ -135,7 +135,7 @@ fn the_observe_pose_sees_the_whole_walled_board() {
         }
     }
     // The long side of the board runs along the image's long side.
-    let k = CameraIntrinsics::d415_640x480();
+    let k = PinholeIntrinsics::d415_640x480();
     let a =
         project_board_point(&board_t_camera, &k, &Point3::new(0.0, 0.2, 0.0)).expect("in front");
     let b =
@@ -397,7 +397,7 @@ fn small_options(augment: AugmentOptions) -> DatasetOptions {
         ..DatasetOptions::default()
     };
     // Half resolution keeps the test quick; same field of view.
-    options.camera.intrinsics = CameraIntrinsics {
+    options.camera.intrinsics = PinholeIntrinsics {
         width: 320,
         height: 240,
         fx: 307.5,

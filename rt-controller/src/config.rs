@@ -3,17 +3,16 @@
 
 use std::path::Path;
 
-use robochop_hil::arm::BladeSpec;
-use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::cell::WorkCell;
 use robochop_shared::limits::Q_HOME_RAD;
-use robochop_shared::model::{PandaModel, Tool};
+use robochop_shared::model::PandaModel;
 use serde::{Deserialize, Serialize};
 
 use crate::control_core::CoreConfig;
-use crate::planner::iceoryx_io::IceoryxIoConfig;
 use crate::planner::loop_config::LoopConfig;
 use crate::rt::realtime_config::RealtimeConfig;
 use crate::skills::{SkillConfig, SkillContext};
+use crate::task::io_config::IceoryxIoConfig;
 
 /// Which robot to talk to.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,10 +45,11 @@ pub struct ControllerConfig {
     pub control: CoreConfig,
     /// Skill heights, forces, limits and the observe pose.
     pub skills: SkillConfig,
-    /// Board calibration (where the board is in the base frame).
-    pub board: BoardGeometry,
-    /// The blade on the flange (its mass goes into the model).
-    pub blade: BladeSpec,
+    /// The work cell: board and walls, camera, observe pose and the blade
+    /// (its mass goes into the model). It comes from the cell file every
+    /// process shares (`--cell`), not from this file.
+    #[serde(skip)]
+    pub cell: WorkCell,
     /// Null-space posture, radians (default: home).
     pub nullspace_posture_rad: Option<[f64; 7]>,
     /// Robot backend.
@@ -69,8 +69,7 @@ impl Default for ControllerConfig {
             realtime: RealtimeConfig::default(),
             control: CoreConfig::default(),
             skills: SkillConfig::default(),
-            board: BoardGeometry::default(),
-            blade: BladeSpec::default(),
+            cell: WorkCell::default(),
             nullspace_posture_rad: None,
             backend: BackendConfig::default(),
             state_timeout_cycles: crate::backend::iceoryx::STATE_TIMEOUT_CYCLES,
@@ -165,12 +164,6 @@ impl ControllerConfig {
                 ),
             ));
         }
-        if !(self.blade.length_m > 0.0 && self.blade.mass_kg >= 0.0 && self.blade.reach_m > 0.0) {
-            return Err(bad(
-                "blade",
-                "length and reach must be positive, mass not negative".into(),
-            ));
-        }
         if let Err(e) = self.chop_loop.validate() {
             return Err(bad("chop_loop", e.to_string()));
         }
@@ -191,7 +184,7 @@ impl ControllerConfig {
     /// The arm model the controller uses: nominal parameters with the
     /// configured blade.
     pub fn model(&self) -> PandaModel {
-        PandaModel::with_tool(Tool::blade(&self.blade.dimensions()))
+        PandaModel::with_tool(self.cell.tool())
     }
 
     /// Null-space posture.
@@ -202,7 +195,8 @@ impl ControllerConfig {
     /// What skills need.
     pub fn skill_context(&self) -> SkillContext {
         SkillContext {
-            board: self.board,
+            board: self.cell.board,
+            observe: self.cell.observe,
             config: self.skills,
         }
     }

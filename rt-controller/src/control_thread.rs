@@ -1,9 +1,9 @@
 //! The hard real-time control thread and its proxy on the supervisor side.
 //!
-//! The control thread owns the control core and the robot link. Each cycle
-//! it waits for the deadline, reads the newest robot state, applies the
-//! commands the supervisor sent (through a lock-free SPSC ring), runs the
-//! core and sends the torque command; segment buffers go back to the
+//! The control thread owns the control core and the robot link, any
+//! [`RobotBackend`]. Each cycle it waits for the robot, applies the commands
+//! the supervisor sent (through a lock-free SPSC ring) and runs the one
+//! [`control_cycle`]; segment buffers go back to the
 //! supervisor through a second ring, reports through a third. Nothing in the
 //! cycle allocates, locks, blocks or formats text.
 //!
@@ -16,10 +16,11 @@ use rtrb::{Consumer, Producer, RingBuffer};
 use crate::backend::iceoryx::IceoryxBackend;
 use crate::backend::{BackendError, RobotBackend};
 use crate::control_core::{ControlCore, CycleEvent, PressParams, StopReason};
+use crate::control_cycle::control_cycle;
 use crate::executor::CoreLink;
 use crate::rt::{
     IntervalCollector, IntervalRecorder, RealtimeConfig, RealtimeError, RealtimeReport, RtThread,
-    monotonic_ns,
+    monotonic_ns, no_alloc,
 };
 use crate::trajectory::{Setpoint, SetpointBuffer};
 
@@ -92,13 +93,12 @@ const REPORT_EVERY: u64 = 10;
 /// Cycles between latency interval rotations (1 s).
 const ROTATE_EVERY: u64 = 1000;
 
-/// Start the control thread against `plant-sim` (or a robot bridge) on the
-/// iceoryx2 `instance`. The backend is created inside the thread (iceoryx2
-/// ports stay on the thread that made them).
+/// Start the control thread against `plant-sim` (or any robot serving the
+/// same iceoryx2 services) on the iceoryx2 `instance`.
 pub fn start_iceoryx(
     instance: String,
     state_timeout_cycles: u64,
-    mut core: ControlCore,
+    core: ControlCore,
     realtime: &RealtimeConfig,
 ) -> Result<
     (
@@ -108,12 +108,38 @@ pub fn start_iceoryx(
     ),
     RealtimeError,
 > {
-    let (cmd_tx, mut cmd_rx) = RingBuffer::<CoreCommand>::new(RING);
-    let (mut ret_tx, ret_rx) = RingBuffer::<SetpointBuffer>::new(RING);
-    let (mut rep_tx, rep_rx) = RingBuffer::<CoreReport>::new(RING * 4);
-    let (mut recorder, collector) = crate::rt::latency_intervals(3);
+    start(
+        move || IceoryxBackend::connect(&instance, state_timeout_cycles),
+        core,
+        realtime,
+    )
+}
+
+/// Start the control thread on the robot that `connect` opens. The backend
+/// is created inside the thread: robot links (iceoryx2 ports, sockets) stay
+/// on the thread that made them.
+pub fn start<B, F>(
+    connect: F,
+    core: ControlCore,
+    realtime: &RealtimeConfig,
+) -> Result<
+    (
+        RemoteCore,
+        IntervalCollector,
+        RtThread<ControlThreadSummary>,
+    ),
+    RealtimeError,
+>
+where
+    B: RobotBackend,
+    F: FnOnce() -> Result<B, BackendError> + Send + 'static,
+{
+    let (cmd_tx, cmd_rx) = RingBuffer::<CoreCommand>::new(RING);
+    let (ret_tx, ret_rx) = RingBuffer::<SetpointBuffer>::new(RING);
+    let (rep_tx, rep_rx) = RingBuffer::<CoreReport>::new(RING * 4);
+    let (recorder, collector) = crate::rt::latency_intervals(3);
     let thread = crate::rt::spawn_rt_thread("robochop-control", realtime, move |rt| {
-        let mut backend = match IceoryxBackend::connect(&instance, state_timeout_cycles) {
+        let backend = match connect() {
             Ok(b) => b,
             Err(e) => {
                 return ControlThreadSummary {
@@ -125,102 +151,19 @@ pub fn start_iceoryx(
                 };
             }
         };
-        let mut cycles = 0u64;
-        let mut taken = 0u64;
-        let mut max_wakeup_ns = 0u64;
-        let mut max_compute_ns = 0u64;
-        let mut tcp_z_m = 0.0;
-        let mut shutdown = false;
-        let mut error = None;
-        while !shutdown {
-            let _ = backend.wait_next_cycle();
-            let timing = backend.last_timing();
-            let t0 = monotonic_ns();
-            let mut event = CycleEvent::None;
-            while let Ok(command) = cmd_rx.pop() {
-                taken += 1;
-                match command {
-                    CoreCommand::Follow { buffer, contact } => {
-                        if let Err(back) = core.start_follow(buffer, contact) {
-                            let _ = ret_tx.push(back);
-                        }
-                    }
-                    CoreCommand::Press(p) => {
-                        core.start_press(p);
-                    }
-                    CoreCommand::Stop => core.request_stop(),
-                    CoreCommand::Reset => core.reset(),
-                    CoreCommand::Shutdown => shutdown = true,
-                }
-            }
-            match backend.read_state() {
-                Ok(state) => {
-                    let (command, ev) = core.cycle(&state);
-                    event = ev;
-                    tcp_z_m =
-                        core.diagnostics().position_error_m.z + core.last_setpoint().position_m[2];
-                    if let Err(e) = backend.write_command(&command) {
-                        // A transport failure is reported once, then the loop ends.
-                        error = Some(e.to_string());
-                        shutdown = true;
-                    }
-                }
-                Err(BackendError::StateTimeout { .. }) => {
-                    // Watchdog: no state, no command (the robot brakes on its
-                    // own after 20 missed cycles); the core stops and will hold
-                    // where the arm is once state comes back.
-                    if core.stopped().is_none() {
-                        core.stop_now(StopReason::StateTimeout);
-                        event = CycleEvent::Stopped(StopReason::StateTimeout);
-                    }
-                }
-                // Not up yet: the supervisor waits for the robot and says so.
-                Err(BackendError::NotConnected) => {}
-                Err(e) => {
-                    error = Some(e.to_string());
-                    shutdown = true;
-                }
-            }
-            if let Some(b) = core.take_returned_buffer() {
-                let _ = ret_tx.push(b);
-            }
-            cycles += 1;
-            let compute_ns = monotonic_ns().saturating_sub(t0);
-            recorder.record_cycle(&timing, compute_ns);
-            max_wakeup_ns = max_wakeup_ns.max(timing.wakeup_latency_ns);
-            max_compute_ns = max_compute_ns.max(compute_ns);
-            let periodic = cycles.is_multiple_of(REPORT_EVERY);
-            if periodic || !matches!(event, CycleEvent::None) || shutdown {
-                let report = CoreReport {
-                    commands_taken: taken,
-                    event,
-                    hold: *core.hold_setpoint(),
-                    idle: core.idle(),
-                    stopped: core.stopped(),
-                    robot_time_s: backend.time_s(),
-                    cycles,
-                    overruns: backend.clock_overruns(),
-                    max_wakeup_us: max_wakeup_ns as f64 / 1000.0,
-                    max_compute_us: max_compute_ns as f64 / 1000.0,
-                    tcp_z_m,
-                };
-                let _ = rep_tx.push(report);
-                if periodic {
-                    max_wakeup_ns = 0;
-                    max_compute_ns = 0;
-                }
-            }
-            if cycles.is_multiple_of(ROTATE_EVERY) {
-                recorder.rotate();
-            }
-        }
-        ControlThreadSummary {
-            cycles,
-            overruns: backend.clock_overruns(),
+        let mut control = ControlLoop {
+            backend,
+            core,
+            commands: cmd_rx,
+            returned: ret_tx,
+            reports: rep_tx,
             recorder,
-            realtime: rt,
-            error,
+            stats: LoopStats::default(),
+        };
+        while !control.stats.shutdown {
+            control.run_cycle();
         }
+        control.finish(rt)
     })?;
     let remote = RemoteCore {
         commands: cmd_tx,
@@ -230,6 +173,132 @@ pub fn start_iceoryx(
         last: None,
     };
     Ok((remote, collector, thread))
+}
+
+/// Counters of the control loop.
+#[derive(Debug, Default)]
+struct LoopStats {
+    cycles: u64,
+    commands_taken: u64,
+    max_wakeup_ns: u64,
+    max_compute_ns: u64,
+    tcp_z_m: f64,
+    shutdown: bool,
+    error: Option<String>,
+}
+
+/// The control thread's state: the robot, the core and the rings to the
+/// supervisor.
+struct ControlLoop<B: RobotBackend> {
+    backend: B,
+    core: ControlCore,
+    commands: Consumer<CoreCommand>,
+    returned: Producer<SetpointBuffer>,
+    reports: Producer<CoreReport>,
+    recorder: IntervalRecorder,
+    stats: LoopStats,
+}
+
+impl<B: RobotBackend> ControlLoop<B> {
+    /// Wait for the robot, take the supervisor's orders, run the one
+    /// control cycle, hand back a finished buffer, record and report.
+    fn run_cycle(&mut self) {
+        let _ = self.backend.wait_next_cycle();
+        let timing = self.backend.last_timing();
+        let t0 = monotonic_ns();
+        // The body runs under the allocation guard: a test that installs
+        // `no_alloc::AllocDisabler` as its allocator counts any heap use
+        // here (tests/no_alloc.rs in the plant crate runs this thread).
+        let outcome = no_alloc::assert_no_alloc(|| {
+            self.take_commands();
+            let outcome = control_cycle(&mut self.backend, &mut self.core);
+            if let Ok(cycle) = &outcome
+                && cycle.state.is_some()
+            {
+                self.stats.tcp_z_m = self.core.diagnostics().position_error_m.z
+                    + self.core.last_setpoint().position_m[2];
+            }
+            if let Some(b) = self.core.take_returned_buffer() {
+                let _ = self.returned.push(b);
+            }
+            outcome
+        });
+        let event = match outcome {
+            Ok(cycle) => cycle.event,
+            Err(e) => {
+                // A link failure is reported once, then the loop ends.
+                self.stats.error = Some(e.to_string());
+                self.stats.shutdown = true;
+                CycleEvent::None
+            }
+        };
+        self.stats.cycles += 1;
+        let compute_ns = monotonic_ns().saturating_sub(t0);
+        self.recorder.record_cycle(&timing, compute_ns);
+        self.stats.max_wakeup_ns = self.stats.max_wakeup_ns.max(timing.wakeup_latency_ns);
+        self.stats.max_compute_ns = self.stats.max_compute_ns.max(compute_ns);
+        self.report(event);
+        if self.stats.cycles.is_multiple_of(ROTATE_EVERY) {
+            self.recorder.rotate();
+        }
+    }
+
+    /// Apply every order the supervisor has sent since the last cycle.
+    fn take_commands(&mut self) {
+        while let Ok(command) = self.commands.pop() {
+            self.stats.commands_taken += 1;
+            match command {
+                CoreCommand::Follow { buffer, contact } => {
+                    if let Err(back) = self.core.start_follow(buffer, contact) {
+                        let _ = self.returned.push(back);
+                    }
+                }
+                CoreCommand::Press(p) => {
+                    self.core.start_press(p);
+                }
+                CoreCommand::Stop => self.core.request_stop(),
+                CoreCommand::Reset => self.core.reset(),
+                CoreCommand::Shutdown => self.stats.shutdown = true,
+            }
+        }
+    }
+
+    /// Report every 10 ms, on every event and at the end.
+    fn report(&mut self, event: CycleEvent) {
+        let stats = &mut self.stats;
+        let periodic = stats.cycles.is_multiple_of(REPORT_EVERY);
+        if periodic || !matches!(event, CycleEvent::None) || stats.shutdown {
+            let report = CoreReport {
+                commands_taken: stats.commands_taken,
+                event,
+                hold: *self.core.hold_setpoint(),
+                idle: self.core.idle(),
+                stopped: self.core.stopped(),
+                robot_time_s: self.backend.time_s(),
+                cycles: stats.cycles,
+                overruns: self.backend.overruns(),
+                max_wakeup_us: stats.max_wakeup_ns as f64 / 1000.0,
+                max_compute_us: stats.max_compute_ns as f64 / 1000.0,
+                tcp_z_m: stats.tcp_z_m,
+            };
+            let _ = self.reports.push(report);
+            if periodic {
+                stats.max_wakeup_ns = 0;
+                stats.max_compute_ns = 0;
+            }
+        }
+    }
+
+    /// The summary the thread returns.
+    fn finish(self, realtime: RealtimeReport) -> ControlThreadSummary {
+        ControlThreadSummary {
+            cycles: self.stats.cycles,
+            overruns: self.backend.overruns(),
+            recorder: self.recorder,
+            realtime,
+            error: self.stats.error,
+        }
+    }
 }
 
 /// The supervisor's view of the control core on the control thread.

@@ -20,9 +20,10 @@ use clap::Parser;
 use robochop_rt::config::{BackendConfig, ControllerConfig};
 use robochop_rt::planner::chop_loop::{LoopError, LoopReport};
 use robochop_rt::planner::goals::{Goal, parse_goals};
-use robochop_rt::planner::iceoryx_io::{TaskOutcome, run_task};
 use robochop_rt::planner::run_record::{JsonLinesSink, RecordSink};
 use robochop_rt::supervisor::{self, SupervisorSummary};
+use robochop_rt::task::{TaskOutcome, run_task};
+use robochop_shared::cell::{CellError, WorkCell};
 
 /// The RoboChop real-time controller.
 #[derive(Debug, Parser)]
@@ -32,6 +33,11 @@ struct Args {
     /// backend. Without it the built-in defaults are used.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The work cell (TOML: board, walls, camera, observe pose, blade), the
+    /// same file vision-host and plant-sim read. Without it the built-in
+    /// cell (the plant's) is used.
+    #[arg(long, value_name = "FILE")]
+    cell: Option<PathBuf>,
     /// iceoryx2 instance to use (overrides the config's backend instance).
     #[arg(long)]
     instance: Option<String>,
@@ -39,7 +45,7 @@ struct Args {
     /// config; the robot's rule is 20).
     #[arg(long)]
     state_timeout_cycles: Option<u64>,
-    /// Print the configuration in effect (TOML) and exit.
+    /// Print the configuration in effect (TOML), then the cell, and exit.
     #[arg(long)]
     print_config: bool,
     /// Print the run summary as JSON on the last line of stdout.
@@ -91,13 +97,18 @@ struct TaskSummary<'a> {
 }
 
 fn main() -> ExitCode {
+    init_tracing();
     let args = Args::parse();
     match run(&args) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
-            eprintln!("rt-controller: error: {e:#}");
+            eprintln!(
+                "rt-controller: error: {}",
+                robochop_shared::error_text::chain_text(e.as_ref())
+            );
             let bad_input = e.chain().any(|c| {
                 c.is::<robochop_rt::config::ConfigError>()
+                    || c.is::<CellError>()
                     || c.is::<BadInput>()
                     || c.is::<robochop_rt::planner::loop_config::ConfigError>()
             });
@@ -111,13 +122,15 @@ fn run(args: &Args) -> anyhow::Result<u8> {
         Some(p) => ControllerConfig::from_file(p)?,
         None => ControllerConfig::default(),
     };
+    config.cell = WorkCell::from_optional_file(args.cell.as_deref())?;
     if let Some(n) = args.state_timeout_cycles {
         config.state_timeout_cycles = n;
     }
     if args.print_config {
         print!(
-            "{}",
-            toml::to_string(&config).context("serialising the configuration")?
+            "{}\n# The work cell (--cell)\n{}",
+            toml::to_string(&config).context("serialising the configuration")?,
+            config.cell.to_toml()
         );
         return Ok(0);
     }
@@ -231,4 +244,15 @@ fn report_controller(summary: &SupervisorSummary, json: bool) -> anyhow::Result<
         println!("{}", serde_json::to_string(summary)?);
     }
     Ok(())
+}
+
+/// Log to stderr through `tracing` (the real-time set-up's warnings: no
+/// PREEMPT_RT, no rtprio); `RUST_LOG` filters, `warn` by default.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }

@@ -6,15 +6,15 @@
 //!
 //! [`Supervisor::drive`] is the one path a skill takes, whoever asked for
 //! it; [`run`] serves external requests with it, and
-//! [`crate::planner::iceoryx_io`] runs the chop loop on it.
+//! [`crate::task`] runs the chop loop on it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use robochop_shared::ipc::{self, IpcError};
 use robochop_shared::messages::{
-    ControllerHealth, RtMode, SkillFailure, SkillKind, SkillRequest, SkillState, SkillStatus,
-    Validate, health_flags,
+    ControllerHealth, RtMode, SkillFailure, SkillRequest, SkillState, SkillStatus, Validate,
+    health_flags,
 };
 use robochop_shared::services;
 
@@ -101,7 +101,7 @@ pub struct VisionHealth {
 /// iceoryx2 ports, the control thread's proxy and the skill executor, and
 /// keeps skill status and controller health published whatever drives it
 /// (external skill requests in [`Supervisor::serve_requests`], or the chop
-/// loop through [`crate::planner::iceoryx_io::IceoryxIo`]).
+/// loop through [`crate::task::IceoryxIo`]).
 pub struct Supervisor<'a> {
     stop: &'a AtomicBool,
     instance: String,
@@ -237,6 +237,18 @@ impl<'a> Supervisor<'a> {
     /// The iceoryx2 instance.
     pub fn instance(&self) -> &str {
         &self.instance
+    }
+
+    /// The arm is stopped, as of the control thread's newest report.
+    pub fn stopped(&self) -> bool {
+        self.remote
+            .last_report()
+            .is_some_and(|r| r.stopped.is_some())
+    }
+
+    /// Clear a stop: the arm holds where it is.
+    pub fn reset(&mut self) {
+        self.remote.reset();
     }
 
     /// The pose the arm holds now, from the control thread's newest report.
@@ -422,7 +434,7 @@ impl<'a> Supervisor<'a> {
                 eprintln!("rt-controller: dropped an invalid skill request");
                 continue;
             }
-            let Some(plan) = plan_for(&request, &self.ctx, &self.model) else {
+            let Some(plan) = skills::plan_for(&request, &self.ctx, &self.model) else {
                 continue;
             };
             // No time limit: a skill ends by itself or the arm stops it.
@@ -498,30 +510,6 @@ impl<'a> Supervisor<'a> {
             lifted_at_shutdown: lifted,
         })
     }
-}
-
-/// The segment program for a request.
-pub fn plan_for(
-    request: &SkillRequest,
-    ctx: &crate::skills::SkillContext,
-    model: &robochop_shared::model::PandaModel,
-) -> Option<SkillPlan> {
-    let mut ctx = *ctx;
-    if request.force_n > 0.0 {
-        ctx.config.press.force_n = request.force_n;
-    }
-    Some(match request.kind()? {
-        SkillKind::Observe => skills::observe(&ctx),
-        SkillKind::Cut => skills::cut(
-            &ctx,
-            request.target_board_m,
-            request.angle_rad,
-            request.push_to_board_m,
-        ),
-        SkillKind::Push => skills::push(&ctx, request.target_board_m, request.push_to_board_m),
-        SkillKind::Disturb => skills::disturb(&ctx, request.target_board_m, request.angle_rad),
-        SkillKind::Home => skills::home(&ctx, model),
-    })
 }
 
 fn finish(

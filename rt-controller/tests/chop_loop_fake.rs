@@ -12,7 +12,6 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use robochop_hil::board_geometry::BoardGeometry;
 use robochop_rt::executor::SkillResult;
 use robochop_rt::planner::blade_placement::place_blade;
 use robochop_rt::planner::chop_loop::{
@@ -28,6 +27,7 @@ use robochop_rt::planner::loop_config::LoopConfig;
 use robochop_rt::planner::run_record::{
     Decision, JsonLinesSink, Note, RecordSink, RunEvent, read_record,
 };
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::fixed_vec::FixedVec;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{

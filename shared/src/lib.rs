@@ -4,14 +4,16 @@
 //! real-time controller, the vision host and the plant model. Enable the `std`
 //! feature for `std::error::Error` impls and other hosted conveniences.
 #![no_std]
-#![forbid(unsafe_op_in_unsafe_fn)]
 
 #[cfg(feature = "std")]
 extern crate std;
 
 #[cfg(feature = "std")]
 pub mod bench_files;
+pub mod cell;
 pub mod codec;
+#[cfg(feature = "std")]
+pub mod error_text;
 pub mod fixed_vec;
 pub mod food;
 #[cfg(feature = "ipc")]

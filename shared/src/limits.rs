@@ -36,6 +36,9 @@ pub const CART_DW_MAX_RAD_S2: f64 = 25.0;
 /// Cartesian rotation jerk limit, rad/s^3.
 pub const CART_DDW_MAX_RAD_S3: f64 = 12500.0;
 
+/// Rated payload of the Panda, kilograms (the tool counts against it).
+pub const PAYLOAD_MAX_KG: f64 = 3.0;
+
 /// Control period of the torque interface, seconds (1 kHz).
 pub const CONTROL_PERIOD_S: f64 = 0.001;
 /// Consecutive missed command cycles after which the robot stops with a

@@ -463,7 +463,7 @@ pub fn run(binaries: &Binaries, run: &DemoRun<'_>) -> Result<TaskOutcome> {
         next_sample_s: f64::NEG_INFINITY,
         // plant-sim is started without --config, so it runs the default
         // plant (with the demo's seed): this is its board.
-        board_z_m: PlantConfig::default().board.origin_in_base_m[2],
+        board_z_m: PlantConfig::default().cell.board.origin_in_base_m[2],
         tally: Tally::default(),
     };
     let scene = run.scene.to_string_lossy().into_owned();

@@ -9,12 +9,15 @@
 use std::time::Instant;
 
 use image::RgbImage;
+use robochop_hil::lockstep::LockstepRig;
 use robochop_hil::plant::Plant;
 use robochop_rt::config::ControllerConfig;
+use robochop_rt::executor::CoreLink;
 use robochop_rt::executor::SkillResult;
-use robochop_rt::lockstep::LockstepRig;
 use robochop_rt::planner::chop_loop::{LoopIo, LoopIoError};
-use robochop_rt::supervisor::plan_for;
+use robochop_rt::skills::SkillPlan;
+use robochop_rt::skills::plan_for;
+use robochop_rt::skills::session::{self, SkillRunner};
 use robochop_shared::messages::{Detections, FrameHeader, SkillRequest, SkillState};
 use robochop_shared::model::PandaModel;
 use robochop_vision::VisionPipeline;
@@ -75,7 +78,7 @@ impl<'a> LockstepIo<'a> {
         pipeline: VisionPipeline,
         projector: BoardProjector,
     ) -> Self {
-        let board_z_m = plant.config().board.origin_in_base_m[2];
+        let board_z_m = plant.config().cell.board.origin_in_base_m[2];
         let mut rig = LockstepRig::new(plant, config);
         rig.settle(0.3);
         LockstepIo {
@@ -112,35 +115,14 @@ impl<'a> LockstepIo<'a> {
                 detail: format!("skill kind {} is not known", request.kind),
             }
         })?;
-        // As the supervisor does: a request after a stop is the decision to
-        // go on, so a stopped arm is reset (it then holds in contact).
-        if self.rig.core().stopped().is_some() {
-            self.rig.core_mut().reset();
-        }
-        let board_z = self.board_z_m;
-        let trace = &mut self.trace;
-        let mut k = 0u64;
-        let r = self.rig.run(plan, self.skill_timeout_s, |v| {
-            k += 1;
-            if k.is_multiple_of(10) {
-                trace.push(TraceSample {
-                    time_s: v.state.time_s,
-                    tcp_height_m: v.state.o_t_ee[14] - board_z,
-                    force_z_n: v.state.o_f_ext_hat_k[2],
-                });
-            }
-        });
-        if r.state == SkillState::Failed {
-            // The blade may rest on a piece after a reflex stop: lift it
-            // straight up (contact allowed) before the next move.
-            let hold = robochop_rt::executor::CoreLink::hold_setpoint(self.rig.core()).pose();
-            if let Some(lift) = robochop_rt::skills::lift_clear(self.rig.context(), &hold) {
-                if self.rig.core().stopped().is_some() {
-                    self.rig.core_mut().reset();
-                }
-                let _ = self.rig.run(lift, self.skill_timeout_s, |_| {});
-            }
-        }
+        let mut runner = RigRunner {
+            rig: &mut self.rig,
+            trace: &mut self.trace,
+            board_z_m: self.board_z_m,
+            timeout_s: self.skill_timeout_s,
+        };
+        let ctx = *runner.rig.context();
+        let r = session::run_skill(&mut runner, &ctx, plan);
         Ok(r)
     }
 }
@@ -195,5 +177,50 @@ impl LoopIo for LockstepIo<'_> {
 
     fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
         self.run_plan(request)
+    }
+}
+
+/// The lockstep rig as the skill session's runner; every run's trace goes
+/// into the plots.
+struct RigRunner<'r> {
+    rig: &'r mut LockstepRig,
+    trace: &'r mut Vec<TraceSample>,
+    board_z_m: f64,
+    timeout_s: f64,
+}
+
+impl SkillRunner for RigRunner<'_> {
+    type End = SkillResult;
+
+    fn run_plan(&mut self, plan: SkillPlan) -> SkillResult {
+        let board_z = self.board_z_m;
+        let trace = &mut *self.trace;
+        let mut k = 0u64;
+        self.rig.run(plan, self.timeout_s, |v| {
+            k += 1;
+            if k.is_multiple_of(10) {
+                trace.push(TraceSample {
+                    time_s: v.state.time_s,
+                    tcp_height_m: v.state.o_t_ee[14] - board_z,
+                    force_z_n: v.state.o_f_ext_hat_k[2],
+                });
+            }
+        })
+    }
+
+    fn result(end: &SkillResult) -> Option<&SkillResult> {
+        Some(end)
+    }
+
+    fn stopped(&self) -> bool {
+        self.rig.core().stopped().is_some()
+    }
+
+    fn reset(&mut self) {
+        self.rig.core_mut().reset();
+    }
+
+    fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {
+        Some(CoreLink::hold_setpoint(self.rig.core()).pose())
     }
 }

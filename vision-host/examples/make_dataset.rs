@@ -69,10 +69,10 @@ struct Args {
 /// (the blade pressed down through each centroid at a random angle, then
 /// lifted), and returns what is on the board afterwards.
 fn just_cut(scene: &SceneSpec, rng: &mut ChaCha8Rng, seed: u64) -> Option<Vec<RenderPiece>> {
-    use robochop_hil::board_geometry::BoardGeometry;
     use robochop_hil::board_world::{BladeState, BoardWorld, WorldConfig};
     use robochop_hil::camera::RenderScene;
     use robochop_hil::produce::polygon_centroid;
+    use robochop_shared::cell::BoardGeometry;
     const DT: f64 = 0.001;
     let mut world = BoardWorld::from_scene(
         scene,

@@ -18,58 +18,12 @@
 //! frame origin at the board centre on its surface, x forward, y left, z up.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use robochop_shared::cell::PinholeIntrinsics;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::FrameHeader;
 
 use crate::error::VisionError;
 use crate::mask_geometry::fold_angle_deg;
-
-/// Pinhole intrinsics without distortion (OpenCV conventions: pixel (0, 0)
-/// has its centre at (0, 0)).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PinholeIntrinsics {
-    /// Image width, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-    /// Focal length along u, pixels.
-    pub fx: f64,
-    /// Focal length along v, pixels.
-    pub fy: f64,
-    /// Principal point u, pixels.
-    pub cx: f64,
-    /// Principal point v, pixels.
-    pub cy: f64,
-}
-
-impl PinholeIntrinsics {
-    /// RealSense D415 colour stream at 640x480 (the plant camera's default).
-    pub const fn d415_640x480() -> Self {
-        Self {
-            width: 640,
-            height: 480,
-            fx: 615.0,
-            fy: 615.0,
-            cx: 320.0,
-            cy: 240.0,
-        }
-    }
-
-    /// The viewing ray of a pixel in the camera frame (z = 1).
-    pub fn ray(&self, uv_px: [f64; 2]) -> Vector3<f64> {
-        Vector3::new(
-            (uv_px[0] - self.cx) / self.fx,
-            (uv_px[1] - self.cy) / self.fy,
-            1.0,
-        )
-    }
-
-    /// Projects a camera-frame point; `None` behind the camera.
-    pub fn project(&self, p: &Point3<f64>) -> Option<[f64; 2]> {
-        (p.z > 1e-9).then(|| [self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy])
-    }
-}
 
 /// A pose from a column-major 4x4 homogeneous matrix (libfranka's
 /// `O_T_EE` layout), checked to be a rigid transform.

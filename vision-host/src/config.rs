@@ -31,12 +31,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::calibration::Calibration;
-use crate::detector::DetectorConfig;
+use crate::detector::{Detector, DetectorConfig};
 use crate::error::VisionError;
-use crate::pipeline::PipelineConfig;
+use crate::pipeline::{PipelineConfig, VisionPipeline};
 use crate::runtime::RuntimeConfig;
-use crate::segmenter::SegmenterConfig;
+use crate::segmenter::{Segmenter, SegmenterConfig};
+use robochop_shared::cell::WorkCell;
 
 /// Model files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -143,8 +143,10 @@ pub struct VisionHostConfig {
     pub detector: DetectorSection,
     /// Segmentation mode, generator and merge settings.
     pub pipeline: PipelineConfig,
-    /// Camera and board calibration.
-    pub calibration: Calibration,
+    /// The work cell (camera, blade, board): from the cell file every
+    /// process shares (`--cell`), not from this file.
+    #[serde(skip)]
+    pub cell: WorkCell,
     /// Frame source.
     pub camera: CameraSection,
 }
@@ -172,13 +174,30 @@ impl VisionHostConfig {
     pub fn validate(&self) -> Result<(), VisionError> {
         self.detector_config().validate()?;
         self.pipeline.validate()?;
-        self.calibration.validate()?;
         if self.camera.source == SourceKind::Files && self.camera.path.is_none() {
             return Err(VisionError::InvalidConfig(
                 "camera.source = \"files\" needs camera.path (an image or a folder)".to_string(),
             ));
         }
         Ok(())
+    }
+
+    /// Loads the models this configuration names (relative paths resolved
+    /// as [`resolve_path`] does) and builds the pipeline.
+    pub fn load_pipeline(&self) -> Result<VisionPipeline, VisionError> {
+        let detector =
+            Detector::load(resolve_path(&self.models.detector), &self.detector_config())?;
+        let segmenter = Segmenter::load(
+            resolve_path(&self.models.encoder),
+            resolve_path(&self.models.decoder),
+            &self.segmenter_config(),
+        )?;
+        VisionPipeline::new(detector, segmenter, self.pipeline.clone())
+    }
+
+    /// The pixel-to-board projector of the configured cell.
+    pub fn projector(&self) -> crate::board_projection::BoardProjector {
+        crate::calibration::projector(&self.cell)
     }
 
     /// The runtime settings.

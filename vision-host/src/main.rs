@@ -13,10 +13,11 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use robochop_shared::cell::WorkCell;
+use robochop_vision::SegmentMode;
 use robochop_vision::camera_source::{FrameSource, IceoryxFrames, ImageFiles};
 use robochop_vision::config::{SourceKind, VisionHostConfig, resolve_path};
 use robochop_vision::host::{self, HostOptions, IceoryxDetections};
-use robochop_vision::{SegmentMode, VisionPipeline};
 
 /// Command-line interface.
 #[derive(Debug, Parser)]
@@ -33,6 +34,11 @@ enum Command {
         /// TOML configuration (default: the built-in defaults).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The work cell (TOML: camera intrinsics and mount, blade, board),
+        /// the same file rt-controller and plant-sim read (default: the
+        /// built-in cell, the plant's).
+        #[arg(long, value_name = "FILE")]
+        cell: Option<PathBuf>,
         /// iceoryx2 service instance (robochop/<instance>/...).
         #[arg(long, default_value = "default")]
         instance: String,
@@ -52,10 +58,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    init_tracing();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("vision-host: {e:#}");
+            eprintln!(
+                "vision-host: error: {}",
+                robochop_shared::error_text::chain_text(e.as_ref())
+            );
             ExitCode::from(1)
         }
     }
@@ -65,6 +75,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
             config,
+            cell,
             instance,
             mode,
             max_frames,
@@ -75,13 +86,15 @@ fn run(cli: Cli) -> Result<()> {
                 Some(p) => VisionHostConfig::load(p)?,
                 None => VisionHostConfig::default(),
             };
+            config.cell = WorkCell::from_optional_file(cell.as_deref())?;
             if let Some(m) = mode {
                 config.pipeline.mode = m;
             }
             if print_config {
                 print!(
-                    "{}",
-                    toml::to_string(&config).context("writing the configuration")?
+                    "{}\n# The work cell (--cell)\n{}",
+                    toml::to_string(&config).context("writing the configuration")?,
+                    config.cell.to_toml()
                 );
                 return Ok(());
             }
@@ -91,7 +104,7 @@ fn run(cli: Cli) -> Result<()> {
                     .context("installing the signal handler")?;
             }
             // Models first: a missing or corrupt file stops start-up naming it.
-            let mut pipeline = VisionPipeline::from_config(&config)?;
+            let mut pipeline = config.load_pipeline()?;
             let mut source: Box<dyn FrameSource> = match config.camera.source {
                 SourceKind::Iceoryx => {
                     Box::new(IceoryxFrames::open(&instance, "vision-host-frames")?)
@@ -124,7 +137,7 @@ fn run(cli: Cli) -> Result<()> {
                 pipeline.segmenter().layout().name(),
                 source.describe()
             );
-            let projector = config.calibration.projector();
+            let projector = config.projector();
             let options = HostOptions {
                 max_frames,
                 verbose,
@@ -145,4 +158,14 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// Log to stderr through `tracing`; `RUST_LOG` filters, `warn` by default.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }

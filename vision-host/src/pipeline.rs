@@ -290,25 +290,6 @@ impl VisionPipeline {
         })
     }
 
-    /// Loads the models a vision-host configuration names (relative paths
-    /// resolved as [`crate::config::resolve_path`] does) and builds the
-    /// pipeline.
-    pub fn from_config(
-        config: &crate::config::VisionHostConfig,
-    ) -> Result<VisionPipeline, VisionError> {
-        use crate::config::resolve_path;
-        let detector = Detector::load(
-            resolve_path(&config.models.detector),
-            &config.detector_config(),
-        )?;
-        let segmenter = Segmenter::load(
-            resolve_path(&config.models.encoder),
-            resolve_path(&config.models.decoder),
-            &config.segmenter_config(),
-        )?;
-        VisionPipeline::new(detector, segmenter, config.pipeline.clone())
-    }
-
     /// The settings.
     pub fn config(&self) -> &PipelineConfig {
         &self.config

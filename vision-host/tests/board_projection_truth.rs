@@ -10,16 +10,16 @@
 //! and the EE pose from the frame header. The truth is only compared with.
 
 use nalgebra::Point3;
-use robochop_hil::board_geometry::BoardGeometry;
-use robochop_hil::camera::{
-    RenderPiece, RenderScene, Renderer, Variation, WristCamera, default_observe_flange_pose_base,
-    project_board_point,
-};
+use robochop_hil::camera::{RenderPiece, RenderScene, Renderer, Variation};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::{
+    PinholeIntrinsics, WristCamera, default_observe_flange_pose_base, project_board_point,
+};
 use robochop_shared::messages::{FrameHeader, PixelFormat};
 use robochop_shared::model::{BladeDimensions, Tool};
 use robochop_vision::board_projection::{
-    BoardProjector, PinholeIntrinsics, nominal_half_height_m, pose_from_column_major,
+    BoardProjector, nominal_half_height_m, pose_from_column_major,
 };
 use robochop_vision::mask_geometry::{BinaryMask, GeometryConfig, MaskGeometry};
 
@@ -50,7 +50,7 @@ fn plant_projector() -> BoardProjector {
             cx: k.cx,
             cy: k.cy,
         },
-        BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera),
+        BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera()),
         BoardProjector::base_t_board_from(geometry.origin_in_base_m, geometry.yaw_in_base_deg),
     )
 }
@@ -221,25 +221,4 @@ fn silhouette_centroids_land_near_the_true_centroids() {
     assert!(max(&e.true_height_mm) < 10.0);
     // The board plane itself is clearly worse: why the half height.
     assert!(mean(&e.board_plane_mm) > 2.0 * mean(&e.true_height_mm));
-}
-
-/// The vision-host's default calibration is the plant's camera, tool and
-/// board: the two cannot drift apart unnoticed.
-#[test]
-fn the_default_calibration_is_the_plants() {
-    let plant = plant_projector();
-    let ours = robochop_vision::calibration::Calibration::default().projector();
-    assert_eq!(ours.intrinsics, plant.intrinsics);
-    let close = |a: &nalgebra::Isometry3<f64>, b: &nalgebra::Isometry3<f64>| {
-        (a.translation.vector - b.translation.vector).norm() < 1e-12
-            && a.rotation.angle_to(&b.rotation) < 1e-12
-    };
-    assert!(
-        close(&ours.ee_t_camera, &plant.ee_t_camera),
-        "hand-eye differs"
-    );
-    assert!(
-        close(&ours.base_t_board, &plant.base_t_board),
-        "board placement differs"
-    );
 }

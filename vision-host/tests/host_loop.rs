@@ -10,9 +10,10 @@ use image::RgbImage;
 use robochop_hil::camera::{Renderer, Variation};
 use robochop_hil::observation_render::render_observation;
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_shared::cell::WorkCell;
 use robochop_shared::messages::{Detections, FrameHeader, PixelFormat, Validate};
 use robochop_vision::VisionPipeline;
-use robochop_vision::calibration::Calibration;
+use robochop_vision::calibration;
 use robochop_vision::camera_source::{Frame, FrameSource, NextFrame, frame_from_payload};
 use robochop_vision::config::VisionHostConfig;
 use robochop_vision::host::{self, HostOptions};
@@ -58,7 +59,7 @@ fn pipeline() -> VisionPipeline {
     c.models.encoder = repo.join(&c.models.encoder);
     c.models.decoder = repo.join(&c.models.decoder);
     c.runtime.intra_threads = 1;
-    VisionPipeline::from_config(&c).expect("models load")
+    c.load_pipeline().expect("models load")
 }
 
 #[test]
@@ -82,7 +83,7 @@ fn malformed_frames_are_skipped_and_every_message_answers_its_frame() {
         &mut pipeline(),
         &mut source,
         &mut sink,
-        &Calibration::default().projector(),
+        &calibration::projector(&WorkCell::default()),
         &stop,
         &HostOptions::default(),
     )

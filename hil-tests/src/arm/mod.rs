@@ -29,8 +29,6 @@ pub use friction::GazFriction;
 pub struct ArmConfig {
     /// Factor on each link's true mass and inertia (1.0 = nominal).
     pub link_mass_scale: [f64; 7],
-    /// The blade as configured in the robot (its model of the load).
-    pub blade: BladeSpec,
     /// Extra true tool mass the robot does not know about, kilograms.
     pub unmodelled_tool_mass_kg: f64,
     /// Joint friction; `None` for a frictionless arm.
@@ -56,50 +54,11 @@ pub struct ArmConfig {
     pub missed_commands_limit: u32,
 }
 
-/// Blade dimensions as configuration (metres, kilograms).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BladeSpec {
-    /// Cutting edge length, metres.
-    pub length_m: f64,
-    /// Blade thickness, metres.
-    pub thickness_m: f64,
-    /// Flange to edge distance, metres.
-    pub reach_m: f64,
-    /// Blade and holder mass, kilograms.
-    pub mass_kg: f64,
-}
-
-impl Default for BladeSpec {
-    fn default() -> Self {
-        let d = BladeDimensions::default();
-        Self {
-            length_m: d.length_m,
-            thickness_m: d.thickness_m,
-            reach_m: d.reach_m,
-            mass_kg: d.mass_kg,
-        }
-    }
-}
-
-impl BladeSpec {
-    /// As the model's blade dimensions.
-    pub fn dimensions(&self) -> BladeDimensions {
-        BladeDimensions {
-            length_m: self.length_m,
-            thickness_m: self.thickness_m,
-            reach_m: self.reach_m,
-            mass_kg: self.mass_kg,
-        }
-    }
-}
-
 impl Default for ArmConfig {
-    /// Nominal arm with friction on, the default blade, 4 substeps.
+    /// Nominal arm with friction on, 4 substeps.
     fn default() -> Self {
         Self {
             link_mass_scale: [1.0; 7],
-            blade: BladeSpec::default(),
             unmodelled_tool_mass_kg: 0.0,
             friction: Some(GazFriction::default()),
             gravity_compensation: true,
@@ -175,10 +134,11 @@ pub struct ArmPlant {
 }
 
 impl ArmPlant {
-    /// A new arm at rest at `config.q_initial_rad`.
-    pub fn new(config: ArmConfig) -> Self {
-        let dims = config.blade.dimensions();
-        let configured_tool = Tool::blade(&dims);
+    /// A new arm at rest at `config.q_initial_rad`, carrying `blade` (the
+    /// load configured in the robot; the true load adds
+    /// `config.unmodelled_tool_mass_kg`).
+    pub fn new(config: ArmConfig, blade: &BladeDimensions) -> Self {
+        let configured_tool = Tool::blade(blade);
         let mut true_tool = configured_tool;
         true_tool.mass_kg += config.unmodelled_tool_mass_kg;
         let nominal = PandaModel::with_tool(configured_tool);

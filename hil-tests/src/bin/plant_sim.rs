@@ -2,6 +2,7 @@
 //! speaking iceoryx2 at 1 kHz wall clock where a real robot would sit.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -10,6 +11,7 @@ use clap::Parser;
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::plant_sim::{self, PlantSimOptions};
 use robochop_hil::scene::SceneSpec;
+use robochop_shared::cell::WorkCell;
 
 /// Run the plant model (arm, board, camera) as the robot's stand-in.
 #[derive(Debug, Parser)]
@@ -21,9 +23,14 @@ struct Args {
     /// Random scene from this seed when no scene file is given.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Plant configuration (TOML: arm, board, camera, seed).
+    /// Plant configuration (TOML: arm, world, seed).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The work cell (TOML: board, walls, camera, observe pose, blade), the
+    /// same file rt-controller and vision-host read (default: the built-in
+    /// cell).
+    #[arg(long, value_name = "FILE")]
+    cell: Option<PathBuf>,
     /// iceoryx2 instance name: services are robochop/<instance>/...
     #[arg(long, default_value = robochop_shared::services::DEFAULT_INSTANCE)]
     instance: String,
@@ -43,8 +50,22 @@ struct Args {
     json: bool,
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
+    init_tracing();
     let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!(
+                "plant-sim: error: {}",
+                robochop_shared::error_text::chain_text(e.as_ref())
+            );
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<()> {
     if !robochop_shared::services::valid_instance(&args.instance) {
         anyhow::bail!(
             "--instance {:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'",
@@ -60,6 +81,7 @@ fn main() -> Result<()> {
         }
         None => PlantConfig::default(),
     };
+    config.cell = WorkCell::from_optional_file(args.cell.as_deref())?;
     if args.config.is_none() {
         config.seed = args.seed;
     }
@@ -99,4 +121,14 @@ fn main() -> Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     }
     Ok(())
+}
+
+/// Log to stderr through `tracing`; `RUST_LOG` filters, `warn` by default.
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }

@@ -47,7 +47,6 @@ use serde::{Deserialize, Serialize};
 pub use cutting::{CuttingConfig, FoodCutting};
 pub use failure_modes::FailureModes;
 
-use crate::board_geometry::BoardGeometry;
 use crate::produce::{FoodDimensions, PieceShape, polygon_area_m2, polygon_centroid};
 use crate::scene::{SceneError, SceneSpec};
 use cutting::{Displacement, Engagement};
@@ -55,6 +54,7 @@ use geometry::{
     extent_along, inverse_pose_point, line_angle_between, line_chord, rotate,
     segment_polygon_distance, transform_polygon, wrap_half_pi,
 };
+use robochop_shared::cell::BoardGeometry;
 
 /// Settings of the board world (serde: every field optional in a file,
 /// defaults as below).

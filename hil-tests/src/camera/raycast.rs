@@ -8,8 +8,8 @@
 
 use nalgebra::Vector3;
 
-use crate::board_geometry::BoardGeometry;
 use crate::produce::{HalfPlane, PieceShape, WholeShape};
+use robochop_shared::cell::BoardGeometry;
 
 /// Smallest ray parameter accepted as a hit (metres of depth): keeps a
 /// surface from hitting itself and the camera from seeing inside its lens.

@@ -26,12 +26,12 @@ use rand_chacha::ChaCha8Rng;
 use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
-use super::intrinsics::CameraIntrinsics;
 use super::noise::{gauss, hash_u32};
 use super::raycast::{BOARD_MARGIN_M, Background, BackgroundKind, intersect_piece, piece_sdf};
 use super::shading::{self, Material, Palette, Rgb};
-use crate::board_geometry::BoardGeometry;
 use crate::produce::{PieceShape, WholeShape};
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::PinholeIntrinsics;
 
 /// One piece of produce to draw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -314,7 +314,7 @@ struct Lights {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct BackgroundKey {
     board_t_camera: Isometry3<f64>,
-    intrinsics: CameraIntrinsics,
+    intrinsics: PinholeIntrinsics,
     geometry: BoardGeometry,
 }
 
@@ -445,7 +445,7 @@ impl Renderer {
     /// A renderer with its buffers sized for `intrinsics` and `geometry`, so
     /// that even the first frame allocates little.
     pub fn with_capacity(
-        intrinsics: &CameraIntrinsics,
+        intrinsics: &PinholeIntrinsics,
         geometry: &BoardGeometry,
         pieces: usize,
     ) -> Renderer {
@@ -462,7 +462,7 @@ impl Renderer {
         &self.out
     }
 
-    fn size_for(&mut self, k: &CameraIntrinsics, g: &BoardGeometry) {
+    fn size_for(&mut self, k: &PinholeIntrinsics, g: &BoardGeometry) {
         let n = k.pixel_count();
         self.out.width = k.width;
         self.out.height = k.height;
@@ -512,7 +512,7 @@ impl Renderer {
         &mut self,
         scene: &RenderScene,
         board_t_camera: &Isometry3<f64>,
-        intrinsics: &CameraIntrinsics,
+        intrinsics: &PinholeIntrinsics,
         variation: &Variation,
     ) -> &RenderOutput {
         self.size_for(intrinsics, &scene.geometry);
@@ -741,7 +741,7 @@ impl Renderer {
         scene: &RenderScene,
         ray: &impl Fn(usize, usize) -> Vector3<f64>,
         light: &Vector3<f64>,
-        k: &CameraIntrinsics,
+        k: &PinholeIntrinsics,
         var: &Variation,
     ) {
         let (w, h) = (k.width as usize, k.height as usize);
@@ -951,7 +951,7 @@ fn prepare(
     piece: &RenderPiece,
     camera_t_board: &Isometry3<f64>,
     camera_in_board: &Vector3<f64>,
-    k: &CameraIntrinsics,
+    k: &PinholeIntrinsics,
     light: &Vector3<f64>,
     softness_rad: f64,
 ) -> Prepared {

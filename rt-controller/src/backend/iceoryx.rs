@@ -75,16 +75,6 @@ impl IceoryxBackend {
     pub fn clock(&self) -> &PeriodicClock {
         &self.clock
     }
-
-    /// Deadlines missed so far.
-    pub fn clock_overruns(&self) -> u64 {
-        self.clock.overruns()
-    }
-
-    /// How the last wait for the cycle went.
-    pub fn last_timing(&self) -> CycleTiming {
-        self.timing
-    }
 }
 
 impl RobotBackend for IceoryxBackend {
@@ -126,5 +116,13 @@ impl RobotBackend for IceoryxBackend {
 
     fn time_s(&self) -> f64 {
         self.last.map(|s| s.time_s).unwrap_or(0.0)
+    }
+
+    fn last_timing(&self) -> CycleTiming {
+        self.timing
+    }
+
+    fn overruns(&self) -> u64 {
+        self.clock.overruns()
     }
 }

@@ -1,15 +1,20 @@
 //! Robot I/O behind one trait, libfranka-like: read the state, write a
-//! torque command, wait for the next cycle.
+//! torque command, wait for the next cycle. The control loop
+//! ([`crate::control_cycle`]) is written once against it.
 //!
-//! Backends: the plant in-process in lockstep (simulated clock) and
-//! `plant-sim` over iceoryx2 (wall clock). A real arm would be a third
-//! backend (libfranka through FFI, or Franka's FCI UDP protocol); the control
-//! code does not change for it. It is not built yet: see the README.
+//! Backends: `plant-sim` (or any process publishing robot state) over
+//! iceoryx2 at wall clock ([`iceoryx`]); the plant in-process in lockstep
+//! lives in the plant crate (`robochop_hil::lockstep`), which depends on
+//! this one. A real arm (Franka's FCI protocol) would be another backend; the
+//! control code does not change for it. It is not built yet (see
+//! `docs/controller.md`). Every backend must pass [`conformance`].
 
+pub mod conformance;
 pub mod iceoryx;
-pub mod lockstep;
 
 use robochop_shared::messages::{RobotState, TorqueCommand};
+
+use crate::rt::CycleTiming;
 
 /// Why the robot link failed.
 #[derive(Debug, thiserror::Error)]
@@ -41,4 +46,9 @@ pub trait RobotBackend {
     fn wait_next_cycle(&mut self) -> Result<(), BackendError>;
     /// Seconds on the robot's clock.
     fn time_s(&self) -> f64;
+    /// Timing of the last wait: wake-up latency and deadlines skipped (all
+    /// zero where the robot's side sets the pace in simulated time).
+    fn last_timing(&self) -> CycleTiming;
+    /// Deadlines missed so far by this side's clock.
+    fn overruns(&self) -> u64;
 }

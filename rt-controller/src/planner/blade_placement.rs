@@ -13,7 +13,7 @@
 //! included); the best has the fewest colliding neighbours, then a clear
 //! wall check, then the least slide.
 
-use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::messages::Detections;
 
 use super::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};

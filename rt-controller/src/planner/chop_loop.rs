@@ -42,7 +42,7 @@
 //!
 //! Every observation, decision, action and note goes to a [`RecordSink`].
 
-use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{
     DetectedObject, Detections, SkillFailure, SkillKind, SkillRequest, SkillState, Validate,

@@ -9,7 +9,7 @@
 //! containment ([`geometry::polygons_intersect`]), so a piece lying in the
 //! notch of a curved neighbour is not taken for a collision.
 
-use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::messages::Detections;
 use serde::{Deserialize, Serialize};
 

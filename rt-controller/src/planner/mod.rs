@@ -8,8 +8,6 @@
 //! - [`blade_placement`]: where along the cut line the blade goes down.
 //! - [`collision`]: the blade's footprint against other pieces and walls.
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
-//! - [`iceoryx_io`]: the loop's robot and vision in the controller process
-//!   (supervisor thread, iceoryx2), and [`iceoryx_io::run_task`].
 //! - [`seams`]: cuts whose pieces the camera reads as one, kept as lines
 //!   that split the mask for counting and planning.
 //! - [`run_record`]: every step as JSON-lines events, and their reader.
@@ -22,7 +20,6 @@ pub mod collision;
 pub mod cut_plan;
 pub mod geometry;
 pub mod goals;
-pub mod iceoryx_io;
 pub mod loop_config;
 pub mod push_plan;
 pub mod run_record;

@@ -30,7 +30,7 @@
 //! - A target whose footprint would reach over a wall is pushed straight
 //!   away from it by the footprint's overshoot ([`plan_wall_push`]).
 
-use robochop_hil::board_geometry::BoardGeometry;
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::messages::{Detections, SkillRequest};
 use serde::{Deserialize, Serialize};
 

@@ -11,10 +11,11 @@ mod cut;
 mod disturb;
 mod observe;
 mod push;
+pub mod session;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use robochop_hil::board_geometry::BoardGeometry;
-use robochop_shared::messages::SkillKind;
+use robochop_shared::cell::{BoardGeometry, ObservePose};
+use robochop_shared::messages::{SkillKind, SkillRequest};
 use serde::{Deserialize, Serialize};
 
 use crate::control_core::PressParams;
@@ -70,20 +71,10 @@ pub struct SkillConfig {
     pub free_limits: CartesianLimits,
     /// Moves near or in contact with produce (descents, pushes, disturbs).
     pub contact_limits: CartesianLimits,
-    /// Overhead observe pose of the TCP, base frame: position (m) and
-    /// roll, pitch, yaw (degrees).
-    pub observe_position_m: [f64; 3],
-    /// Orientation of the observe pose, roll/pitch/yaw in degrees.
-    pub observe_rpy_deg: [f64; 3],
 }
 
 impl Default for SkillConfig {
     fn default() -> Self {
-        let observe_flange = robochop_hil::camera::default_observe_flange_pose_base();
-        let reach = robochop_shared::model::BladeDimensions::default().reach_m;
-        let tcp = observe_flange * Isometry3::translation(0.0, 0.0, reach);
-        let (r, p, y) = tcp.rotation.euler_angles();
-        let t = tcp.translation.vector;
         Self {
             approach_height_m: 0.12,
             lift_height_m: 0.15,
@@ -100,8 +91,6 @@ impl Default for SkillConfig {
                 angular_acceleration_rad_s2: 3.0,
                 angular_jerk_rad_s3: 30.0,
             },
-            observe_position_m: [t.x, t.y, t.z],
-            observe_rpy_deg: [r.to_degrees(), p.to_degrees(), y.to_degrees()],
         }
     }
 }
@@ -111,6 +100,8 @@ impl Default for SkillConfig {
 pub struct SkillContext {
     /// Where the board is (calibration).
     pub board: BoardGeometry,
+    /// The overhead observe pose (the work cell's).
+    pub observe: ObservePose,
     /// Heights, forces, limits.
     pub config: SkillConfig,
 }
@@ -147,12 +138,7 @@ impl SkillContext {
 
     /// The observe pose of the TCP, base frame.
     pub fn observe_pose(&self) -> Isometry3<f64> {
-        let [x, y, z] = self.config.observe_position_m;
-        let [r, p, yw] = self.config.observe_rpy_deg;
-        Isometry3::from_parts(
-            Translation3::new(x, y, z),
-            UnitQuaternion::from_euler_angles(r.to_radians(), p.to_radians(), yw.to_radians()),
-        )
+        self.observe.base_t_tcp()
     }
 
     fn lift(&self, board_xy_m: [f64; 2], yaw_rad: f64) -> SegmentSpec {
@@ -162,6 +148,30 @@ impl SkillContext {
             contact: false,
         }
     }
+}
+
+/// The segment program for a request.
+pub fn plan_for(
+    request: &SkillRequest,
+    ctx: &SkillContext,
+    model: &robochop_shared::model::PandaModel,
+) -> Option<SkillPlan> {
+    let mut ctx = *ctx;
+    if request.force_n > 0.0 {
+        ctx.config.press.force_n = request.force_n;
+    }
+    Some(match request.kind()? {
+        SkillKind::Observe => observe(&ctx),
+        SkillKind::Cut => cut(
+            &ctx,
+            request.target_board_m,
+            request.angle_rad,
+            request.push_to_board_m,
+        ),
+        SkillKind::Push => push(&ctx, request.target_board_m, request.push_to_board_m),
+        SkillKind::Disturb => disturb(&ctx, request.target_board_m, request.angle_rad),
+        SkillKind::Home => home(&ctx, model),
+    })
 }
 
 /// A straight lift from `hold` (the pose the arm holds now) up to the

@@ -17,8 +17,10 @@ pub struct Tool {
     pub flange_t_tcp: Isometry3<f64>,
 }
 
-/// Dimensions of the chopping blade, used for its inertia and its TCP.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Dimensions of the chopping blade, used for its inertia and its TCP (the
+/// `[blade]` table of a cell file).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct BladeDimensions {
     /// Length of the cutting edge, metres (along the TCP x axis).
     pub length_m: f64,

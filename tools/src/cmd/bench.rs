@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use robochop_rt::loop_bench::{self, LoopBenchOptions, LoopBenchReport};
+use robochop_hil::loop_bench::{self, LoopBenchOptions, LoopBenchReport};
 use robochop_rt::rt::RealtimeConfig;
 
 use robochop_vision::SegmentMode;

@@ -16,13 +16,18 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow};
 use hdrhistogram::Histogram;
-use robochop_hil::camera::{Renderer, Variation, default_observe_flange_pose_base};
+use robochop_hil::camera::{Renderer, Variation};
+use robochop_hil::lockstep::LockstepBackend;
+use robochop_hil::loop_bench::BackAndForth;
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_rt::backend::RobotBackend;
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::control_core::{ControlCore, CycleEvent};
+use robochop_rt::control_cycle::control_cycle;
 use robochop_rt::rt::monotonic_ns;
 use robochop_rt::trajectory::{CartesianPlanner, SetpointBuffer};
+use robochop_shared::cell::default_observe_flange_pose_base;
 use robochop_shared::limits::CONTROL_PERIOD_S;
 use serde::Serialize;
 
@@ -144,9 +149,9 @@ struct Phase {
 
 fn lockstep(scene: &SceneSpec, moving: bool, seconds: f64) -> Result<Phase> {
     let config = ControllerConfig::default();
-    let mut plant = Plant::new(PlantConfig::default(), scene).map_err(|e| anyhow!("plant: {e}"))?;
+    let plant = Plant::new(PlantConfig::default(), scene).map_err(|e| anyhow!("plant: {e}"))?;
     let mut core = ControlCore::new(config.model(), &config.control, config.posture());
-    let mut ring: [Option<SetpointBuffer>; 2] = [None, None];
+    let mut segments = None;
     if moving {
         // There and back over the board near the observe height, as in
         // `bench loop`: free motion, no contact.
@@ -163,14 +168,13 @@ fn lockstep(scene: &SceneSpec, moving: bool, seconds: f64) -> Result<Phase> {
             Ok(buf)
         };
         let to_a = plan(&start, &a)?;
-        ring = [Some(plan(&a, &b)?), Some(plan(&b, &a)?)];
+        segments = Some(BackAndForth::new(plan(&a, &b)?, plan(&b, &a)?));
         core.start_follow(to_a, false)
             .map_err(|_| anyhow!("the control core refused the first segment"))?;
     }
+    let mut backend = LockstepBackend::new(plant);
     let mut plant_h = new_histogram();
     let mut ctrl_h = new_histogram();
-    let mut next = 0;
-    let mut segments = 0;
     let mut cycles = 0u64;
     let budget = Duration::from_secs_f64(seconds);
     let t_start = Instant::now();
@@ -179,30 +183,21 @@ fn lockstep(scene: &SceneSpec, moving: bool, seconds: f64) -> Result<Phase> {
         // the loop is what is being measured.
         for _ in 0..100 {
             let t0 = monotonic_ns();
-            let state = plant.state();
-            let (command, event) = core.cycle(&state);
-            if let CycleEvent::SegmentDone(_) = event {
-                segments += 1;
-                // Alternate A->B, B->A; the finished buffer is the one after next.
-                let finished = core.take_returned_buffer();
-                if let Some(buf) = ring[next].take()
-                    && let Err(back) = core.start_follow(buf, false)
-                {
-                    ring[next] = Some(back);
-                }
-                if segments > 1 {
-                    ring[1 - next] = finished;
-                }
-                next = 1 - next;
+            let event = control_cycle(&mut backend, &mut core)
+                .map(|c| c.event)
+                .unwrap_or(CycleEvent::None);
+            if let (CycleEvent::SegmentDone(_), Some(s)) = (event, segments.as_mut()) {
+                s.next(&mut core);
             }
             let t1 = monotonic_ns();
-            plant.step(Some(&command));
+            let _ = backend.wait_next_cycle();
             let t2 = monotonic_ns();
             ctrl_h.saturating_record((t1 - t0).max(1));
             plant_h.saturating_record((t2 - t1).max(1));
             cycles += 1;
         }
     }
+    let segments = segments.map_or(0, |s| s.segments_done);
     let wall_s = t_start.elapsed().as_secs_f64();
     let simulated_s = cycles as f64 * CONTROL_PERIOD_S;
     let plant_s = plant_h.mean() * plant_h.len() as f64 * 1e-9;
@@ -238,10 +233,11 @@ fn lockstep(scene: &SceneSpec, moving: bool, seconds: f64) -> Result<Phase> {
 fn render(scene: &SceneSpec, seconds: f64) -> Result<(RenderFigures, Histogram<u64>)> {
     let plant = Plant::new(PlantConfig::default(), scene).map_err(|e| anyhow!("plant: {e}"))?;
     let cfg = plant.config();
-    let k = cfg.camera.intrinsics;
+    let k = cfg.cell.camera.intrinsics;
     let board_t_camera = cfg
+        .cell
         .camera
-        .board_t_camera(&cfg.board, &default_observe_flange_pose_base());
+        .board_t_camera(&cfg.cell.board, &default_observe_flange_pose_base());
     let render_scene = plant.render_scene();
     let variation = Variation::default();
     let mut renderer = Renderer::new();

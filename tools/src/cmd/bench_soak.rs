@@ -254,7 +254,7 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
                 scene: &scene_path,
                 seed: n as u64,
                 vision_config: None,
-                projector: vision.calibration.projector(),
+                projector: vision.projector(),
                 dir: &run_dir,
             },
         );

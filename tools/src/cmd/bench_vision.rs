@@ -19,8 +19,9 @@ use rand_chacha::ChaCha8Rng;
 use robochop_hil::camera::{Renderer, Variation};
 use robochop_hil::observation_render::{ObservationFrame, render_observation};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_shared::cell::WorkCell;
 use robochop_shared::food::FoodClass;
-use robochop_vision::calibration::Calibration;
+use robochop_vision::calibration;
 use robochop_vision::config::VisionHostConfig;
 use robochop_vision::mask_geometry::BinaryMask;
 use robochop_vision::overlay::{draw_scene, tint};
@@ -174,7 +175,7 @@ fn load_pipeline(options: &VisionBenchOptions) -> Result<(VisionPipeline, Vision
         Some(p) => VisionHostConfig::load(p)?,
         None => VisionHostConfig::default(),
     };
-    Ok((VisionPipeline::from_config(&config)?, config))
+    Ok((config.load_pipeline()?, config))
 }
 
 fn ms(d: Duration) -> f64 {
@@ -184,7 +185,7 @@ fn ms(d: Duration) -> f64 {
 /// Runs the latency bench.
 pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
     let (mut pipeline, config) = load_pipeline(options)?;
-    let projector = Calibration::default().projector();
+    let projector = calibration::projector(&WorkCell::default());
     let mut renderer = Renderer::new();
     let scenes: Vec<TruthScene> = (0..options.scenes)
         .map(|i| truth_scene(options.seed + i as u64, options.objects, &mut renderer))

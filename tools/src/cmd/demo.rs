@@ -24,7 +24,8 @@ use robochop_hil::scene::SceneSpec;
 use robochop_rt::planner::goals::Goal;
 use robochop_rt::planner::loop_config::LoopConfig;
 use robochop_rt::planner::run_record::{JsonLinesSink, RecordError, RecordSink, RunEvent};
-use robochop_vision::calibration::Calibration;
+use robochop_shared::cell::WorkCell;
+use robochop_vision::calibration;
 use robochop_vision::config::{VisionHostConfig, resolve_path};
 use robochop_vision::overlay;
 
@@ -114,7 +115,7 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
                 scene: &scene_path,
                 seed: args.seed,
                 vision_config: args.vision_config.as_deref(),
-                projector: vision.calibration.projector(),
+                projector: vision.projector(),
                 dir: &dir,
             },
         )?
@@ -159,7 +160,7 @@ fn run_lockstep(
     // `run_task::run_lockstep`), so the pictures do too.
     let pictures = Rc::new(RefCell::new(RunPictures::new(
         dir,
-        Calibration::default().projector(),
+        calibration::projector(&WorkCell::default()),
     )));
     let spec = TaskSpec {
         scene,

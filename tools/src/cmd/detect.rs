@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use robochop_vision::config::VisionHostConfig;
 use robochop_vision::pipeline::SceneResult;
-use robochop_vision::{SegmentMode, VisionPipeline, overlay};
+use robochop_vision::{SegmentMode, overlay};
 use serde::Serialize;
 
 use crate::output::{BadInput, print_json};
@@ -139,7 +139,7 @@ pub fn run(args: &DetectArgs) -> Result<ExitCode> {
     let image = image::open(&args.image)
         .map_err(|e| BadInput(format!("cannot read image {}: {e}", args.image.display())))?
         .to_rgb8();
-    let mut pipeline = VisionPipeline::from_config(&config)?;
+    let mut pipeline = config.load_pipeline()?;
     let result = pipeline.process(&image)?;
     let doc = to_json(&args.image.display().to_string(), &result);
     if let Some(out) = &args.out {

@@ -29,7 +29,6 @@ use clap::{Args, ValueEnum};
 use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::geometry::convex_polygons_separated;
 use robochop_hil::board_world::{BoardWorld, FailureModes, PieceId, WorldConfig};
 use robochop_hil::camera::{Renderer, Variation};
@@ -45,6 +44,7 @@ use robochop_rt::planner::loop_config::LoopConfig;
 use robochop_rt::planner::push_plan::PushReason;
 use robochop_rt::planner::run_record::{Decision, DecisionRecord, Note, RunEvent};
 use robochop_rt::planner::seams::{reachable_pieces, with_outline};
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{DetectedObject, Detections, SkillRequest};
 use robochop_vision::config::VisionHostConfig;
@@ -1219,13 +1219,14 @@ impl Probe<'_> {
         let plant = self.inner.plant();
         let cfg = plant.config();
         let board_t_camera = cfg
+            .cell
             .camera
-            .board_t_camera(&cfg.board, &plant.base_t_flange());
+            .board_t_camera(&cfg.cell.board, &plant.base_t_flange());
         let scene = plant.render_scene();
         let r = self.renderer.render(
             &scene,
             &board_t_camera,
-            &cfg.camera.intrinsics,
+            &cfg.cell.camera.intrinsics,
             &Variation::default(),
         );
         let mut check = VisionCheck::default();

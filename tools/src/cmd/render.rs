@@ -5,10 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::{BoardWorld, WorldConfig};
-use robochop_hil::camera::{self, RenderScene, Renderer, Variation, WristCamera};
+use robochop_hil::camera::{self, RenderScene, Renderer, Variation};
 use robochop_hil::scene::SceneSpec;
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::WristCamera;
 use serde::Serialize;
 
 use crate::output::BadInput;
@@ -66,7 +67,10 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
     let world = BoardWorld::from_scene(&scene, geometry, WorldConfig::default(), args.seed)?;
     let render_scene = RenderScene::of_world(&world);
     let cam = WristCamera::default();
-    let board_t_camera = cam.board_t_camera(&geometry, &camera::default_observe_flange_pose_base());
+    let board_t_camera = cam.board_t_camera(
+        &geometry,
+        &robochop_shared::cell::default_observe_flange_pose_base(),
+    );
     let variation = if args.seed == 0 {
         Variation::default()
     } else {

@@ -12,7 +12,6 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use robochop_hil::board_geometry::BoardGeometry;
 use robochop_hil::board_world::{FailureModes, WorldConfig};
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::SceneSpec;
@@ -21,9 +20,10 @@ use robochop_rt::planner::chop_loop::{ChopLoop, LoopError, LoopReport};
 use robochop_rt::planner::goals::{Goal, parse_goals};
 use robochop_rt::planner::loop_config::LoopConfig;
 use robochop_rt::planner::run_record::RecordSink;
+use robochop_shared::cell::BoardGeometry;
+use robochop_shared::cell::WorkCell;
 use robochop_shared::food::FoodClass;
-use robochop_vision::VisionPipeline;
-use robochop_vision::calibration::Calibration;
+use robochop_vision::calibration;
 use robochop_vision::config::VisionHostConfig;
 use serde::Serialize;
 
@@ -266,10 +266,12 @@ pub fn lockstep_io_for<'a>(spec: &TaskSpec) -> Result<(LockstepIo<'a>, BoardGeom
         ..PlantConfig::default()
     };
     let plant = Plant::new(plant_config, &spec.scene)?;
-    let board = plant.config().board;
-    let pipeline =
-        VisionPipeline::from_config(&spec.vision).context("loading the vision models")?;
-    let projector = Calibration::default().projector();
+    let board = plant.config().cell.board;
+    let pipeline = spec
+        .vision
+        .load_pipeline()
+        .context("loading the vision models")?;
+    let projector = calibration::projector(&WorkCell::default());
     let io = LockstepIo::new(plant, &ControllerConfig::default(), pipeline, projector);
     Ok((io, board))
 }

@@ -1,5 +1,7 @@
-//! The chop loop's robot and vision in the `rt-controller` process: a
-//! [`LoopIo`] on the supervisor thread.
+//! A task in the `rt-controller` process: the chop loop's robot and vision
+//! as a [`LoopIo`] on the supervisor thread, and [`run_task`], the wiring
+//! of controller, loop and record. The planner itself sees only
+//! detections and skill results; this is where it meets the process.
 //!
 //! - [`LoopIo::run_skill`] runs the request through [`Supervisor::drive`],
 //!   the same path an external skill request takes.
@@ -23,6 +25,10 @@
 //! [`run_task`] puts it together: start the controller, run the loop on the
 //! goals, lift and shut down.
 
+pub mod io_config;
+
+pub use io_config::{IceoryxIoConfig, IoConfigError};
+
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
@@ -32,95 +38,15 @@ use robochop_shared::ipc::{self, IpcError};
 use robochop_shared::messages::{
     Detections, PlantControl, PlantControlKind, SkillRequest, SkillState, Validate,
 };
-use serde::{Deserialize, Serialize};
 
-use super::chop_loop::{ChopLoop, LoopError, LoopIo, LoopIoError, LoopReport};
-use super::goals::Goal;
-use super::run_record::RecordSink;
 use crate::config::ControllerConfig;
 use crate::executor::SkillResult;
-use crate::skills::{self, SkillPlan};
+use crate::planner::chop_loop::{ChopLoop, LoopError, LoopIo, LoopIoError, LoopReport};
+use crate::planner::goals::Goal;
+use crate::planner::run_record::RecordSink;
+use crate::skills::SkillPlan;
+use crate::skills::session::{self, SkillRunner};
 use crate::supervisor::{PlanEnd, Supervisor, SupervisorError, SupervisorSummary, VisionHealth};
-
-/// A setting of [`IceoryxIoConfig`] out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("chop loop I/O config: {field} = {value} is out of range ({why})")]
-pub struct IoConfigError {
-    /// The field.
-    pub field: &'static str,
-    /// Its value.
-    pub value: f64,
-    /// What is allowed.
-    pub why: &'static str,
-}
-
-/// How the loop observes and runs skills over iceoryx2 (`[chop_loop_io]`
-/// in the controller's TOML). Every field has a default.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct IceoryxIoConfig {
-    /// Hold after the observe move before the frame counts, s. Default
-    /// 0.2 s: the impedance law's residual swing has died down, as a
-    /// camera exposure needs (lockstep uses 0.1 s of simulated time).
-    pub settle_s: f64,
-    /// Longest wait for detections of a frame captured after the arm
-    /// settled, s (wall clock). Default 5 s: vision-host answers a frame in
-    /// well under a second, so this is a dead or stalled vision.
-    pub detections_timeout_s: f64,
-    /// Ask the plant for a frame (PlantControl RequestFrame) after settling,
-    /// for a camera that only renders on request (`plant-sim --fps 0`).
-    /// Default true; a streaming camera just publishes one frame more.
-    pub request_frames: bool,
-    /// While waiting, ask for a frame again after this long, s. Default 1 s.
-    pub frame_request_interval_s: f64,
-    /// Longest a skill may run before it is cancelled and the arm holds,
-    /// s (wall clock). Default 60 s.
-    pub skill_timeout_s: f64,
-}
-
-impl Default for IceoryxIoConfig {
-    fn default() -> Self {
-        Self {
-            settle_s: 0.2,
-            detections_timeout_s: 5.0,
-            request_frames: true,
-            frame_request_interval_s: 1.0,
-            skill_timeout_s: 60.0,
-        }
-    }
-}
-
-impl IceoryxIoConfig {
-    /// Checks that every duration is finite and in range.
-    pub fn validate(&self) -> Result<(), IoConfigError> {
-        let check = |field, value: f64, min: f64, why| {
-            if value.is_finite() && value >= min && value <= 3600.0 {
-                Ok(())
-            } else {
-                Err(IoConfigError { field, value, why })
-            }
-        };
-        check("settle_s", self.settle_s, 0.0, "0 to 3600 s")?;
-        check(
-            "detections_timeout_s",
-            self.detections_timeout_s,
-            0.01,
-            "0.01 to 3600 s",
-        )?;
-        check(
-            "frame_request_interval_s",
-            self.frame_request_interval_s,
-            0.01,
-            "0.01 to 3600 s",
-        )?;
-        check(
-            "skill_timeout_s",
-            self.skill_timeout_s,
-            0.1,
-            "0.1 to 3600 s",
-        )
-    }
-}
 
 /// The chop loop's [`LoopIo`] on the supervisor thread.
 pub struct IceoryxIo<'s, 'a> {
@@ -174,14 +100,14 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
             return Err(LoopIoError::Interrupted);
         }
         let kind = plan.kind;
-        let timeout = Duration::from_secs_f64(self.config.skill_timeout_s);
-        match self.supervisor.drive(plan, Some(id), timeout, true) {
-            PlanEnd::Finished(r) => {
-                if r.state == SkillState::Failed {
-                    self.lift_clear();
-                }
-                Ok(r)
-            }
+        let ctx = *self.supervisor.skill_context();
+        let mut runner = SupervisorRunner {
+            supervisor: &mut self.supervisor,
+            id: Some(id),
+            timeout: Duration::from_secs_f64(self.config.skill_timeout_s),
+        };
+        match session::run_skill(&mut runner, &ctx, plan) {
+            PlanEnd::Finished(r) => Ok(r),
             PlanEnd::Interrupted => Err(LoopIoError::Interrupted),
             PlanEnd::TimedOut => Err(LoopIoError::Timeout {
                 what: format!(
@@ -192,19 +118,6 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
             PlanEnd::ControlThreadEnded => Err(LoopIoError::Backend {
                 detail: "the control thread ended".into(),
             }),
-        }
-    }
-
-    /// After a failed skill the blade may rest on a piece: lift it straight
-    /// up, contact allowed, so the next move does not trip the contact
-    /// reflex again. A lift that fails is left to the next skill to report.
-    fn lift_clear(&mut self) {
-        let Some(hold) = self.supervisor.hold_pose() else {
-            return;
-        };
-        if let Some(plan) = skills::lift_clear(self.supervisor.skill_context(), &hold) {
-            let timeout = Duration::from_secs_f64(self.config.skill_timeout_s);
-            let _ = self.supervisor.drive(plan, None, timeout, true);
         }
     }
 
@@ -245,7 +158,7 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
 
 impl LoopIo for IceoryxIo<'_, '_> {
     fn observe(&mut self) -> Result<Detections, LoopIoError> {
-        let plan = skills::observe(self.supervisor.skill_context());
+        let plan = crate::skills::observe(self.supervisor.skill_context());
         let r = self.drive(plan, 0)?;
         if r.state != SkillState::Done {
             // Let the arm come to rest before the loop retries: a retry that
@@ -309,7 +222,7 @@ impl LoopIo for IceoryxIo<'_, '_> {
         request.validate().map_err(|e| LoopIoError::Backend {
             detail: format!("invalid skill request: {e:?}"),
         })?;
-        let plan = crate::supervisor::plan_for(
+        let plan = crate::skills::plan_for(
             request,
             self.supervisor.skill_context(),
             self.supervisor.model(),
@@ -345,7 +258,7 @@ pub fn run_task(
     goals: &[Goal],
     sink: &mut dyn RecordSink,
 ) -> Result<(SupervisorSummary, TaskOutcome), SupervisorError> {
-    let chop = ChopLoop::new(config.chop_loop, config.board)?;
+    let chop = ChopLoop::new(config.chop_loop, config.cell.board)?;
     let mut supervisor = Supervisor::start(config, instance, stop)?;
     eprintln!("rt-controller: robot connected on instance {instance}; running the task");
     let t0 = Instant::now();
@@ -392,5 +305,41 @@ mod tests {
             ..IceoryxIoConfig::default()
         };
         assert!(c.validate().is_err());
+    }
+}
+
+/// The supervisor as the skill session's runner: the first plan reports
+/// under the request's id, a lift after a failure under none.
+struct SupervisorRunner<'s, 'n> {
+    supervisor: &'s mut Supervisor<'n>,
+    id: Option<u64>,
+    timeout: Duration,
+}
+
+impl SkillRunner for SupervisorRunner<'_, '_> {
+    type End = PlanEnd;
+
+    fn run_plan(&mut self, plan: SkillPlan) -> PlanEnd {
+        let id = self.id.take();
+        self.supervisor.drive(plan, id, self.timeout, true)
+    }
+
+    fn result(end: &PlanEnd) -> Option<&SkillResult> {
+        match end {
+            PlanEnd::Finished(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    fn stopped(&self) -> bool {
+        self.supervisor.stopped()
+    }
+
+    fn reset(&mut self) {
+        self.supervisor.reset();
+    }
+
+    fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {
+        self.supervisor.hold_pose()
     }
 }

@@ -1,18 +1,21 @@
-//! Pinhole intrinsics and the wrist-camera mount (hand-eye transform).
+//! The wrist camera: pinhole intrinsics and where it is bolted to the flange
+//! (the hand-eye transform).
+//!
+//! Pixel coordinates follow OpenCV: (0, 0) is the centre of the top-left
+//! pixel, u to the right, v down; the camera frame has x right, y down and z
+//! along the optical axis.
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::board_geometry::BoardGeometry;
+use super::board::BoardGeometry;
+use super::pose::pose_from_rpy_deg;
 
 /// Pinhole intrinsics of a colour camera without distortion (the D415's
 /// colour stream is rectified to a pinhole by the driver).
-///
-/// Pixel coordinates follow OpenCV: (0, 0) is the centre of the top-left
-/// pixel, u to the right, v down.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CameraIntrinsics {
+pub struct PinholeIntrinsics {
     /// Image width, pixels.
     pub width: u32,
     /// Image height, pixels.
@@ -27,14 +30,14 @@ pub struct CameraIntrinsics {
     pub cy: f64,
 }
 
-impl Default for CameraIntrinsics {
+impl Default for PinholeIntrinsics {
     /// The D415 colour stream at 640x480.
     fn default() -> Self {
         Self::d415_640x480()
     }
 }
 
-impl CameraIntrinsics {
+impl PinholeIntrinsics {
     /// RealSense D415 colour stream at 640x480 (about 55 x 43 deg field of view).
     pub const fn d415_640x480() -> Self {
         Self {
@@ -65,8 +68,8 @@ impl CameraIntrinsics {
         self.width as usize * self.height as usize
     }
 
-    /// Projects a point in the camera frame (OpenCV: x right, y down, z along
-    /// the optical axis) to pixel coordinates; `None` behind the camera.
+    /// Projects a camera-frame point to pixel coordinates; `None` behind the
+    /// camera.
     pub fn project(&self, p_camera_m: &Point3<f64>) -> Option<[f64; 2]> {
         (p_camera_m.z > 1e-9).then(|| {
             [
@@ -86,6 +89,15 @@ impl CameraIntrinsics {
         )
     }
 
+    /// The viewing ray of a pixel in the camera frame (z = 1).
+    pub fn ray(&self, uv_px: [f64; 2]) -> Vector3<f64> {
+        Vector3::new(
+            (uv_px[0] - self.cx) / self.fx,
+            (uv_px[1] - self.cy) / self.fy,
+            1.0,
+        )
+    }
+
     /// True when pixel coordinates lie inside the image (pixel centres from 0
     /// to width-1, half a pixel of border each side).
     pub fn contains(&self, uv_px: [f64; 2]) -> bool {
@@ -100,7 +112,7 @@ impl CameraIntrinsics {
 /// `board_t_camera`; `None` behind the camera.
 pub fn project_board_point(
     board_t_camera: &Isometry3<f64>,
-    intrinsics: &CameraIntrinsics,
+    intrinsics: &PinholeIntrinsics,
     p_board_m: &Point3<f64>,
 ) -> Option<[f64; 2]> {
     intrinsics.project(&board_t_camera.inverse_transform_point(p_board_m))
@@ -108,69 +120,54 @@ pub fn project_board_point(
 
 /// The wrist camera: intrinsics plus where it is bolted to the flange.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct WristCamera {
     /// Pinhole intrinsics of the colour stream.
-    pub intrinsics: CameraIntrinsics,
-    /// Pose of the camera frame (OpenCV convention) in the flange frame: the
-    /// hand-eye transform.
-    pub flange_t_camera: Isometry3<f64>,
+    pub intrinsics: PinholeIntrinsics,
+    /// Camera origin in the flange frame (hand-eye calibration), metres.
+    pub flange_t_camera_m: [f64; 3],
+    /// Camera orientation in the flange frame, roll-pitch-yaw, degrees.
+    pub flange_t_camera_rpy_deg: [f64; 3],
 }
 
 impl Default for WristCamera {
-    /// D415 at 640x480 on the default mount ([`WristCamera::default_flange_t_camera`]).
+    /// A D415 at 640x480 on the default mount: 37.5 mm along flange -x and
+    /// 50 mm along flange -y from the flange axis, 30 mm below the flange
+    /// face, looking along flange z. The blade hangs along flange z in the
+    /// flange xz plane (edge along x, thickness along y), so the 50 mm y
+    /// offset puts the camera beside the blade, not in it. Image u runs
+    /// along flange +y and v along flange -x (a +90 deg turn about flange
+    /// z), so that at the observe pose u runs along board -y and the long
+    /// side of the board fills the long side of the image.
     fn default() -> Self {
         Self {
-            intrinsics: CameraIntrinsics::d415_640x480(),
-            flange_t_camera: Self::default_flange_t_camera(),
+            intrinsics: PinholeIntrinsics::d415_640x480(),
+            flange_t_camera_m: [-0.0375, -0.05, 0.03],
+            flange_t_camera_rpy_deg: [0.0, 0.0, 90.0],
         }
     }
 }
 
 impl WristCamera {
-    /// The default mount: the camera sits 37.5 mm along flange -x and 50 mm
-    /// along flange -y from the flange axis, 30 mm below the flange face,
-    /// looking along flange z. The blade hangs along flange z in the flange
-    /// xz plane (edge along x, thickness along y), so the 50 mm y offset
-    /// puts the camera beside the blade, not in it. Image u runs along
-    /// flange +y and v along flange -x (a +90 deg turn about flange z), so
-    /// that at the observe pose u runs along board -y, the long side of the
-    /// board fills the long side of the image.
-    pub fn default_flange_t_camera() -> Isometry3<f64> {
-        Isometry3::from_parts(
-            Translation3::new(-0.0375, -0.05, 0.03),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), core::f64::consts::FRAC_PI_2),
-        )
+    /// Pose of the camera frame in the flange frame: the hand-eye transform.
+    pub fn flange_t_camera(&self) -> Isometry3<f64> {
+        pose_from_rpy_deg(self.flange_t_camera_m, self.flange_t_camera_rpy_deg)
     }
 
     /// Pose of the camera in the robot base frame for a flange pose.
     pub fn base_t_camera(&self, base_t_flange: &Isometry3<f64>) -> Isometry3<f64> {
-        base_t_flange * self.flange_t_camera
+        base_t_flange * self.flange_t_camera()
     }
 
     /// Pose of the camera in the board frame for a flange pose (in the base
     /// frame): what the renderer needs.
     pub fn board_t_camera(
         &self,
-        geometry: &BoardGeometry,
+        board: &BoardGeometry,
         base_t_flange: &Isometry3<f64>,
     ) -> Isometry3<f64> {
-        geometry.base_t_board().inverse() * self.base_t_camera(base_t_flange)
+        board.base_t_board().inverse() * self.base_t_camera(base_t_flange)
     }
-}
-
-/// The overhead observe pose of the flange in the robot base frame.
-///
-/// Flange z points straight down (a half turn about base x, so flange x stays
-/// along base x). With the default mount the camera is then at base
-/// (0.5125, 0.0125, 0.59), 0.58 m straight above the centre of the default
-/// board, and sees all four walls of the 640x480 image with about 20 px to
-/// spare (room for a few mm and a degree of pose jitter). The blade tip is
-/// at base z 0.47, far above the produce.
-pub fn default_observe_flange_pose_base() -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(0.55, -0.0375, 0.62),
-        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), core::f64::consts::PI),
-    )
 }
 
 #[cfg(test)]
@@ -179,25 +176,13 @@ mod tests {
 
     #[test]
     fn project_and_unproject_round_trip() {
-        let k = CameraIntrinsics::d415_848x480();
+        let k = PinholeIntrinsics::d415_848x480();
         let p = Point3::new(0.03, -0.02, 0.55);
         let uv = k.project(&p).expect("in front");
         let q = k.unproject(uv, p.z);
         assert!((p - q).norm() < 1e-12);
         assert!(k.project(&Point3::new(0.0, 0.0, -1.0)).is_none());
-    }
-
-    #[test]
-    fn observe_pose_looks_straight_down_at_the_board_centre() {
-        let cam = WristCamera::default();
-        let geometry = BoardGeometry::default();
-        let board_t_camera = cam.board_t_camera(&geometry, &default_observe_flange_pose_base());
-        let axis = board_t_camera.rotation * Vector3::z();
-        assert!((axis - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9);
-        let o = board_t_camera.translation.vector;
-        assert!(
-            o.x.abs() < 1e-9 && o.y.abs() < 1e-9 && (o.z - 0.58).abs() < 1e-9,
-            "{o}"
-        );
+        let r = k.ray(uv) * p.z;
+        assert!((r - p.coords).norm() < 1e-12);
     }
 }

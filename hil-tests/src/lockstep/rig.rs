@@ -1,19 +1,18 @@
-//! Controller and plant in one process, in simulated time: the control core,
-//! the skill executor and the lockstep backend stepped together,
-//! deterministically and faster than real time. The tests, the benchmarks
-//! and `robochop demo --lockstep` run on this.
+//! The lockstep rig: the control core, the skill executor and the lockstep
+//! backend stepped together, one [`control_cycle`] a cycle.
 
-use robochop_hil::plant::Plant;
+use crate::plant::Plant;
 use robochop_shared::messages::{RobotState, SkillFailure, SkillState, TorqueCommand};
 
-use crate::backend::RobotBackend;
-use crate::backend::lockstep::LockstepBackend;
-use crate::config::ControllerConfig;
-use crate::control::impedance::ImpedanceDiagnostics;
-use crate::control_core::{ControlCore, CycleEvent};
-use crate::executor::{SkillExecutor, SkillResult};
-use crate::skills::{SkillContext, SkillPlan};
-use crate::trajectory::Setpoint;
+use super::LockstepBackend;
+use robochop_rt::backend::RobotBackend;
+use robochop_rt::config::ControllerConfig;
+use robochop_rt::control::impedance::ImpedanceDiagnostics;
+use robochop_rt::control_core::{ControlCore, CycleEvent};
+use robochop_rt::control_cycle::{Cycle, control_cycle};
+use robochop_rt::executor::{SkillExecutor, SkillResult};
+use robochop_rt::skills::{SkillContext, SkillPlan};
+use robochop_rt::trajectory::Setpoint;
 
 /// What one cycle looked like, for tests and recorders.
 #[derive(Debug, Clone, Copy)]
@@ -83,21 +82,26 @@ impl LockstepRig {
 
     /// One control cycle; `view` sees it. Returns a finished skill's result.
     pub fn cycle(&mut self, mut view: impl FnMut(&CycleView<'_>)) -> Option<SkillResult> {
-        // The lockstep backend never fails; a real link error is a stop.
-        let state = match self.backend.read_state() {
-            Ok(s) => s,
-            Err(_) => self.backend.plant().state(),
+        // The lockstep plant always has a state and its link never fails.
+        let event = match control_cycle(&mut self.backend, &mut self.core) {
+            Ok(Cycle {
+                state: Some(state),
+                command: Some(command),
+                event,
+            }) => {
+                view(&CycleView {
+                    state: &state,
+                    command: &command,
+                    setpoint: self.core.last_setpoint(),
+                    diagnostics: self.core.diagnostics(),
+                    event: &event,
+                    pressing: self.core.pressing(),
+                });
+                event
+            }
+            Ok(cycle) => cycle.event,
+            Err(_) => CycleEvent::None,
         };
-        let (command, event) = self.core.cycle(&state);
-        let _ = self.backend.write_command(&command);
-        view(&CycleView {
-            state: &state,
-            command: &command,
-            setpoint: self.core.last_setpoint(),
-            diagnostics: self.core.diagnostics(),
-            event: &event,
-            pressing: self.core.pressing(),
-        });
         let result = self.executor.service(&mut self.core, &event);
         let _ = self.backend.wait_next_cycle();
         result

@@ -1,5 +1,5 @@
-//! Geometry of the cutting board, its barrier walls and where it sits in the
-//! robot base frame.
+//! The cutting board: its walled area, the barrier walls and where it sits
+//! in the robot base frame.
 //!
 //! Board frame: origin at the centre of the board surface, x forward (away
 //! from the robot base), y left, z up, metres.

@@ -11,10 +11,7 @@ use common::{Process, binary, unique_instance};
 use robochop_shared::ipc;
 use robochop_shared::messages::{RobotState, SkillRequest, SkillState, SkillStatus};
 
-const APPLE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../hil-tests/scenes/single_apple.toml"
-);
+const APPLE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml");
 
 fn start_pair(instance: &str, tag: &str) -> (Process, Process) {
     let sim = Process::start(

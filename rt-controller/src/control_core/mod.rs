@@ -8,6 +8,10 @@
 //! in by move and handed back when done, so the
 //! control thread never frees one either.
 
+mod press;
+
+pub use press::PressMotion;
+
 use nalgebra::{Isometry3, Vector3, Vector6};
 use robochop_shared::limits::CONTROL_PERIOD_S;
 use robochop_shared::messages::{RobotState, TorqueCommand};
@@ -85,20 +89,7 @@ pub enum Motion {
         contact: bool,
     },
     /// Press down from the hold pose.
-    Press {
-        /// Parameters.
-        params: PressParams,
-        /// Time since the press started, seconds.
-        elapsed_s: f64,
-        /// Height of the TCP when the press started, metres.
-        start_z_m: f64,
-        /// How long the TCP has been on the board, seconds.
-        on_board_s: f64,
-        /// The board was reached.
-        board_reached: bool,
-        /// Time since the force started ramping down, seconds.
-        releasing_s: Option<f64>,
-    },
+    Press(PressMotion),
 }
 
 /// The end of a segment, reported to the supervisor.
@@ -233,7 +224,7 @@ impl ControlCore {
 
     /// True while a press runs.
     pub fn pressing(&self) -> bool {
-        matches!(self.motion, Motion::Press { .. })
+        matches!(self.motion, Motion::Press(_))
     }
 
     /// True while no segment is running.
@@ -271,14 +262,7 @@ impl ControlCore {
             return false;
         }
         self.begin_segment();
-        self.motion = Motion::Press {
-            params,
-            elapsed_s: 0.0,
-            start_z_m: self.hold.position_m[2],
-            on_board_s: 0.0,
-            board_reached: false,
-            releasing_s: None,
-        };
+        self.motion = Motion::Press(PressMotion::new(params, self.hold.position_m[2]));
         true
     }
 
@@ -325,7 +309,7 @@ impl ControlCore {
         }
         if matches!(
             self.motion,
-            Motion::Press { .. } | Motion::Follow { contact: true, .. }
+            Motion::Press(_) | Motion::Follow { contact: true, .. }
         ) {
             self.hold_in_contact = true;
         }
@@ -404,97 +388,18 @@ impl ControlCore {
                 contact,
             } => {
                 contact_phase = *contact;
-                if robot_cycles == 0 {
-                    // The last setpoint again; `index` is the next one.
-                    buffer.at(index.saturating_sub(1)).copied().unwrap_or(hold)
-                } else {
-                    let skipped = usize::try_from(robot_cycles - 1).unwrap_or(usize::MAX);
-                    *index = index
-                        .saturating_add(skipped)
-                        .min(buffer.len().saturating_sub(1));
-                    let sp = buffer.at(*index).copied().unwrap_or(hold);
-                    *index += 1;
-                    if *index >= buffer.len() {
-                        done = Some(SegmentOutcome {
-                            final_setpoint: sp,
-                            board_reached: false,
-                            max_force_n: 0.0,
-                            min_tcp_z_m: 0.0,
-                            contact_not_reached: false,
-                        });
-                    }
-                    sp
-                }
+                let (sp, end) = follow_step(buffer, index, robot_cycles, &hold);
+                done = end;
+                sp
             }
-            Motion::Press {
-                params,
-                elapsed_s,
-                start_z_m,
-                on_board_s,
-                board_reached,
-                releasing_s,
-            } => {
+            Motion::Press(press) => {
                 contact_phase = true;
                 integrate = false;
-                *elapsed_s += robot_dt_s;
-                let floor = (params.board_z_m - 0.01).max(*start_z_m - params.max_travel_m);
-                let mut sp = hold;
-                sp.position_m[2] = (*start_z_m - params.down_speed_m_s * *elapsed_s).max(floor);
-                stiffness[2] = params.stiffness_z_n_m;
-                let ramp_up = if params.ramp_s > 0.0 {
-                    (*elapsed_s / params.ramp_s).min(1.0)
-                } else {
-                    1.0
-                };
-                // Ramp down over half the ramp-up time, so the force does not
-                // vanish in one cycle under a blade still on the board.
-                let ramp_down = match releasing_s {
-                    Some(t) if params.ramp_s > 0.0 => (1.0 - *t / (0.5 * params.ramp_s)).max(0.0),
-                    Some(_) => 0.0,
-                    None => 1.0,
-                };
-                let vz = m
-                    .zero_jacobian_ee
-                    .row(2)
-                    .dot(&JointVector::from(dq).transpose());
-                // The feed-forward is the force on the environment: down,
-                // less the brake when the blade descends too fast.
-                let brake = params.brake_damping_n_s_m * (-vz - params.max_descent_m_s).max(0.0);
-                wrench_ff[2] = (-params.force_n * ramp_up * ramp_down + brake).min(0.0);
-                let on_board =
-                    tcp.z <= params.board_z_m + params.board_tolerance_m && vz.abs() < 0.02;
-                if on_board {
-                    *on_board_s += robot_dt_s;
-                    if *on_board_s >= 0.03 {
-                        *board_reached = true;
-                    }
-                } else {
-                    *on_board_s = 0.0;
-                }
-                let out_of_travel =
-                    tcp.z <= *start_z_m - params.max_travel_m + 0.002 && vz.abs() < 0.01;
-                let dwell_over = *board_reached && *on_board_s >= params.dwell_s;
-                if releasing_s.is_none()
-                    && (dwell_over || out_of_travel || *elapsed_s >= params.timeout_s)
-                {
-                    *releasing_s = Some(0.0);
-                }
-                if let Some(t) = releasing_s {
-                    *t += robot_dt_s;
-                }
-                if releasing_s.is_some_and(|t| t >= 0.5 * params.ramp_s) {
-                    // Hold where the blade ended, at the press height.
-                    let mut end = Setpoint::at_rest(&m.o_t_ee);
-                    end.orientation_xyzw = hold.orientation_xyzw;
-                    done = Some(SegmentOutcome {
-                        final_setpoint: end,
-                        board_reached: *board_reached,
-                        max_force_n: 0.0,
-                        min_tcp_z_m: 0.0,
-                        contact_not_reached: !*board_reached,
-                    });
-                }
-                sp
+                let step = press.step(&hold, &m, &dq, &tcp, robot_dt_s);
+                stiffness[2] = step.stiffness_z_n_m;
+                wrench_ff[2] = step.force_z_n;
+                done = step.done;
+                step.setpoint
             }
         };
         let mut sp = sp;
@@ -543,4 +448,37 @@ impl ControlCore {
         let tau = self.limiter.apply(&tau);
         (TorqueCommand::new(tau.into(), state.sequence), event)
     }
+}
+
+/// The setpoint of a segment for a robot that advanced `robot_cycles`
+/// cycles since the last state (0: a stale state, the last setpoint again;
+/// more than 1: cycles this controller missed are skipped), and the
+/// segment's end when this was its last setpoint.
+fn follow_step(
+    buffer: &SetpointBuffer,
+    index: &mut usize,
+    robot_cycles: u64,
+    hold: &Setpoint,
+) -> (Setpoint, Option<SegmentOutcome>) {
+    if robot_cycles == 0 {
+        // The last setpoint again; `index` is the next one.
+        return (
+            buffer.at(index.saturating_sub(1)).copied().unwrap_or(*hold),
+            None,
+        );
+    }
+    let skipped = usize::try_from(robot_cycles - 1).unwrap_or(usize::MAX);
+    *index = index
+        .saturating_add(skipped)
+        .min(buffer.len().saturating_sub(1));
+    let sp = buffer.at(*index).copied().unwrap_or(*hold);
+    *index += 1;
+    let done = (*index >= buffer.len()).then_some(SegmentOutcome {
+        final_setpoint: sp,
+        board_reached: false,
+        max_force_n: 0.0,
+        min_tcp_z_m: 0.0,
+        contact_not_reached: false,
+    });
+    (sp, done)
 }

@@ -3,10 +3,10 @@
 
 use robochop_hil::arm::ArmConfig;
 use robochop_hil::board_world::{FailureModes, WorldConfig};
+use robochop_hil::lockstep::{CycleView, LockstepRig};
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::SceneSpec;
 use robochop_rt::config::ControllerConfig;
-use robochop_rt::lockstep::{CycleView, LockstepRig};
 use robochop_rt::skills::{self, SegmentSpec, SkillPlan};
 use robochop_shared::food::FoodClass;
 use robochop_shared::limits::{DTAU_MAX_NM_S, TAU_MAX_NM};

@@ -1,27 +1,33 @@
 //! `robochop bench loop`: the control loop at 1 kHz wall clock against the
 //! plant in-process, with wake-up latency and compute time histograms.
 //!
-//! The control thread sleeps to absolute deadlines, reads the plant's state,
-//! runs the control core (model, impedance law, guards, limits, setpoint
-//! sample: the "compute" figure) and then steps the plant (timed apart, as
-//! a real robot would do that work on its own computer). The arm follows a
+//! The control thread sleeps to absolute deadlines and runs the one control
+//! cycle ([`robochop_rt::control_cycle`]) against the lockstep plant: its
+//! state in, the control core (model, impedance law, guards, limits,
+//! setpoint sample: the "compute" figure), the command out. Then the plant
+//! steps, timed apart, as a real robot would do that work on its own
+//! computer. The arm follows a
 //! back-and-forth path over the board, planned before the loop starts, so
 //! the body is the same as during a skill.
 
 use std::time::Duration;
 
-use robochop_hil::plant::{Plant, PlantConfig};
-use robochop_hil::scene::SceneSpec;
+use crate::plant::{Plant, PlantConfig};
+use crate::scene::SceneSpec;
 use serde::Serialize;
 
-use crate::config::ControllerConfig;
-use crate::control_core::{ControlCore, CycleEvent};
-use crate::rt::{
+use robochop_rt::backend::RobotBackend;
+use robochop_rt::config::ControllerConfig;
+use robochop_rt::control_core::{ControlCore, CycleEvent};
+use robochop_rt::control_cycle::control_cycle;
+
+use crate::lockstep::LockstepBackend;
+use robochop_rt::rt::{
     CycleClock, LatencyStats, LatencySummary, LoadGenerator, PeriodicClock, RealtimeConfig,
     monotonic_ns,
 };
-use crate::skills::SkillContext;
-use crate::trajectory::{CartesianPlanner, SetpointBuffer};
+use robochop_rt::skills::SkillContext;
+use robochop_rt::trajectory::{CartesianPlanner, SetpointBuffer};
 
 /// How to run the benchmark.
 #[derive(Debug, Clone)]
@@ -104,7 +110,7 @@ pub enum LoopBenchError {
     Setup(String),
     /// The real-time thread could not start.
     #[error(transparent)]
-    Realtime(#[from] crate::rt::RealtimeError),
+    Realtime(#[from] robochop_rt::rt::RealtimeError),
 }
 
 /// Run the benchmark.
@@ -144,48 +150,35 @@ pub fn run(options: &LoopBenchOptions) -> Result<LoopBenchReport, LoopBenchError
     } else {
         None
     };
-    let thread = crate::rt::spawn_rt_thread("robochop-bench-loop", &options.realtime, move |rt| {
-        let mut plant = plant;
-        let mut stats = LatencyStats::new();
-        let mut plant_stats = LatencyStats::new();
-        let mut clock = match PeriodicClock::new(Duration::from_millis(1)) {
-            Ok(c) => c,
-            Err(e) => return Err(e.to_string()),
-        };
-        // Segments alternate A->B, B->A; the core hands each finished buffer
-        // back, and it becomes the one after next. The first approach segment
-        // is parked, not freed: the control thread never deallocates.
-        let mut ring = [Some(a_to_b), Some(b_to_a)];
-        let mut next = 0;
-        let mut parked = None;
-        let _ = core.start_follow(to_a, false);
-        for _ in 0..cycles_wanted {
-            let timing = clock.wait_next();
-            let t0 = monotonic_ns();
-            let state = plant.state();
-            let (command, event) = core.cycle(&state);
-            if let CycleEvent::SegmentDone(_) = event {
-                let finished = core.take_returned_buffer();
-                if let Some(buf) = ring[next].take()
-                    && let Err(back) = core.start_follow(buf, false)
-                {
-                    ring[next] = Some(back);
+    let thread =
+        robochop_rt::rt::spawn_rt_thread("robochop-bench-loop", &options.realtime, move |rt| {
+            let mut backend = LockstepBackend::new(plant);
+            let mut stats = LatencyStats::new();
+            let mut plant_stats = LatencyStats::new();
+            let mut clock = match PeriodicClock::new(Duration::from_millis(1)) {
+                Ok(c) => c,
+                Err(e) => return Err(e.to_string()),
+            };
+            let mut segments = BackAndForth::new(a_to_b, b_to_a);
+            let _ = core.start_follow(to_a, false);
+            for _ in 0..cycles_wanted {
+                let timing = clock.wait_next();
+                let t0 = monotonic_ns();
+                let event = control_cycle(&mut backend, &mut core)
+                    .map(|c| c.event)
+                    .unwrap_or(CycleEvent::None);
+                if let CycleEvent::SegmentDone(_) = event {
+                    segments.next(&mut core);
                 }
-                if parked.is_none() {
-                    parked = finished;
-                } else {
-                    ring[1 - next] = finished;
-                }
-                next = 1 - next;
+                let t1 = monotonic_ns();
+                stats.record_cycle(&timing, t1.saturating_sub(t0));
+                // The plant stands for the robot's own computer: timed apart.
+                let _ = backend.wait_next_cycle();
+                plant_stats.record_compute_ns(monotonic_ns().saturating_sub(t1));
             }
-            let t1 = monotonic_ns();
-            stats.record_cycle(&timing, t1.saturating_sub(t0));
-            plant.step(Some(&command));
-            plant_stats.record_compute_ns(monotonic_ns().saturating_sub(t1));
-        }
-        drop(parked);
-        Ok((stats, plant_stats, clock.overruns(), rt))
-    })?;
+            drop(segments);
+            Ok((stats, plant_stats, clock.overruns(), rt))
+        })?;
     let (stats, plant_stats, overruns, rt) = thread
         .join()
         .map_err(|e| LoopBenchError::Setup(format!("control thread: {e:?}")))?
@@ -207,4 +200,45 @@ pub fn run(options: &LoopBenchOptions) -> Result<LoopBenchReport, LoopBenchError
         memory_locked: rt.memory_locked,
         warnings: rt.warnings,
     })
+}
+
+/// Segments alternating A->B, B->A, for the loop benchmarks: the core hands
+/// each finished buffer back, and it becomes the one after next. The first
+/// approach segment is parked, not freed: the control thread never
+/// deallocates.
+pub struct BackAndForth {
+    ring: [Option<SetpointBuffer>; 2],
+    next: usize,
+    parked: Option<SetpointBuffer>,
+    /// Segments finished so far.
+    pub segments_done: u64,
+}
+
+impl BackAndForth {
+    /// The two planned segments, A->B and B->A.
+    pub fn new(a_to_b: SetpointBuffer, b_to_a: SetpointBuffer) -> Self {
+        Self {
+            ring: [Some(a_to_b), Some(b_to_a)],
+            next: 0,
+            parked: None,
+            segments_done: 0,
+        }
+    }
+
+    /// A segment ended: start the next one and keep the finished buffer.
+    pub fn next(&mut self, core: &mut ControlCore) {
+        self.segments_done += 1;
+        let finished = core.take_returned_buffer();
+        if let Some(buf) = self.ring[self.next].take()
+            && let Err(back) = core.start_follow(buf, false)
+        {
+            self.ring[self.next] = Some(back);
+        }
+        if self.parked.is_none() {
+            self.parked = finished;
+        } else {
+            self.ring[1 - self.next] = finished;
+        }
+        self.next = 1 - self.next;
+    }
 }

@@ -1,0 +1,178 @@
+//! The backend conformance suite (`robochop_rt::backend::conformance`) run
+//! against every robot backend the project has: the plant in lockstep, and
+//! `plant-sim` over iceoryx2 in its own process. A real-arm backend joins
+//! here with the plant as its robot.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use robochop_hil::lockstep::LockstepBackend;
+use robochop_hil::plant::{Plant, PlantConfig};
+use robochop_hil::scene::SceneSpec;
+use robochop_rt::backend::BackendError;
+use robochop_rt::backend::conformance::{self, RobotUnderTest};
+use robochop_rt::backend::iceoryx::{IceoryxBackend, STATE_TIMEOUT_CYCLES};
+use robochop_shared::ipc;
+use robochop_shared::messages::{PlantControl, PlantControlKind};
+
+/// The plant in-process: the suite's robot in simulated time.
+struct Lockstep {
+    plant: Option<Plant>,
+}
+
+impl Lockstep {
+    fn new() -> Self {
+        let plant = Plant::new(PlantConfig::default(), &SceneSpec::default()).expect("plant");
+        Self { plant: Some(plant) }
+    }
+}
+
+impl RobotUnderTest for Lockstep {
+    type Backend = LockstepBackend;
+
+    fn connect(&mut self) -> Result<LockstepBackend, BackendError> {
+        self.plant
+            .take()
+            .map(LockstepBackend::new)
+            .ok_or(BackendError::NotConnected)
+    }
+
+    fn drop_states(&mut self, backend: &mut LockstepBackend, cycles: u64) {
+        backend.drop_states(cycles);
+    }
+
+    fn recover(&mut self, backend: &mut LockstepBackend) {
+        backend.plant_mut().arm_mut().recover();
+    }
+
+    fn disconnect(&mut self, backend: LockstepBackend, cycles: u64) {
+        let mut plant = backend.into_plant();
+        for _ in 0..cycles {
+            plant.step(None);
+        }
+        self.plant = Some(plant);
+    }
+
+    fn patience(&self, cycles: u64) -> u64 {
+        cycles
+    }
+
+    fn state_timeout_cycles(&self) -> u64 {
+        STATE_TIMEOUT_CYCLES
+    }
+}
+
+#[test]
+fn the_lockstep_plant_conforms() {
+    conformance::run_all(&mut Lockstep::new());
+}
+
+/// Missed commands after which this plant-sim stops: above the robot's 20,
+/// since a test process on a loaded machine without real-time scheduling
+/// can stall for tens of milliseconds.
+const PLANT_SIM_MISSED_COMMANDS: u64 = 100;
+/// The controller's state timeout against plant-sim, for the same reason.
+const PLANT_SIM_STATE_TIMEOUT: u64 = 100;
+
+/// `plant-sim` in its own process on a fresh iceoryx2 instance.
+struct PlantSim {
+    child: Child,
+    instance: String,
+    control: iceoryx2::port::publisher::Publisher<ipc::Service, PlantControl, ()>,
+    _node: iceoryx2::prelude::Node<ipc::Service>,
+}
+
+impl PlantSim {
+    fn start() -> Self {
+        let instance = format!("t{}-conformance", std::process::id());
+        let child = Command::new(env!("CARGO_BIN_EXE_plant-sim"))
+            .args(["--instance", &instance, "--seconds", "60", "--fps", "0"])
+            .args([
+                "--scene",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml"),
+            ])
+            .args([
+                "--missed-commands-limit",
+                &PLANT_SIM_MISSED_COMMANDS.to_string(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("plant-sim starts");
+        let node = ipc::node("conformance-test").expect("node");
+        let control = ipc::plant_control(&node, &instance)
+            .expect("plant control service")
+            .publisher_builder()
+            .create()
+            .expect("plant control publisher");
+        Self {
+            child,
+            instance,
+            control,
+            _node: node,
+        }
+    }
+
+    fn send(&self, kind: PlantControlKind, count: u64) {
+        self.control
+            .send_copy(PlantControl::new(kind, count, 0.0))
+            .expect("plant control sent");
+    }
+}
+
+impl Drop for PlantSim {
+    /// SIGTERM first, so plant-sim releases its iceoryx2 resources.
+    fn drop(&mut self) {
+        // SAFETY: kill(2) on our own child's pid with a valid signal number.
+        unsafe {
+            libc::kill(self.child.id() as i32, libc::SIGTERM);
+        }
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(2) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl RobotUnderTest for PlantSim {
+    type Backend = IceoryxBackend;
+
+    fn connect(&mut self) -> Result<IceoryxBackend, BackendError> {
+        IceoryxBackend::connect(&self.instance, PLANT_SIM_STATE_TIMEOUT)
+    }
+
+    fn drop_states(&mut self, _backend: &mut IceoryxBackend, cycles: u64) {
+        self.send(PlantControlKind::DropStateMessages, cycles);
+    }
+
+    fn recover(&mut self, _backend: &mut IceoryxBackend) {
+        self.send(PlantControlKind::Recover, 0);
+    }
+
+    fn disconnect(&mut self, backend: IceoryxBackend, cycles: u64) {
+        drop(backend);
+        std::thread::sleep(Duration::from_millis(cycles));
+    }
+
+    fn patience(&self, cycles: u64) -> u64 {
+        3 * cycles + 500
+    }
+
+    fn state_timeout_cycles(&self) -> u64 {
+        PLANT_SIM_STATE_TIMEOUT
+    }
+
+    fn missed_commands_limit(&self) -> u64 {
+        PLANT_SIM_MISSED_COMMANDS
+    }
+}
+
+#[test]
+fn plant_sim_over_iceoryx2_conforms() {
+    conformance::run_all(&mut PlantSim::start());
+}

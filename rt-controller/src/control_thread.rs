@@ -4,7 +4,7 @@
 //! [`RobotBackend`]. Each cycle it waits for the robot, applies the commands
 //! the supervisor sent (through a lock-free SPSC ring) and runs the one
 //! [`control_cycle`]; segment buffers go back to the
-//! supervisor through a second ring, reports through a third. Nothing in the
+//! supervisor through a second ring, reports through a telemetry channel (dropped, and counted, when the supervisor lags). Nothing in the
 //! cycle allocates, locks, blocks or formats text.
 //!
 //! [`RemoteCore`] is the supervisor's view of the core: it implements
@@ -136,7 +136,7 @@ where
 {
     let (cmd_tx, cmd_rx) = RingBuffer::<CoreCommand>::new(RING);
     let (ret_tx, ret_rx) = RingBuffer::<SetpointBuffer>::new(RING);
-    let (rep_tx, rep_rx) = RingBuffer::<CoreReport>::new(RING * 4);
+    let (rep_tx, rep_rx) = telemetry_channel::<CoreReport>(RING * 4);
     let (recorder, collector) = crate::rt::latency_intervals(3);
     let thread = crate::rt::spawn_rt_thread("robochop-control", realtime, move |rt| {
         let backend = match connect() {
@@ -194,7 +194,7 @@ struct ControlLoop<B: RobotBackend> {
     core: ControlCore,
     commands: Consumer<CoreCommand>,
     returned: Producer<SetpointBuffer>,
-    reports: Producer<CoreReport>,
+    reports: TelemetrySender<CoreReport>,
     recorder: IntervalRecorder,
     stats: LoopStats,
 }
@@ -281,7 +281,7 @@ impl<B: RobotBackend> ControlLoop<B> {
                 max_compute_us: stats.max_compute_ns as f64 / 1000.0,
                 tcp_z_m: stats.tcp_z_m,
             };
-            let _ = self.reports.push(report);
+            self.reports.try_send(report);
             if periodic {
                 stats.max_wakeup_ns = 0;
                 stats.max_compute_ns = 0;
@@ -305,7 +305,7 @@ impl<B: RobotBackend> ControlLoop<B> {
 pub struct RemoteCore {
     commands: Producer<CoreCommand>,
     returned: Consumer<SetpointBuffer>,
-    reports: Consumer<CoreReport>,
+    reports: TelemetryReceiver<CoreReport>,
     sent: u64,
     last: Option<CoreReport>,
 }
@@ -313,7 +313,7 @@ pub struct RemoteCore {
 impl RemoteCore {
     /// The next report from the control thread, if one is waiting.
     pub fn next_report(&mut self) -> Option<CoreReport> {
-        let r = self.reports.pop().ok()?;
+        let r = self.reports.try_recv()?;
         self.last = Some(r);
         Some(r)
     }

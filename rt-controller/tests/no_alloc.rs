@@ -26,7 +26,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use assert_no_alloc::{AllocDisabler, assert_no_alloc, violation_count};
-use robochop_rt::rt::handoff::{Latest, command_channel, mailbox_with, telemetry_channel};
+use robochop_rt::rt::handoff::{mailbox_with, telemetry_channel};
 use robochop_rt::rt::latency::{LatencyStats, latency_intervals};
 use robochop_rt::rt::periodic::{CycleClock, PeriodicClock, SimulatedClock, monotonic_ns};
 
@@ -110,15 +110,12 @@ fn rt_cycle_primitives_do_not_allocate() {
     let mut stats = LatencyStats::new();
     let (mut recorder, mut collector) = latency_intervals(3);
     let mut clock = SimulatedClock::new(Duration::from_millis(1)).expect("1 ms");
-    let (mut cmd_tx, cmd_rx) = command_channel::<Command>(64);
-    let mut latest = Latest::new(
-        cmd_rx,
-        Command {
-            seq: 0,
-            pose: [0.0; 7],
-        },
-    );
-    let (mut direct_tx, mut direct_rx) = command_channel::<Command>(64);
+    let (mut cmd_tx, mut cmd_rx) = telemetry_channel::<Command>(64);
+    let mut latest = Command {
+        seq: 0,
+        pose: [0.0; 7],
+    };
+    let (mut direct_tx, mut direct_rx) = telemetry_channel::<Command>(64);
     // Small capacity so the drop-when-full path runs too.
     let (mut tel_tx, mut tel_rx) = telemetry_channel::<Sample>(8);
     let (mut traj_writer, mut traj_reader) = mailbox_with(3, || Box::new([0.0f64; 10_000]));
@@ -145,7 +142,9 @@ fn rt_cycle_primitives_do_not_allocate() {
             for _ in 0..100 {
                 let t0 = monotonic_ns();
                 let timing = clock.wait_next();
-                latest.refresh();
+                while let Some(c) = cmd_rx.try_recv() {
+                    latest = c;
+                }
                 while let Some(c) = direct_rx.try_recv() {
                     received += black_box(c).seq.min(1);
                 }
@@ -155,7 +154,7 @@ fn rt_cycle_primitives_do_not_allocate() {
                 let setpoint = traj_reader
                     .current()
                     .map_or(0.0, |t| t[(timing.tick % 10_000) as usize]);
-                let tau = [latest.get().pose[0] + setpoint; 7];
+                let tau = [latest.pose[0] + setpoint; 7];
                 tel_tx.try_send(Sample {
                     tick: timing.tick,
                     tau,

@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use robochop_rt::rt::handoff::{command_channel, mailbox_with, telemetry_channel};
+use robochop_rt::rt::handoff::{mailbox_with, telemetry_channel};
 use robochop_rt::rt::latency::{LatencyStats, latency_intervals};
 use robochop_rt::rt::load::LoadGenerator;
 use robochop_rt::rt::periodic::{CycleClock, PeriodicClock, SimulatedClock, monotonic_ns};
@@ -277,67 +277,6 @@ fn config_toml_round_trip_and_validation() {
         Err(RealtimeError::InvalidPriority(0))
     ));
     assert!(spawn_rt_thread("rt-test-bad", &bad, |_r| ()).is_err());
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Segment {
-    id: u32,
-    target: [f64; 3],
-}
-
-#[test]
-fn command_channel_delivers_in_order() {
-    let (mut tx, mut rx) = command_channel::<Segment>(4);
-    for id in 0..4 {
-        tx.try_send(Segment {
-            id,
-            target: [id as f64; 3],
-        })
-        .expect("room");
-    }
-    let full = tx.try_send(Segment {
-        id: 99,
-        target: [0.0; 3],
-    });
-    assert_eq!(full.expect_err("full").0.id, 99);
-    for id in 0..4 {
-        assert_eq!(rx.try_recv().map(|s| s.id), Some(id));
-    }
-    assert_eq!(rx.try_recv(), None);
-    for id in 10..13 {
-        tx.try_send(Segment {
-            id,
-            target: [0.0; 3],
-        })
-        .expect("room");
-    }
-    assert_eq!(rx.latest().map(|s| s.id), Some(12));
-    assert_eq!(rx.pending(), 0);
-    assert!(!rx.is_sender_gone());
-    drop(tx);
-    assert!(rx.is_sender_gone());
-}
-
-#[test]
-fn command_channel_across_threads() {
-    let (mut tx, mut rx) = command_channel::<u64>(16);
-    let producer = std::thread::spawn(move || {
-        for v in 0..10_000u64 {
-            while tx.try_send(v).is_err() {
-                std::thread::yield_now();
-            }
-        }
-    });
-    let mut expected = 0;
-    while expected < 10_000 {
-        if let Some(v) = rx.try_recv() {
-            assert_eq!(v, expected);
-            expected += 1;
-        } else {
-            std::thread::yield_now();
-        }
-    }
-    producer.join().expect("producer");
 }
 
 #[test]

@@ -421,16 +421,8 @@ impl ControlCore {
             wrench_ff = Vector6::zeros();
             done = None;
         }
-        if let Some(mut outcome) = done {
-            self.hold_in_contact = contact_phase;
-            outcome.max_force_n = self.segment_max_force_n;
-            outcome.min_tcp_z_m = self.segment_min_z_m;
-            self.hold = outcome.final_setpoint;
-            self.hold.velocity_m_s = [0.0; 3];
-            self.hold.angular_velocity_rad_s = [0.0; 3];
-            self.hold.acceleration_m_s2 = [0.0; 3];
-            self.finish_motion();
-            event = CycleEvent::SegmentDone(outcome);
+        if let Some(outcome) = done {
+            event = self.end_segment(outcome, contact_phase);
         }
 
         let input = ImpedanceInput {
@@ -447,6 +439,21 @@ impl ControlCore {
         let tau = tau + self.guards.joint_limit_torque(&q, &dq);
         let tau = self.limiter.apply(&tau);
         (TorqueCommand::new(tau.into(), state.sequence), event)
+    }
+}
+
+impl ControlCore {
+    /// A segment ended: hold its final setpoint at rest, report it.
+    fn end_segment(&mut self, mut outcome: SegmentOutcome, contact_phase: bool) -> CycleEvent {
+        self.hold_in_contact = contact_phase;
+        outcome.max_force_n = self.segment_max_force_n;
+        outcome.min_tcp_z_m = self.segment_min_z_m;
+        self.hold = outcome.final_setpoint;
+        self.hold.velocity_m_s = [0.0; 3];
+        self.hold.angular_velocity_rad_s = [0.0; 3];
+        self.hold.acceleration_m_s2 = [0.0; 3];
+        self.finish_motion();
+        CycleEvent::SegmentDone(outcome)
     }
 }
 

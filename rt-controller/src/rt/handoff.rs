@@ -2,18 +2,18 @@
 //! and the non-real-time threads, built on `rtrb` single-producer
 //! single-consumer rings.
 //!
-//! * [`command_channel`]: non-RT -> RT (skill commands, trajectory segment
-//!   descriptors). The RT side's [`CommandReceiver::try_recv`] and
-//!   [`CommandReceiver::latest`] never block or allocate.
 //! * [`telemetry_channel`]: RT -> non-RT (state samples, events). The RT
 //!   side's [`TelemetrySender::try_send`] never blocks: when the ring is full
 //!   the sample is dropped and counted, because a slow logger must never
 //!   delay a torque command.
-//! * [`Latest`]: keeps the newest command seen, for "current setpoint" data.
 //! * [`mailbox_with`]: hands over large preallocated buffers (`Box<T>`) by
 //!   ownership, for data too big to copy through a ring every cycle.
 //!
-//! Why `T: Copy` for the channels: a `Copy` type has no destructor, so a
+//! The orders to the control thread carry setpoint buffers, so they go
+//! through an `rtrb` ring of their own (`crate::control_thread`), whose
+//! buffers come back to the supervisor instead of being freed.
+//!
+//! Why `T: Copy` for the channel: a `Copy` type has no destructor, so a
 //! value left in a ring, or overwritten while draining to the newest, is never
 //! freed on the RT thread. Types that own heap memory go through the mailbox,
 //! which returns every buffer to the non-RT side instead of dropping it.
@@ -27,136 +27,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use rtrb::{Consumer, Producer, PushError, RingBuffer};
-
-/// A value that did not fit because the ring was full; the value is handed
-/// back so the caller can retry or discard it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Full<T>(pub T);
-
-impl<T> std::fmt::Display for Full<T> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("handoff ring is full; the value was not sent")
-    }
-}
-
-impl<T: std::fmt::Debug> std::error::Error for Full<T> {}
-
-/// Creates a non-RT -> RT command channel holding up to `capacity` values
-/// (at least 1).
-pub fn command_channel<T: Copy + Send>(capacity: usize) -> (CommandSender<T>, CommandReceiver<T>) {
-    let (producer, consumer) = RingBuffer::new(capacity.max(1));
-    (CommandSender { producer }, CommandReceiver { consumer })
-}
-
-/// Non-RT end of a command channel.
-#[derive(Debug)]
-pub struct CommandSender<T> {
-    producer: Producer<T>,
-}
-
-impl<T: Copy + Send> CommandSender<T> {
-    /// Queues `value`; never blocks. `Err(Full(value))` when the RT side has
-    /// not caught up: the caller decides whether to retry or drop.
-    pub fn try_send(&mut self, value: T) -> Result<(), Full<T>> {
-        self.producer
-            .push(value)
-            .map_err(|PushError::Full(v)| Full(v))
-    }
-
-    /// Free slots right now.
-    pub fn free_slots(&self) -> usize {
-        self.producer.slots()
-    }
-
-    /// True once the receiving end has been dropped.
-    pub fn is_receiver_gone(&self) -> bool {
-        self.producer.is_abandoned()
-    }
-}
-
-/// RT end of a command channel.
-#[derive(Debug)]
-pub struct CommandReceiver<T> {
-    consumer: Consumer<T>,
-}
-
-impl<T: Copy + Send> CommandReceiver<T> {
-    /// The oldest queued command, if any. Never blocks or allocates.
-    pub fn try_recv(&mut self) -> Option<T> {
-        self.consumer.pop().ok()
-    }
-
-    /// Drains the ring and returns only the newest command (None if empty).
-    /// For state-like data where older values are superseded. Bounded: the
-    /// ring holds at most `capacity` values, so the drain is O(capacity).
-    pub fn latest(&mut self) -> Option<T> {
-        let mut newest = None;
-        while let Ok(v) = self.consumer.pop() {
-            newest = Some(v);
-        }
-        newest
-    }
-
-    /// Commands waiting.
-    pub fn pending(&self) -> usize {
-        self.consumer.slots()
-    }
-
-    /// True once the sending end has been dropped (and nothing more can come
-    /// after what is still queued). The RT loop can treat this as "the
-    /// supervisor died": hold position.
-    pub fn is_sender_gone(&self) -> bool {
-        self.consumer.is_abandoned()
-    }
-}
-
-/// The newest value received on a command channel, with an initial value so
-/// there is always one (e.g. the hold-position setpoint).
-#[derive(Debug)]
-pub struct Latest<T> {
-    receiver: CommandReceiver<T>,
-    value: T,
-    updates: u64,
-}
-
-impl<T: Copy + Send> Latest<T> {
-    /// Wraps `receiver`, starting from `initial`.
-    pub fn new(receiver: CommandReceiver<T>, initial: T) -> Self {
-        Self {
-            receiver,
-            value: initial,
-            updates: 0,
-        }
-    }
-
-    /// Takes the newest queued value, if any; true when the value changed.
-    /// Never blocks or allocates.
-    pub fn refresh(&mut self) -> bool {
-        match self.receiver.latest() {
-            Some(v) => {
-                self.value = v;
-                self.updates += 1;
-                true
-            }
-            None => false,
-        }
-    }
-
-    /// The newest value seen.
-    pub fn get(&self) -> &T {
-        &self.value
-    }
-
-    /// How many refreshes brought a new value.
-    pub fn updates(&self) -> u64 {
-        self.updates
-    }
-
-    /// The underlying receiver (e.g. to check [`CommandReceiver::is_sender_gone`]).
-    pub fn receiver(&self) -> &CommandReceiver<T> {
-        &self.receiver
-    }
-}
 
 /// Creates an RT -> non-RT telemetry channel holding up to `capacity` values
 /// (at least 1).
@@ -451,19 +321,5 @@ mod tests {
         let b = wb.acquire().expect("one buffer");
         let b = wa.publish(b).expect_err("foreign buffer refused");
         wb.publish(b).expect("own buffer accepted");
-    }
-
-    #[test]
-    fn latest_wrapper_keeps_newest() {
-        let (mut tx, rx) = command_channel::<u32>(8);
-        let mut l = Latest::new(rx, 7);
-        assert!(!l.refresh());
-        assert_eq!(*l.get(), 7);
-        for v in 1..=5 {
-            tx.try_send(v).expect("room");
-        }
-        assert!(l.refresh());
-        assert_eq!(*l.get(), 5);
-        assert_eq!(l.updates(), 1);
     }
 }

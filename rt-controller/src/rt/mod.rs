@@ -34,8 +34,8 @@ pub mod realtime_config;
 pub use assert_no_alloc as no_alloc;
 
 pub use handoff::{
-    CommandReceiver, CommandSender, Full, Latest, MailboxBuffer, MailboxReader, MailboxWriter,
-    TelemetryReceiver, TelemetrySender, command_channel, mailbox_with, telemetry_channel,
+    MailboxBuffer, MailboxReader, MailboxWriter, TelemetryReceiver, TelemetrySender, mailbox_with,
+    telemetry_channel,
 };
 pub use latency::{
     IntervalCollector, IntervalRecorder, LatencyReport, LatencyStats, LatencySummary,

@@ -61,191 +61,155 @@ impl WorkCell {
     /// The first value that no real cell can have: not finite, not
     /// positive where a size must be, a heavier blade than the arm carries.
     pub fn violation(&self) -> Option<CellViolation> {
-        self.checks()
+        self.board_values()
             .into_iter()
-            .find(|(_, v, ok, _)| !ok(*v))
-            .map(|(field, value, _, allowed)| CellViolation {
+            .chain(self.camera_values())
+            .chain(self.observe_values())
+            .chain(self.blade_values())
+            .find(|(_, value, rule)| !rule.admits(*value))
+            .map(|(field, value, rule)| CellViolation {
                 field,
                 value,
-                allowed,
+                allowed: rule.allowed,
             })
     }
 
-    fn checks(&self) -> [(&'static str, f64, fn(f64) -> bool, &'static str); 26] {
+    fn board_values(&self) -> [(&'static str, f64, Rule); 8] {
         let b = &self.board;
+        let [x, y, z] = b.origin_in_base_m;
+        [
+            ("board.inner_length_x_m", b.inner_length_x_m, BOARD_SIZE),
+            ("board.inner_width_y_m", b.inner_width_y_m, BOARD_SIZE),
+            ("board.wall_height_m", b.wall_height_m, POSITIVE),
+            ("board.wall_thickness_m", b.wall_thickness_m, POSITIVE),
+            ("board.origin_in_base_m[0]", x, REACH),
+            ("board.origin_in_base_m[1]", y, REACH),
+            ("board.origin_in_base_m[2]", z, REACH),
+            ("board.yaw_in_base_deg", b.yaw_in_base_deg, ANGLE),
+        ]
+    }
+
+    fn camera_values(&self) -> [(&'static str, f64, Rule); 12] {
         let c = &self.camera;
         let k = &c.intrinsics;
-        let o = &self.observe;
-        let d = &self.blade;
-        let finite: fn(f64) -> bool = f64::is_finite;
-        let positive: fn(f64) -> bool = |v| v.is_finite() && v > 0.0;
-        let board_size: fn(f64) -> bool = |v| v.is_finite() && v > 0.0 && v <= 2.0;
-        let mount: fn(f64) -> bool = |v| v.is_finite() && v.abs() <= 0.5;
-        let angle: fn(f64) -> bool = |v| v.is_finite() && v.abs() <= 360.0;
-        let reach: fn(f64) -> bool = |v| v.is_finite() && v.abs() <= 1.5;
-        let pixels: fn(f64) -> bool = |v| v >= 1.0 && v <= 16384.0;
-        let blade_mass: fn(f64) -> bool =
-            |v| v.is_finite() && (0.0..=crate::limits::PAYLOAD_MAX_KG).contains(&v);
-        const SIZE: &str = "a finite number above 0 and at most 2 m";
-        const MOUNT: &str = "a finite number within 0.5 m of the flange";
-        const ANGLE: &str = "a finite angle within +-360 deg";
-        const REACH: &str = "a finite number within the arm's reach (1.5 m)";
+        let [x, y, z] = c.flange_t_camera_m;
+        let [r, p, w] = c.flange_t_camera_rpy_deg;
         [
-            (
-                "board.inner_length_x_m",
-                b.inner_length_x_m,
-                board_size,
-                SIZE,
-            ),
-            ("board.inner_width_y_m", b.inner_width_y_m, board_size, SIZE),
-            (
-                "board.wall_height_m",
-                b.wall_height_m,
-                positive,
-                "a finite number above 0",
-            ),
-            (
-                "board.wall_thickness_m",
-                b.wall_thickness_m,
-                positive,
-                "a finite number above 0",
-            ),
-            (
-                "board.origin_in_base_m[0]",
-                b.origin_in_base_m[0],
-                reach,
-                REACH,
-            ),
-            (
-                "board.origin_in_base_m[1]",
-                b.origin_in_base_m[1],
-                reach,
-                REACH,
-            ),
-            (
-                "board.origin_in_base_m[2]",
-                b.origin_in_base_m[2],
-                reach,
-                REACH,
-            ),
-            ("board.yaw_in_base_deg", b.yaw_in_base_deg, angle, ANGLE),
-            (
-                "camera.intrinsics.width",
-                f64::from(k.width),
-                pixels,
-                "1 to 16384 pixels",
-            ),
-            (
-                "camera.intrinsics.height",
-                f64::from(k.height),
-                pixels,
-                "1 to 16384 pixels",
-            ),
-            (
-                "camera.intrinsics.fx",
-                k.fx,
-                positive,
-                "a finite number of pixels above 0",
-            ),
-            (
-                "camera.intrinsics.fy",
-                k.fy,
-                positive,
-                "a finite number of pixels above 0",
-            ),
-            (
-                "camera.intrinsics.cx",
-                k.cx,
-                finite,
-                "a finite number of pixels",
-            ),
-            (
-                "camera.intrinsics.cy",
-                k.cy,
-                finite,
-                "a finite number of pixels",
-            ),
-            (
-                "camera.flange_t_camera_m[0]",
-                c.flange_t_camera_m[0],
-                mount,
-                MOUNT,
-            ),
-            (
-                "camera.flange_t_camera_m[1]",
-                c.flange_t_camera_m[1],
-                mount,
-                MOUNT,
-            ),
-            (
-                "camera.flange_t_camera_m[2]",
-                c.flange_t_camera_m[2],
-                mount,
-                MOUNT,
-            ),
-            (
-                "camera.flange_t_camera_rpy_deg",
-                max_abs(c.flange_t_camera_rpy_deg),
-                angle,
-                ANGLE,
-            ),
-            (
-                "observe.tcp_position_m[0]",
-                o.tcp_position_m[0],
-                reach,
-                REACH,
-            ),
-            (
-                "observe.tcp_position_m[1]",
-                o.tcp_position_m[1],
-                reach,
-                REACH,
-            ),
-            (
-                "observe.tcp_position_m[2]",
-                o.tcp_position_m[2],
-                reach,
-                REACH,
-            ),
-            ("observe.tcp_rpy_deg", max_abs(o.tcp_rpy_deg), angle, ANGLE),
-            (
-                "blade.length_m",
-                d.length_m,
-                positive,
-                "a finite number above 0",
-            ),
-            (
-                "blade.thickness_m",
-                d.thickness_m,
-                positive,
-                "a finite number above 0",
-            ),
-            (
-                "blade.reach_m",
-                d.reach_m,
-                |v| v.is_finite() && v > 0.0 && v <= 0.5,
-                "above 0 and at most 0.5 m",
-            ),
-            (
-                "blade.mass_kg",
-                d.mass_kg,
-                blade_mass,
-                "0 to the arm's payload, 3 kg",
-            ),
+            ("camera.intrinsics.width", f64::from(k.width), PIXELS),
+            ("camera.intrinsics.height", f64::from(k.height), PIXELS),
+            ("camera.intrinsics.fx", k.fx, POSITIVE),
+            ("camera.intrinsics.fy", k.fy, POSITIVE),
+            ("camera.intrinsics.cx", k.cx, FINITE),
+            ("camera.intrinsics.cy", k.cy, FINITE),
+            ("camera.flange_t_camera_m[0]", x, MOUNT),
+            ("camera.flange_t_camera_m[1]", y, MOUNT),
+            ("camera.flange_t_camera_m[2]", z, MOUNT),
+            ("camera.flange_t_camera_rpy_deg[0]", r, ANGLE),
+            ("camera.flange_t_camera_rpy_deg[1]", p, ANGLE),
+            ("camera.flange_t_camera_rpy_deg[2]", w, ANGLE),
+        ]
+    }
+
+    fn observe_values(&self) -> [(&'static str, f64, Rule); 6] {
+        let [x, y, z] = self.observe.tcp_position_m;
+        let [r, p, w] = self.observe.tcp_rpy_deg;
+        [
+            ("observe.tcp_position_m[0]", x, REACH),
+            ("observe.tcp_position_m[1]", y, REACH),
+            ("observe.tcp_position_m[2]", z, REACH),
+            ("observe.tcp_rpy_deg[0]", r, ANGLE),
+            ("observe.tcp_rpy_deg[1]", p, ANGLE),
+            ("observe.tcp_rpy_deg[2]", w, ANGLE),
+        ]
+    }
+
+    fn blade_values(&self) -> [(&'static str, f64, Rule); 4] {
+        let d = &self.blade;
+        [
+            ("blade.length_m", d.length_m, POSITIVE),
+            ("blade.thickness_m", d.thickness_m, POSITIVE),
+            ("blade.reach_m", d.reach_m, BLADE_REACH),
+            ("blade.mass_kg", d.mass_kg, BLADE_MASS),
         ]
     }
 }
 
-/// The entry of largest magnitude (NaN if any entry is NaN).
-fn max_abs(v: [f64; 3]) -> f64 {
-    v.into_iter().fold(0.0, |m: f64, x| {
-        if x.is_nan() || m.is_nan() {
-            f64::NAN
-        } else {
-            m.max(x.abs())
-        }
-    })
+/// What a value of a cell file may be: a finite number in a range.
+#[derive(Debug, Clone, Copy)]
+struct Rule {
+    min: f64,
+    max: f64,
+    /// The minimum itself is not allowed (a size must be above 0).
+    above_min: bool,
+    allowed: &'static str,
 }
+
+impl Rule {
+    fn admits(&self, v: f64) -> bool {
+        v.is_finite()
+            && v <= self.max
+            && if self.above_min {
+                v > self.min
+            } else {
+                v >= self.min
+            }
+    }
+}
+
+const FINITE: Rule = Rule {
+    min: f64::MIN,
+    max: f64::MAX,
+    above_min: false,
+    allowed: "a finite number",
+};
+const POSITIVE: Rule = Rule {
+    min: 0.0,
+    max: f64::MAX,
+    above_min: true,
+    allowed: "a finite number above 0",
+};
+const BOARD_SIZE: Rule = Rule {
+    min: 0.0,
+    max: 2.0,
+    above_min: true,
+    allowed: "above 0 and at most 2 m",
+};
+const MOUNT: Rule = Rule {
+    min: -0.5,
+    max: 0.5,
+    above_min: false,
+    allowed: "within 0.5 m of the flange",
+};
+const ANGLE: Rule = Rule {
+    min: -360.0,
+    max: 360.0,
+    above_min: false,
+    allowed: "an angle within +-360 deg",
+};
+const REACH: Rule = Rule {
+    min: -1.5,
+    max: 1.5,
+    above_min: false,
+    allowed: "within the arm's reach, 1.5 m",
+};
+const PIXELS: Rule = Rule {
+    min: 1.0,
+    max: 16384.0,
+    above_min: false,
+    allowed: "1 to 16384 pixels",
+};
+const BLADE_REACH: Rule = Rule {
+    min: 0.0,
+    max: 0.5,
+    above_min: true,
+    allowed: "above 0 and at most 0.5 m",
+};
+const BLADE_MASS: Rule = Rule {
+    min: 0.0,
+    max: crate::limits::PAYLOAD_MAX_KG,
+    above_min: false,
+    allowed: "0 to the arm's payload, 3 kg",
+};
 
 #[cfg(test)]
 mod tests {
@@ -267,7 +231,7 @@ mod tests {
         cell.camera.flange_t_camera_rpy_deg[1] = f64::NAN;
         assert_eq!(
             cell.violation().map(|v| v.field),
-            Some("camera.flange_t_camera_rpy_deg")
+            Some("camera.flange_t_camera_rpy_deg[1]")
         );
         let mut cell = WorkCell::default();
         cell.blade.mass_kg = 5.0;

@@ -25,7 +25,6 @@ use robochop_rt::planner::goals::Goal;
 use robochop_rt::planner::loop_config::LoopConfig;
 use robochop_rt::planner::run_record::{JsonLinesSink, RecordError, RecordSink, RunEvent};
 use robochop_shared::cell::WorkCell;
-use robochop_vision::calibration;
 use robochop_vision::config::{VisionHostConfig, resolve_path};
 use robochop_vision::overlay;
 
@@ -62,6 +61,10 @@ pub struct DemoArgs {
     /// vision-host TOML configuration.
     #[arg(long)]
     vision_config: Option<PathBuf>,
+    /// The work cell (TOML: board, walls, camera, observe pose, blade),
+    /// given to all three processes (default: the built-in cell).
+    #[arg(long, value_name = "FILE")]
+    cell: Option<PathBuf>,
     /// Print the summary as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -92,7 +95,9 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
     let scene_path = resolve_path(&args.scene);
     let scene = run_task::load_scene(&scene_path)?;
     let goals = run_task::goals_of(&args.prompt)?;
-    let vision = run_task::vision_config(args.vision_config.as_deref())?;
+    let mut vision = run_task::vision_config(args.vision_config.as_deref())?;
+    vision.cell = WorkCell::from_optional_file(args.cell.as_deref())
+        .map_err(|e| crate::output::BadInput(e.to_string()))?;
     // The programs are looked for before anything is written.
     let binaries = if args.lockstep {
         None
@@ -156,12 +161,8 @@ fn run_lockstep(
     let record_path = dir.join("run_record.jsonl");
     let file = std::fs::File::create(&record_path)
         .with_context(|| format!("creating {}", record_path.display()))?;
-    // The lockstep loop projects with the default calibration (see
-    // `run_task::run_lockstep`), so the pictures do too.
-    let pictures = Rc::new(RefCell::new(RunPictures::new(
-        dir,
-        calibration::projector(&WorkCell::default()),
-    )));
+    // The pictures project with the cell the loop runs in.
+    let pictures = Rc::new(RefCell::new(RunPictures::new(dir, vision.projector())));
     let spec = TaskSpec {
         scene,
         goals,

@@ -20,6 +20,7 @@ use iceoryx2::prelude::{CallbackProgression, Config, Node, NodeState};
 use robochop_hil::scene::SceneSpec;
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::rt::detect_preempt_rt;
+use robochop_shared::cell::WorkCell;
 use robochop_shared::ipc;
 use serde::Serialize;
 
@@ -35,6 +36,10 @@ pub struct DoctorArgs {
     /// Scene files to check.
     #[arg(long = "scene", value_name = "FILE")]
     scenes: Vec<PathBuf>,
+    /// Work-cell files to check (default: /etc/robochop/cell.toml if it
+    /// exists).
+    #[arg(long = "cell", value_name = "FILE")]
+    cells: Vec<PathBuf>,
     /// Folder searched for ONNX models (recursively).
     #[arg(long, default_value = "models")]
     models: PathBuf,
@@ -90,6 +95,8 @@ fn check(name: &'static str, status: Status, detail: impl Into<String>) -> Check
 /// Where the deployment's controller configuration lives (the systemd
 /// unit passes it to rt-controller).
 pub const DEFAULT_CONTROLLER_CONFIG: &str = "/etc/robochop/rt-controller.toml";
+/// Where the deployed work cell lives (deploy/ units pass it to every process).
+pub const DEFAULT_CELL: &str = "/etc/robochop/cell.toml";
 /// Oldest ONNX Runtime the vision host's `ort` accepts (built with `api-31`).
 pub const MIN_ORT_VERSION: (u64, u64) = (1, 31);
 /// /dev/shm free space below which iceoryx2 services may not fit (the
@@ -127,6 +134,7 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode> {
         onnx_runtime(),
         models(&args.models),
         config_files(&configs, &args.scenes),
+        cell_files(&cell_files_to_check(&args.cells)),
     ];
     for c in &checks {
         eprintln!("{:<5} {:<18} {}", c.status.word(), c.name, c.detail);
@@ -854,6 +862,47 @@ fn models(dir: &Path) -> Check {
         )
     } else {
         check("models", Status::Fail, bad.join("; "))
+    }
+}
+
+/// The cell files given, or the deployed one if there is one.
+fn cell_files_to_check(given: &[PathBuf]) -> Vec<PathBuf> {
+    if given.is_empty() {
+        let d = PathBuf::from(DEFAULT_CELL);
+        if d.exists() { vec![d] } else { Vec::new() }
+    } else {
+        given.to_vec()
+    }
+}
+
+/// Each cell file loads as every process loads it.
+fn cell_files(cells: &[PathBuf]) -> Check {
+    if cells.is_empty() {
+        return check(
+            "cell-file",
+            Status::Pass,
+            format!(
+                "none given (--cell) and no {DEFAULT_CELL}: every process uses the built-in cell"
+            ),
+        );
+    }
+    let (ok, bad): (Vec<_>, Vec<_>) = cells
+        .iter()
+        .map(|p| WorkCell::from_file(p).map(|_| p.display().to_string()))
+        .partition(Result::is_ok);
+    if bad.is_empty() {
+        let ok: Vec<String> = ok.into_iter().filter_map(Result::ok).collect();
+        check(
+            "cell-file",
+            Status::Pass,
+            format!("valid: {}", ok.join(", ")),
+        )
+    } else {
+        let bad: Vec<String> = bad
+            .into_iter()
+            .filter_map(|r| r.err().map(|e| e.to_string()))
+            .collect();
+        check("cell-file", Status::Fail, bad.join("; "))
     }
 }
 

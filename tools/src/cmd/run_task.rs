@@ -23,7 +23,6 @@ use robochop_rt::planner::run_record::RecordSink;
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::cell::WorkCell;
 use robochop_shared::food::FoodClass;
-use robochop_vision::calibration;
 use robochop_vision::config::VisionHostConfig;
 use serde::Serialize;
 
@@ -54,6 +53,11 @@ pub struct RunArgs {
     /// vision-host TOML configuration (models, mode, threads).
     #[arg(long)]
     vision_config: Option<PathBuf>,
+    /// The work cell (TOML: board, walls, camera, observe pose, blade) for
+    /// the plant, the controller and the vision alike (default: the
+    /// built-in cell).
+    #[arg(long, value_name = "FILE")]
+    cell: Option<PathBuf>,
     /// The chop loop's settings: a TOML file with the fields of
     /// rt-controller's `[chop_loop]` section at its top level (unset fields
     /// keep their defaults).
@@ -255,10 +259,13 @@ pub fn goals_of(prompt: &str) -> Result<Vec<Goal>> {
 }
 
 /// The plant (scene, seed, failure modes), the controller and the vision
-/// models of a task in lockstep, and the board the loop plans on.
+/// models of a task in lockstep, and the board the loop plans on. All three
+/// share the vision configuration's work cell.
 pub fn lockstep_io_for<'a>(spec: &TaskSpec) -> Result<(LockstepIo<'a>, BoardGeometry)> {
+    let cell = spec.vision.cell;
     let plant_config = PlantConfig {
         seed: spec.seed,
+        cell,
         world: WorldConfig {
             failure_modes: spec.failures.modes(),
             ..WorldConfig::default()
@@ -271,8 +278,11 @@ pub fn lockstep_io_for<'a>(spec: &TaskSpec) -> Result<(LockstepIo<'a>, BoardGeom
         .vision
         .load_pipeline()
         .context("loading the vision models")?;
-    let projector = calibration::projector(&WorkCell::default());
-    let io = LockstepIo::new(plant, &ControllerConfig::default(), pipeline, projector);
+    let controller = ControllerConfig {
+        cell,
+        ..ControllerConfig::default()
+    };
+    let io = LockstepIo::new(plant, &controller, pipeline, spec.vision.projector());
     Ok((io, board))
 }
 
@@ -388,7 +398,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         goals,
         seed: args.seed,
         failures: args.failures,
-        vision: vision_config(args.vision_config.as_deref())?,
+        vision: VisionHostConfig {
+            cell: WorkCell::from_optional_file(args.cell.as_deref())
+                .map_err(|e| BadInput(e.to_string()))?,
+            ..vision_config(args.vision_config.as_deref())?
+        },
         loop_config: match &args.loop_config {
             Some(path) => load_loop_config(path)?,
             None => LoopConfig::default(),

@@ -20,7 +20,7 @@ use crate::control_cycle::control_cycle;
 use crate::executor::CoreLink;
 use crate::rt::{
     IntervalCollector, IntervalRecorder, RealtimeConfig, RealtimeError, RealtimeReport, RtThread,
-    monotonic_ns, no_alloc,
+    TelemetryReceiver, TelemetrySender, monotonic_ns, no_alloc, telemetry_channel,
 };
 use crate::trajectory::{Setpoint, SetpointBuffer};
 

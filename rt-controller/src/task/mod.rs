@@ -102,7 +102,7 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
         let kind = plan.kind;
         let ctx = *self.supervisor.skill_context();
         let mut runner = SupervisorRunner {
-            supervisor: &mut self.supervisor,
+            supervisor: self.supervisor,
             id: Some(id),
             timeout: Duration::from_secs_f64(self.config.skill_timeout_s),
         };
@@ -281,33 +281,6 @@ pub fn run_task(
     Ok((summary, outcome))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn io_config_defaults_are_valid_and_bad_values_named() {
-        assert_eq!(IceoryxIoConfig::default().validate(), Ok(()));
-        let c: IceoryxIoConfig = toml::from_str("detections_timeout_s = 2.5").expect("parses");
-        assert_eq!(c.detections_timeout_s, 2.5);
-        assert_eq!(c.settle_s, IceoryxIoConfig::default().settle_s);
-        assert!(toml::from_str::<IceoryxIoConfig>("detection_timeout_s = 2.5").is_err());
-        let c = IceoryxIoConfig {
-            detections_timeout_s: 0.0,
-            ..IceoryxIoConfig::default()
-        };
-        assert_eq!(
-            c.validate().map_err(|e| e.field),
-            Err("detections_timeout_s")
-        );
-        let c = IceoryxIoConfig {
-            skill_timeout_s: f64::NAN,
-            ..IceoryxIoConfig::default()
-        };
-        assert!(c.validate().is_err());
-    }
-}
-
 /// The supervisor as the skill session's runner: the first plan reports
 /// under the request's id, a lift after a failure under none.
 struct SupervisorRunner<'s, 'n> {
@@ -341,5 +314,32 @@ impl SkillRunner for SupervisorRunner<'_, '_> {
 
     fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {
         self.supervisor.hold_pose()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn io_config_defaults_are_valid_and_bad_values_named() {
+        assert_eq!(IceoryxIoConfig::default().validate(), Ok(()));
+        let c: IceoryxIoConfig = toml::from_str("detections_timeout_s = 2.5").expect("parses");
+        assert_eq!(c.detections_timeout_s, 2.5);
+        assert_eq!(c.settle_s, IceoryxIoConfig::default().settle_s);
+        assert!(toml::from_str::<IceoryxIoConfig>("detection_timeout_s = 2.5").is_err());
+        let c = IceoryxIoConfig {
+            detections_timeout_s: 0.0,
+            ..IceoryxIoConfig::default()
+        };
+        assert_eq!(
+            c.validate().map_err(|e| e.field),
+            Err("detections_timeout_s")
+        );
+        let c = IceoryxIoConfig {
+            skill_timeout_s: f64::NAN,
+            ..IceoryxIoConfig::default()
+        };
+        assert!(c.validate().is_err());
     }
 }

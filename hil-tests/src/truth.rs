@@ -10,6 +10,8 @@ use serde::Serialize;
 use crate::board_world::{BoardWorld, PieceId};
 use crate::produce::polygon_centroid;
 
+pub mod scoring;
+
 /// One true piece on the board.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TruthPiece {

@@ -423,266 +423,457 @@ fn last_log_line(dir: &Path, log: &str) -> String {
         .unwrap_or_default()
 }
 
-/// Runs the demo's three processes and writes the run folder; the outcome
-/// is judged from plant-sim's ground truth.
-pub fn run(binaries: &Binaries, run: &DemoRun<'_>) -> Result<TaskOutcome> {
-    let dir = run.dir;
-    let instance = format!("demo-{}", std::process::id());
+/// The iceoryx2 node and the robot-state and camera subscriptions the demo
+/// watches through; dropped (frames, states, node, in that order) once the
+/// children are stopped.
+struct Subscriptions {
+    frames: FrameSub,
+    states: StateSub,
+    /// Kept open while the subscriptions live.
+    _node: iceoryx2::node::Node<ipc::Service>,
+}
+
+impl Subscriptions {
+    fn open(instance: &str) -> Result<Self> {
+        let node = ipc::node(&format!("robochop-demo-{}", std::process::id()))?;
+        let states: StateSub = ipc::robot_state(&node, instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("robot state subscriber: {e:?}"))?;
+        let frames: FrameSub = ipc::camera_frame(&node, instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("camera frame subscriber: {e:?}"))?;
+        Ok(Self {
+            frames,
+            states,
+            _node: node,
+        })
+    }
+}
+
+/// Ctrl-C and SIGTERM set the returned flag; a second signal while the
+/// first is being handled ends the demo at once (exit 1), and the children
+/// then get SIGTERM from the kernel.
+fn stop_on_signals() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        // A second signal while the first is being handled ends the demo
-        // at once (exit 1); the children then get SIGTERM from the kernel.
         signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))
             .context("installing the signal handler")?;
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .context("installing the signal handler")?;
     }
-    let node = ipc::node(&format!("robochop-demo-{}", std::process::id()))?;
-    let states: StateSub = ipc::robot_state(&node, &instance)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("robot state subscriber: {e:?}"))?;
-    let frames: FrameSub = ipc::camera_frame(&node, &instance)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("camera frame subscriber: {e:?}"))?;
-    let record_path = dir.join("run_record.jsonl");
-    // A record left by an earlier run in the same folder must not be read
-    // as this run's.
-    let _ = std::fs::remove_file(&record_path);
-    let mut watch = Watch {
-        pictures: RunPictures::new(dir, run.projector),
-        projector: run.projector,
-        record: RecordTail {
-            path: record_path.clone(),
-            offset: 0,
-            partial: Vec::new(),
-        },
-        frames: VecDeque::with_capacity(FRAMES_KEPT),
-        trace: Vec::new(),
-        next_sample_s: f64::NEG_INFINITY,
-        // plant-sim is started without --config, so it runs the default
-        // plant (with the demo's seed): this is its board.
-        board_z_m: PlantConfig::default().board.origin_in_base_m[2],
-        tally: Tally::default(),
-    };
-    let scene = run.scene.to_string_lossy().into_owned();
-    let seed = run.seed.to_string();
-    let plant_report_path = dir.join("plant-sim.json");
-    let plant_stdout = File::create(&plant_report_path)
-        .with_context(|| format!("creating {}", plant_report_path.display()))?;
-    // This machine gives no real-time guarantees (no PREEMPT_RT, shared
-    // CPUs): plant-sim tolerates 500 missed commands instead of the robot's
-    // 20 and the controller waits 500 cycles for a state instead of 20, so
-    // a scheduler stall is not a communication fault. Frames are rendered
-    // on request only (--fps 0): the controller asks for one per
-    // observation, and no CPU goes to frames nobody looks at.
-    let mut plant = Child::start(
-        "plant-sim",
-        &binaries.plant_sim,
-        &[
-            "--instance",
-            &instance,
-            "--scene",
-            &scene,
-            "--seed",
-            &seed,
-            "--fps",
-            "0",
-            "--missed-commands-limit",
-            "500",
-            "--json",
-        ],
-        dir,
-        Stdio::from(plant_stdout),
-    )?;
-    // The robot is there once its state arrives.
-    let t0 = Instant::now();
-    while !watch.drain(&states, &frames) {
-        if let Some(s) = plant.try_wait() {
-            bail!(
-                "plant-sim ended at start-up ({s}): {}",
-                last_log_line(dir, &plant.log)
-            );
-        }
-        if stop.load(Ordering::Relaxed) {
-            bail!("stopped by a signal while plant-sim started");
-        }
-        if t0.elapsed() > Duration::from_secs(20) {
-            bail!(
-                "plant-sim published no robot state within 20 s; see {}",
-                dir.join(&plant.log).display()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let mut vision_args = vec!["run", "--instance", &instance, "--verbose"];
-    let vision_config = run.vision_config.map(|p| p.to_string_lossy().into_owned());
-    if let Some(c) = &vision_config {
-        vision_args.extend(["--config", c]);
-    }
-    let mut vision = Child::start(
-        "vision-host",
-        &binaries.vision_host,
-        &vision_args,
-        dir,
-        Stdio::null(),
-    )?;
-    // As in rt-controller's task tests: vision-host subscribes before the
-    // controller's first frame request (observe retries cover a slow start).
-    let settle = Instant::now();
-    while settle.elapsed() < Duration::from_millis(400) {
-        if stop.load(Ordering::Relaxed) {
-            bail!("stopped by a signal before the task started");
-        }
-        watch.drain(&states, &frames);
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let controller_summary = dir.join("controller_summary.json");
-    let record_arg = record_path.to_string_lossy().into_owned();
-    let summary_arg = controller_summary.to_string_lossy().into_owned();
-    let started = Instant::now();
-    let mut controller = Child::start(
-        "rt-controller",
-        &binaries.rt_controller,
-        &[
-            "--instance",
-            &instance,
-            "--state-timeout-cycles",
-            "500",
-            "--task",
-            run.prompt,
-            "--record",
-            &record_arg,
-            "--summary",
-            &summary_arg,
-        ],
-        dir,
-        Stdio::null(),
-    )?;
+    Ok(stop)
+}
 
-    let mut interrupted = false;
-    let mut last_record_poll = Instant::now();
-    let mut reported_early_end = [false; 2];
-    let controller_status = loop {
-        watch.drain(&states, &frames);
-        if last_record_poll.elapsed() >= Duration::from_millis(50) {
-            watch.follow_record();
-            last_record_poll = Instant::now();
-        }
-        if let Some(s) = controller.try_wait() {
-            break Some(s);
-        }
-        for (k, child) in [&mut plant, &mut vision].into_iter().enumerate() {
-            if !reported_early_end[k]
-                && let Some(s) = child.try_wait()
-            {
-                reported_early_end[k] = true;
-                eprintln!(
-                    "  {} ended during the task ({s}): {}",
-                    child.name,
-                    last_log_line(dir, &child.log)
+/// How the task part of the run ended.
+struct TaskEnd {
+    /// The controller's exit status, if it ended.
+    controller_status: Option<ExitStatus>,
+    /// A stop signal ended the run.
+    interrupted: bool,
+    /// Wall-clock time from the controller's start, s.
+    wall_time_s: f64,
+}
+
+/// A running three-process demo: its instance, the stop flag, what it
+/// watches and the files the children write.
+struct Demo<'r, 'a> {
+    run: &'r DemoRun<'a>,
+    instance: String,
+    stop: Arc<AtomicBool>,
+    subs: Subscriptions,
+    watch: Watch,
+    record_path: PathBuf,
+    plant_report_path: PathBuf,
+    controller_summary: PathBuf,
+}
+
+impl<'r, 'a> Demo<'r, 'a> {
+    /// Installs the stop signals, subscribes to the demo's own iceoryx2
+    /// instance and prepares the watch.
+    fn open(run: &'r DemoRun<'a>) -> Result<Self> {
+        let dir = run.dir;
+        let instance = format!("demo-{}", std::process::id());
+        let stop = stop_on_signals()?;
+        let subs = Subscriptions::open(&instance)?;
+        let record_path = dir.join("run_record.jsonl");
+        // A record left by an earlier run in the same folder must not be read
+        // as this run's.
+        let _ = std::fs::remove_file(&record_path);
+        let watch = Watch {
+            pictures: RunPictures::new(dir, run.projector),
+            projector: run.projector,
+            record: RecordTail {
+                path: record_path.clone(),
+                offset: 0,
+                partial: Vec::new(),
+            },
+            frames: VecDeque::with_capacity(FRAMES_KEPT),
+            trace: Vec::new(),
+            next_sample_s: f64::NEG_INFINITY,
+            // plant-sim is started without --config, so it runs the default
+            // plant (with the demo's seed): this is its board.
+            board_z_m: PlantConfig::default().board.origin_in_base_m[2],
+            tally: Tally::default(),
+        };
+        Ok(Self {
+            run,
+            instance,
+            stop,
+            subs,
+            watch,
+            record_path,
+            plant_report_path: dir.join("plant-sim.json"),
+            controller_summary: dir.join("controller_summary.json"),
+        })
+    }
+
+    /// Takes in what the robot state and camera services have; true when a
+    /// robot state arrived.
+    fn drain(&mut self) -> bool {
+        self.watch.drain(&self.subs.states, &self.subs.frames)
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Starts plant-sim and waits (up to 20 s) for its first robot state.
+    fn start_plant(&mut self, binaries: &Binaries) -> Result<Child> {
+        let dir = self.run.dir;
+        let scene = self.run.scene.to_string_lossy().into_owned();
+        let seed = self.run.seed.to_string();
+        let plant_stdout = File::create(&self.plant_report_path)
+            .with_context(|| format!("creating {}", self.plant_report_path.display()))?;
+        // This machine gives no real-time guarantees (no PREEMPT_RT, shared
+        // CPUs): plant-sim tolerates 500 missed commands instead of the robot's
+        // 20 and the controller waits 500 cycles for a state instead of 20, so
+        // a scheduler stall is not a communication fault. Frames are rendered
+        // on request only (--fps 0): the controller asks for one per
+        // observation, and no CPU goes to frames nobody looks at.
+        let mut plant = Child::start(
+            "plant-sim",
+            &binaries.plant_sim,
+            &[
+                "--instance",
+                &self.instance,
+                "--scene",
+                &scene,
+                "--seed",
+                &seed,
+                "--fps",
+                "0",
+                "--missed-commands-limit",
+                "500",
+                "--json",
+            ],
+            dir,
+            Stdio::from(plant_stdout),
+        )?;
+        // The robot is there once its state arrives.
+        let t0 = Instant::now();
+        while !self.drain() {
+            if let Some(s) = plant.try_wait() {
+                bail!(
+                    "plant-sim ended at start-up ({s}): {}",
+                    last_log_line(dir, &plant.log)
                 );
             }
-        }
-        if stop.load(Ordering::Relaxed) {
-            interrupted = true;
-            eprintln!(
-                "  stop signal: stopping rt-controller (it lifts the blade), then the others"
-            );
-            // Keep watching while it shuts down, so the last steps are seen.
-            controller.signal(libc::SIGTERM);
-            controller.ended_by = "SIGTERM";
-            let t = Instant::now();
-            while controller.try_wait().is_none() && t.elapsed() < Duration::from_secs(10) {
-                watch.drain(&states, &frames);
-                std::thread::sleep(Duration::from_millis(5));
+            if self.stopped() {
+                bail!("stopped by a signal while plant-sim started");
             }
-            break controller.stop(Duration::from_secs(1));
+            if t0.elapsed() > Duration::from_secs(20) {
+                bail!(
+                    "plant-sim published no robot state within 20 s; see {}",
+                    dir.join(&plant.log).display()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(5));
         }
-        std::thread::sleep(Duration::from_millis(2));
-    };
-    let wall_time_s = started.elapsed().as_secs_f64();
-    watch.drain(&states, &frames);
-    watch.follow_record();
-    vision.stop(Duration::from_secs(3));
-    plant.stop(Duration::from_secs(3));
-    drop(frames);
-    drop(states);
-    drop(node);
+        Ok(plant)
+    }
 
-    let plant_report: Option<PlantSimReport> = std::fs::read_to_string(&plant_report_path)
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .and_then(|l| serde_json::from_str(l).ok())
-        });
-    let controller_json: Option<serde_json::Value> = std::fs::read_to_string(&controller_summary)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
-    let controller_code = controller_status.and_then(|s| s.code());
-    let tally = std::mem::take(&mut watch.tally);
-    let finished = tally.report.is_some();
-    let mut error = tally.aborted.clone();
-    if error.is_none() && interrupted {
-        error = Some("interrupted by a stop signal (Ctrl-C or SIGTERM)".to_string());
+    /// Starts vision-host and gives it 400 ms to subscribe.
+    fn start_vision(&mut self, binaries: &Binaries) -> Result<Child> {
+        let mut vision_args = vec!["run", "--instance", &self.instance, "--verbose"];
+        let vision_config = self
+            .run
+            .vision_config
+            .map(|p| p.to_string_lossy().into_owned());
+        if let Some(c) = &vision_config {
+            vision_args.extend(["--config", c]);
+        }
+        let vision = Child::start(
+            "vision-host",
+            &binaries.vision_host,
+            &vision_args,
+            self.run.dir,
+            Stdio::null(),
+        )?;
+        // As in rt-controller's task tests: vision-host subscribes before the
+        // controller's first frame request (observe retries cover a slow start).
+        let settle = Instant::now();
+        while settle.elapsed() < Duration::from_millis(400) {
+            if self.stopped() {
+                bail!("stopped by a signal before the task started");
+            }
+            self.drain();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(vision)
     }
-    if error.is_none() && !finished {
-        error = Some(format!(
-            "rt-controller ended ({}) before the loop finished: {}",
-            controller_status.map_or_else(|| "status unknown".to_string(), |s| s.to_string()),
-            last_log_line(dir, &controller.log)
-        ));
-    }
-    let true_counts = plant_report
-        .as_ref()
-        .map(|r| run_task::counts(|f| r.truth_counts.get(f.name()).copied().unwrap_or(0)));
-    if error.is_none() && true_counts.is_none() {
-        error = Some(format!(
-            "plant-sim left no report, so there is no ground truth to judge by: {}",
-            last_log_line(dir, &plant.log)
-        ));
-    }
-    let mut outcome = run_task::judge(&run.goals, true_counts, tally.report.clone(), error);
-    if !finished {
-        // No report: what the record showed before the end.
-        outcome.actions = tally.actions;
-        outcome.observed_counts = run_task::counts(|f| {
-            tally
-                .last_counts
-                .iter()
-                .find(|c| c.food == f)
-                .map_or(0, |c| c.count)
-        });
-    }
-    outcome.refused = controller_code == Some(2);
-    outcome.sim_time_s = controller_json
-        .as_ref()
-        .and_then(|v| v["robot_time_s"].as_f64())
-        .unwrap_or_else(|| match (watch.trace.first(), watch.trace.last()) {
-            (Some(a), Some(b)) => b.time_s - a.time_s,
-            _ => 0.0,
-        });
-    outcome.wall_time_s = wall_time_s;
-    outcome.vision_wall_s = tally.vision_s;
 
-    let processes = vec![plant.end(), vision.end(), controller.end()];
-    let summary = DemoSummary {
-        outcome: &outcome,
-        mode: "three processes over iceoryx2",
-        instance: &instance,
-        seed: run.seed,
+    /// Starts rt-controller on the task.
+    fn start_controller(&self, binaries: &Binaries) -> Result<Child> {
+        let record_arg = self.record_path.to_string_lossy().into_owned();
+        let summary_arg = self.controller_summary.to_string_lossy().into_owned();
+        Child::start(
+            "rt-controller",
+            &binaries.rt_controller,
+            &[
+                "--instance",
+                &self.instance,
+                "--state-timeout-cycles",
+                "500",
+                "--task",
+                self.run.prompt,
+                "--record",
+                &record_arg,
+                "--summary",
+                &summary_arg,
+            ],
+            self.run.dir,
+            Stdio::null(),
+        )
+    }
+
+    /// Watches until the controller ends (or a stop signal stops it);
+    /// reports plant-sim or vision-host ending early, once each.
+    fn watch_task(
+        &mut self,
+        controller: &mut Child,
+        others: [&mut Child; 2],
+    ) -> (Option<ExitStatus>, bool) {
+        let mut last_record_poll = Instant::now();
+        let mut reported_early_end = [false; 2];
+        let [plant, vision] = others;
+        loop {
+            self.drain();
+            if last_record_poll.elapsed() >= Duration::from_millis(50) {
+                self.watch.follow_record();
+                last_record_poll = Instant::now();
+            }
+            if let Some(s) = controller.try_wait() {
+                return (Some(s), false);
+            }
+            for (k, child) in [&mut *plant, &mut *vision].into_iter().enumerate() {
+                if !reported_early_end[k]
+                    && let Some(s) = child.try_wait()
+                {
+                    reported_early_end[k] = true;
+                    eprintln!(
+                        "  {} ended during the task ({s}): {}",
+                        child.name,
+                        last_log_line(self.run.dir, &child.log)
+                    );
+                }
+            }
+            if self.stopped() {
+                return (self.interrupt(controller), true);
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// A stop signal: stops the controller (it lifts the blade), watching
+    /// while it shuts down so the last steps are seen.
+    fn interrupt(&mut self, controller: &mut Child) -> Option<ExitStatus> {
+        eprintln!("  stop signal: stopping rt-controller (it lifts the blade), then the others");
+        controller.signal(libc::SIGTERM);
+        controller.ended_by = "SIGTERM";
+        let t = Instant::now();
+        while controller.try_wait().is_none() && t.elapsed() < Duration::from_secs(10) {
+            self.drain();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        controller.stop(Duration::from_secs(1))
+    }
+
+    /// Takes in the last of what was published and recorded, stops
+    /// vision-host and plant-sim, and closes the subscriptions.
+    fn shut_down(mut self, vision: &mut Child, plant: &mut Child) -> Finished<'r, 'a> {
+        self.drain();
+        self.watch.follow_record();
+        vision.stop(Duration::from_secs(3));
+        plant.stop(Duration::from_secs(3));
+        let Demo {
+            run,
+            instance,
+            subs,
+            watch,
+            plant_report_path,
+            controller_summary,
+            ..
+        } = self;
+        drop(subs);
+        Finished {
+            run,
+            instance,
+            watch,
+            plant_report_path,
+            controller_summary,
+        }
+    }
+}
+
+/// The demo after its processes are stopped: what was watched and where
+/// the children's reports are.
+struct Finished<'r, 'a> {
+    run: &'r DemoRun<'a>,
+    instance: String,
+    watch: Watch,
+    plant_report_path: PathBuf,
+    controller_summary: PathBuf,
+}
+
+impl Finished<'_, '_> {
+    /// plant-sim's report: the last line of its stdout.
+    fn plant_report(&self) -> Option<PlantSimReport> {
+        std::fs::read_to_string(&self.plant_report_path)
+            .ok()
+            .and_then(|t| {
+                t.lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .and_then(|l| serde_json::from_str(l).ok())
+            })
+    }
+
+    /// Why the run did not succeed as a run, if it did not: the loop
+    /// aborted, a stop signal, the controller ending early, no ground truth.
+    fn error(
+        &self,
+        tally: &Tally,
+        end: &TaskEnd,
+        truth_known: bool,
+        plant: &Child,
+        controller: &Child,
+    ) -> Option<String> {
+        let dir = self.run.dir;
+        let mut error = tally.aborted.clone();
+        if error.is_none() && end.interrupted {
+            error = Some("interrupted by a stop signal (Ctrl-C or SIGTERM)".to_string());
+        }
+        if error.is_none() && tally.report.is_none() {
+            error = Some(format!(
+                "rt-controller ended ({}) before the loop finished: {}",
+                end.controller_status
+                    .map_or_else(|| "status unknown".to_string(), |s| s.to_string()),
+                last_log_line(dir, &controller.log)
+            ));
+        }
+        if error.is_none() && !truth_known {
+            error = Some(format!(
+                "plant-sim left no report, so there is no ground truth to judge by: {}",
+                last_log_line(dir, &plant.log)
+            ));
+        }
+        error
+    }
+
+    /// The outcome, judged from plant-sim's ground truth as in lockstep.
+    fn outcome(
+        &mut self,
+        end: &TaskEnd,
+        plant_report: Option<&PlantSimReport>,
+        plant: &Child,
+        controller: &Child,
+    ) -> TaskOutcome {
+        let controller_json: Option<serde_json::Value> =
+            std::fs::read_to_string(&self.controller_summary)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+        let controller_code = end.controller_status.and_then(|s| s.code());
+        let tally = std::mem::take(&mut self.watch.tally);
+        let finished = tally.report.is_some();
+        let true_counts = plant_report
+            .map(|r| run_task::counts(|f| r.truth_counts.get(f.name()).copied().unwrap_or(0)));
+        let error = self.error(&tally, end, true_counts.is_some(), plant, controller);
+        let mut outcome =
+            run_task::judge(&self.run.goals, true_counts, tally.report.clone(), error);
+        if !finished {
+            // No report: what the record showed before the end.
+            outcome.actions = tally.actions;
+            outcome.observed_counts = run_task::counts(|f| {
+                tally
+                    .last_counts
+                    .iter()
+                    .find(|c| c.food == f)
+                    .map_or(0, |c| c.count)
+            });
+        }
+        outcome.refused = controller_code == Some(2);
+        outcome.sim_time_s = controller_json
+            .as_ref()
+            .and_then(|v| v["robot_time_s"].as_f64())
+            .unwrap_or_else(
+                || match (self.watch.trace.first(), self.watch.trace.last()) {
+                    (Some(a), Some(b)) => b.time_s - a.time_s,
+                    _ => 0.0,
+                },
+            );
+        outcome.wall_time_s = end.wall_time_s;
+        outcome.vision_wall_s = tally.vision_s;
+        outcome
+    }
+
+    /// Writes the run folder: the pictures, the trace, `summary.json` with
+    /// how each process ended, and the processes' table in the page.
+    fn write_folder(
+        mut self,
+        outcome: &TaskOutcome,
+        end: &TaskEnd,
+        plant_report: Option<&PlantSimReport>,
+        processes: Vec<ProcessEnd>,
+    ) -> Result<()> {
+        let summary = DemoSummary {
+            outcome,
+            mode: "three processes over iceoryx2",
+            instance: &self.instance,
+            seed: self.run.seed,
+            interrupted: end.interrupted,
+            processes: processes.clone(),
+            plant: plant_report,
+        };
+        let extra = processes_html(&self.instance, &processes);
+        let trace = std::mem::take(&mut self.watch.trace);
+        self.watch
+            .pictures
+            .finish(self.run.prompt, outcome, &summary, &trace, &extra)
+    }
+}
+
+/// Runs the demo's three processes and writes the run folder; the outcome
+/// is judged from plant-sim's ground truth.
+pub fn run(binaries: &Binaries, run: &DemoRun<'_>) -> Result<TaskOutcome> {
+    let mut demo = Demo::open(run)?;
+    let mut plant = demo.start_plant(binaries)?;
+    let mut vision = demo.start_vision(binaries)?;
+    let started = Instant::now();
+    let mut controller = demo.start_controller(binaries)?;
+    let (controller_status, interrupted) =
+        demo.watch_task(&mut controller, [&mut plant, &mut vision]);
+    let end = TaskEnd {
+        controller_status,
         interrupted,
-        processes: processes.clone(),
-        plant: plant_report.as_ref(),
+        wall_time_s: started.elapsed().as_secs_f64(),
     };
-    let extra = processes_html(&instance, &processes);
-    let trace = std::mem::take(&mut watch.trace);
-    watch
-        .pictures
-        .finish(run.prompt, &outcome, &summary, &trace, &extra)?;
+    let mut finished = demo.shut_down(&mut vision, &mut plant);
+    let plant_report = finished.plant_report();
+    let outcome = finished.outcome(&end, plant_report.as_ref(), &plant, &controller);
+    let processes = vec![plant.end(), vision.end(), controller.end()];
+    finished.write_folder(&outcome, &end, plant_report.as_ref(), processes)?;
     Ok(outcome)
 }
 

@@ -112,6 +112,8 @@ pub struct DemoRun<'a> {
     pub seed: u64,
     /// vision-host configuration file, if any.
     pub vision_config: Option<&'a Path>,
+    /// The work cell file all three processes read, if not the built-in one.
+    pub cell: Option<&'a Path>,
     /// The calibration vision-host projects with, for the pictures.
     pub projector: BoardProjector,
     /// The run folder (exists).
@@ -552,22 +554,27 @@ impl<'r, 'a> Demo<'r, 'a> {
         // a scheduler stall is not a communication fault. Frames are rendered
         // on request only (--fps 0): the controller asks for one per
         // observation, and no CPU goes to frames nobody looks at.
+        let cell = self.cell_arg();
+        let mut plant_args = vec![
+            "--instance",
+            &self.instance,
+            "--scene",
+            &scene,
+            "--seed",
+            &seed,
+            "--fps",
+            "0",
+            "--missed-commands-limit",
+            "500",
+            "--json",
+        ];
+        if let Some(c) = &cell {
+            plant_args.extend(["--cell", c]);
+        }
         let mut plant = Child::start(
             "plant-sim",
             &binaries.plant_sim,
-            &[
-                "--instance",
-                &self.instance,
-                "--scene",
-                &scene,
-                "--seed",
-                &seed,
-                "--fps",
-                "0",
-                "--missed-commands-limit",
-                "500",
-                "--json",
-            ],
+            &plant_args,
             dir,
             Stdio::from(plant_stdout),
         )?;
@@ -594,6 +601,11 @@ impl<'r, 'a> Demo<'r, 'a> {
         Ok(plant)
     }
 
+    /// The cell file, as an argument.
+    fn cell_arg(&self) -> Option<String> {
+        self.run.cell.map(|p| p.to_string_lossy().into_owned())
+    }
+
     /// Starts vision-host and gives it 400 ms to subscribe.
     fn start_vision(&mut self, binaries: &Binaries) -> Result<Child> {
         let mut vision_args = vec!["run", "--instance", &self.instance, "--verbose"];
@@ -603,6 +615,10 @@ impl<'r, 'a> Demo<'r, 'a> {
             .map(|p| p.to_string_lossy().into_owned());
         if let Some(c) = &vision_config {
             vision_args.extend(["--config", c]);
+        }
+        let cell = self.cell_arg();
+        if let Some(c) = &cell {
+            vision_args.extend(["--cell", c]);
         }
         let vision = Child::start(
             "vision-host",
@@ -628,21 +644,26 @@ impl<'r, 'a> Demo<'r, 'a> {
     fn start_controller(&self, binaries: &Binaries) -> Result<Child> {
         let record_arg = self.record_path.to_string_lossy().into_owned();
         let summary_arg = self.controller_summary.to_string_lossy().into_owned();
+        let cell = self.cell_arg();
+        let mut args = vec![
+            "--instance",
+            &self.instance,
+            "--state-timeout-cycles",
+            "500",
+            "--task",
+            self.run.prompt,
+            "--record",
+            &record_arg,
+            "--summary",
+            &summary_arg,
+        ];
+        if let Some(c) = &cell {
+            args.extend(["--cell", c]);
+        }
         Child::start(
             "rt-controller",
             &binaries.rt_controller,
-            &[
-                "--instance",
-                &self.instance,
-                "--state-timeout-cycles",
-                "500",
-                "--task",
-                self.run.prompt,
-                "--record",
-                &record_arg,
-                "--summary",
-                &summary_arg,
-            ],
+            &args,
             self.run.dir,
             Stdio::null(),
         )

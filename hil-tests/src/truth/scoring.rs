@@ -127,9 +127,9 @@ fn inside_outline(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robochop_shared::cell::BoardGeometry;
     use crate::board_world::{BoardWorld, WorldConfig};
     use crate::produce::{FoodDimensions, PieceShape};
+    use robochop_shared::cell::BoardGeometry;
 
     #[test]
     fn a_lone_piece_is_found_where_it_lies_and_is_not_stuck() {

@@ -254,6 +254,7 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
                 scene: &scene_path,
                 seed: n as u64,
                 vision_config: None,
+                cell: None,
                 projector: vision.projector(),
                 dir: &run_dir,
             },

@@ -120,6 +120,7 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
                 scene: &scene_path,
                 seed: args.seed,
                 vision_config: args.vision_config.as_deref(),
+                cell: args.cell.as_deref(),
                 projector: vision.projector(),
                 dir: &dir,
             },

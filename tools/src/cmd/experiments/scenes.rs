@@ -3,11 +3,11 @@
 //! are asked about when a target or a piece is drawn).
 
 use anyhow::Result;
-use robochop_shared::cell::BoardGeometry;
 use robochop_hil::board_world::{BoardWorld, WorldConfig};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
 use robochop_rt::planner::geometry::signed_area;
 use robochop_rt::planner::seams::with_outline;
+use robochop_shared::cell::BoardGeometry;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{DetectedObject, Detections};
 

@@ -15,9 +15,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use robochop_hil::board_geometry::BoardGeometry;
 use robochop_rt::executor::SkillResult;
 use robochop_rt::planner::blade_placement::place_blade;
-use robochop_rt::planner::chop_loop::{
-    ChopLoop, GoalOutcome, LoopError, LoopIo, LoopIoError, LoopReport, Unreachable,
-};
+use robochop_rt::planner::chop_loop::{ChopLoop, LoopError, LoopIo, LoopIoError};
 use robochop_rt::planner::cut_plan::{CutRefusal, plan_cut};
 use robochop_rt::planner::geometry::{
     add_scaled, clip_half_plane, convex_hull, dot, oriented_rectangle, point_in_polygon,
@@ -25,6 +23,7 @@ use robochop_rt::planner::geometry::{
 };
 use robochop_rt::planner::goals::{CutStyle, Goal};
 use robochop_rt::planner::loop_config::LoopConfig;
+use robochop_rt::planner::loop_report::{GoalOutcome, LoopReport, Unreachable};
 use robochop_rt::planner::run_record::{
     Decision, JsonLinesSink, Note, RecordSink, RunEvent, read_record,
 };

@@ -3,7 +3,10 @@
 //!
 //! - [`goals`]: one-line goal text to per-food piece targets.
 //! - [`chop_loop`]: the autonomous loop (Algorithm 1, made robust) over a
-//!   caller's [`chop_loop::LoopIo`].
+//!   caller's [`chop_loop::LoopIo`]; its module doc states the loop's rules.
+//! - [`cut_judgement`]: what a cut did, from the pictures after it (split,
+//!   rolled, held together; beside or across its line; by the record).
+//! - [`loop_report`]: what a run reports, per goal and in all.
 //! - [`cut_plan`]: the cut on the largest piece, and the minimum piece size.
 //! - [`blade_placement`]: where along the cut line the blade goes down.
 //! - [`collision`]: the blade's footprint against other pieces and walls.
@@ -19,11 +22,13 @@
 pub mod blade_placement;
 pub mod chop_loop;
 pub mod collision;
+pub mod cut_judgement;
 pub mod cut_plan;
 pub mod geometry;
 pub mod goals;
 pub mod iceoryx_io;
 pub mod loop_config;
+pub mod loop_report;
 pub mod push_plan;
 pub mod run_record;
 pub mod seams;

@@ -15,13 +15,17 @@ use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{Detections, SkillKind, SkillRequest};
 use serde::{Deserialize, Serialize};
 
-use super::chop_loop::{GoalReport, LoopReport, Unreachable};
 use super::collision::{BladeFootprint, WallCheck};
 use super::cut_plan::{CutPlan, CutRefusal};
 use super::goals::Goal;
 use super::loop_config::LoopConfig;
+use super::loop_report::{GoalReport, LoopReport, Unreachable};
 use super::push_plan::PushPlan;
 use crate::executor::SkillResult;
+
+/// Re-exported: the counts an observation record carries (defined with the
+/// loop's report, which carries them too).
+pub use super::loop_report::FoodCount;
 
 /// Version of the record's layout, in [`RunEvent::Started`].
 pub const RECORD_VERSION: u32 = 1;
@@ -43,16 +47,6 @@ pub enum RecordError {
         /// What was wrong.
         source: serde_json::Error,
     },
-}
-
-/// Pieces of one food seen in one observation.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct FoodCount {
-    /// The food.
-    #[serde(with = "super::goals::food_name")]
-    pub food: FoodClass,
-    /// How many pieces.
-    pub count: u32,
 }
 
 /// One observation.

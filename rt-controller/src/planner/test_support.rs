@@ -39,3 +39,21 @@ pub fn scene(objects: &[DetectedObject]) -> Detections {
     }
     d
 }
+
+/// A skill's result with `state` and `failure`, the board not reached.
+pub fn skill_result(
+    kind: robochop_shared::messages::SkillKind,
+    state: robochop_shared::messages::SkillState,
+    failure: robochop_shared::messages::SkillFailure,
+) -> crate::executor::SkillResult {
+    crate::executor::SkillResult {
+        kind,
+        state,
+        failure,
+        detail: format!("{failure:?}"),
+        board_reached: false,
+        max_force_n: 0.0,
+        min_tcp_z_m: 0.0,
+        segments_done: 0,
+    }
+}

@@ -1,0 +1,715 @@
+//! One goal of the chop loop: its running state ([`GoalRun`]) and one
+//! method per branch the loop takes on each look at the board. The rules
+//! are stated in [`super`]'s module doc; the judgement of what a cut did in
+//! [`crate::planner::cut_judgement`].
+
+use robochop_shared::food::FoodClass;
+use robochop_shared::messages::SkillRequest;
+
+use super::{LoopError, LoopIo, Run};
+use crate::executor::SkillResult;
+use crate::planner::blade_placement::place_blade;
+use crate::planner::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
+use crate::planner::cut_judgement::{
+    AfterCut, AfterDisturbs, count_with_record, disturb_met_whole_piece, is_round,
+    judge_after_disturbs, judge_cut, lay_beside_line, nearest_of, record_seam, seam_after,
+};
+use crate::planner::cut_plan::{CutPlan, CutRefusal, pieces_by_area, plan_cut, plan_cut_on};
+use crate::planner::goals::Goal;
+use crate::planner::loop_config::LoopConfig;
+use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
+use crate::planner::push_plan::{PushPlan, PushReason, plan_neighbour_push, plan_wall_push};
+use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
+use crate::planner::seams::split_view;
+
+/// What the loop does after a branch.
+enum Flow {
+    /// Look at the count again (the next pass of the goal's loop).
+    Again,
+    /// The goal is over.
+    Done(GoalOutcome),
+}
+
+/// The goal is over: it cannot be reached, for `reason`.
+fn unreachable(reason: Unreachable) -> Flow {
+    Flow::Done(GoalOutcome::Unreachable { reason })
+}
+
+/// How clearing the blade's path ended.
+enum Cleared {
+    /// Cut this plan: its path is clear.
+    Plan(CutPlan),
+    /// No cut now: the goal's loop goes on (or ends) as this says.
+    Flow(Flow),
+}
+
+/// How an attempt to part the last cut's pieces ended.
+enum Parting {
+    /// Acted (or could not act): the goal's loop goes on as this says.
+    Flow(Flow),
+    /// The disturb met a whole piece in the cut line: the skill's detail.
+    MetWholePiece(String),
+}
+
+/// A planned cut, checked against the walls and the other pieces.
+struct Checked {
+    plan: CutPlan,
+    footprint: BladeFootprint,
+    wall: WallCheck,
+    colliding: Vec<usize>,
+    pushes: Vec<PushPlan>,
+}
+
+impl Checked {
+    /// The footprint reaches over a wall or hits another piece.
+    fn blocked(&self) -> bool {
+        self.wall != WallCheck::Clear || !self.colliding.is_empty()
+    }
+}
+
+/// The running state of one goal: the counters its bounds are kept by and
+/// what its branches share, over the loop's [`Run`].
+pub(super) struct GoalRun<'g, 'a, I: ?Sized, S: ?Sized> {
+    run: &'g mut Run<'a, I, S>,
+    goal: &'g Goal,
+    food: FoodClass,
+    cfg: LoopConfig,
+    /// Pieces of the food seen when work on the goal began.
+    start: u32,
+    /// Pieces the loop expects to see: one more than before the last
+    /// counted cut, or what was seen since.
+    expected: u32,
+    /// Cuts counted (reached the board, not rolled away).
+    cuts: u32,
+    /// Attempts in a row to part the last cut's pieces (disturbs and
+    /// separating pushes), bounded by [`LoopConfig::max_disturbs`].
+    disturbs: u32,
+    /// Cuts in a row that did not reach the board, bounded by
+    /// [`LoopConfig::max_cut_retries`].
+    cut_failures: u32,
+    /// Cuts in a row the target rolled away from, bounded by
+    /// [`LoopConfig::max_roll_replans`].
+    rolls: u32,
+    /// Cuts found, after they were counted, not to have split the piece
+    /// (bounded per goal by [`LoopConfig::max_roll_replans`]).
+    uncut: u32,
+    /// The last counted cut, until its pieces are seen apart or judged.
+    last_cut: Option<CutPlan>,
+    /// Whether the last cut's target was a whole round fruit.
+    last_round: bool,
+    /// Whether the piece lay beside the last cut's line on the first look
+    /// after it ([`lay_beside_line`]); unset until that look.
+    beside_after_cut: Option<bool>,
+}
+
+impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
+    /// A goal about to start on `run`'s current view.
+    pub(super) fn new(run: &'g mut Run<'a, I, S>, goal: &'g Goal) -> Self {
+        let food = goal.food;
+        let cfg = *run.cfg;
+        let start = run.count(food);
+        Self {
+            run,
+            goal,
+            food,
+            cfg,
+            start,
+            expected: start,
+            cuts: 0,
+            disturbs: 0,
+            cut_failures: 0,
+            rolls: 0,
+            uncut: 0,
+            last_cut: None,
+            last_round: false,
+            beside_after_cut: None,
+        }
+    }
+
+    /// Works on the goal until it is reached, exceeded, found unreachable
+    /// or out of budget.
+    pub(super) fn run(mut self) -> Result<GoalReport, LoopError> {
+        loop {
+            if let Flow::Done(outcome) = self.step()? {
+                return Ok(self.finish(outcome));
+            }
+        }
+    }
+
+    fn finish(&self, outcome: GoalOutcome) -> GoalReport {
+        GoalReport {
+            goal: *self.goal,
+            outcome,
+            observed_at_start: self.start,
+            observed_at_end: self.count(),
+            cuts_counted: self.cuts,
+        }
+    }
+
+    fn count(&self) -> u32 {
+        self.run.count(self.food)
+    }
+
+    fn note(&mut self, note: Note) -> Result<(), LoopError> {
+        self.run.note(self.food, note)
+    }
+
+    /// One look at the count: part the last cut's pieces when fewer are
+    /// seen than it should have left, else stop at the target, else plan,
+    /// clear and cut.
+    fn step(&mut self) -> Result<Flow, LoopError> {
+        let n = self.count();
+        if n < self.expected
+            && let Some(cut) = self.last_cut.clone()
+        {
+            return self.part_stuck(n, &cut);
+        }
+        if let Some(outcome) = self.reached(n) {
+            return Ok(Flow::Done(outcome));
+        }
+        self.follow_count(n)?;
+        self.disturbs = 0;
+        match self.clear_path(n)? {
+            Cleared::Plan(plan) => self.cut(n, plan),
+            Cleared::Flow(flow) => Ok(flow),
+        }
+    }
+
+    /// The outcome when `n` seen pieces (never fewer than the start plus
+    /// the cuts counted, with the record trusted: pieces do not merge on a
+    /// board, the camera merges touching ones) reach the goal's target.
+    fn reached(&self, n: u32) -> Option<GoalOutcome> {
+        let counted = count_with_record(n, self.start, self.cuts, self.cfg.trust_cut_record);
+        if counted < self.goal.pieces {
+            return None;
+        }
+        Some(if counted == self.goal.pieces {
+            GoalOutcome::Reached
+        } else {
+            GoalOutcome::Exceeded { observed: counted }
+        })
+    }
+
+    /// The expectation follows what is seen, with a note when it differs:
+    /// a push can merge two pieces in the camera's view, or separate stuck
+    /// ones, and a cut that did not report the board can still split.
+    fn follow_count(&mut self, n: u32) -> Result<(), LoopError> {
+        let expected = self.expected;
+        if n < expected {
+            self.note(Note::CountDropped {
+                expected,
+                observed: n,
+            })?;
+            self.expected = n;
+        } else if n > expected {
+            self.note(Note::CountRose {
+                expected,
+                observed: n,
+            })?;
+            self.expected = n;
+        }
+        Ok(())
+    }
+
+    // ------------------------------------------------ the last cut's pieces
+
+    /// Fewer pieces than the last cut should have left: the camera reads its
+    /// pieces as one. Disturb them apart while attempts remain; then judge
+    /// the cut ([`judge_after_disturbs`]).
+    fn part_stuck(&mut self, n: u32, cut: &CutPlan) -> Result<Flow, LoopError> {
+        let beside_line = self.beside_line(cut);
+        let acted = self.disturbs < self.cfg.max_disturbs;
+        let not_split = if acted {
+            match self.disturb(n, cut)? {
+                Parting::Flow(flow) => return Ok(flow),
+                Parting::MetWholePiece(detail) => {
+                    format!("the disturb met a whole piece in the cut line: {detail}")
+                }
+            }
+        } else {
+            match judge_after_disturbs(self.cfg.trust_cut_record, beside_line) {
+                AfterDisturbs::Stuck => {
+                    let disturbs = self.disturbs;
+                    return Ok(unreachable(Unreachable::StuckAfterDisturbs { disturbs }));
+                }
+                AfterDisturbs::CountByRecord => return self.count_by_record(n, cut),
+                AfterDisturbs::Rolled => "still one piece after the disturbs, and it lay beside \
+                                          the cut's line: counted as a roll"
+                    .to_owned(),
+            }
+        };
+        self.not_split(n, not_split, acted)
+    }
+
+    /// Whether the piece lay beside `cut`'s line, judged once, on the first
+    /// look after the cut: a disturb can turn a whole piece that lay beside
+    /// the line across it.
+    fn beside_line(&mut self, cut: &CutPlan) -> bool {
+        match self.beside_after_cut {
+            Some(beside) => beside,
+            None => {
+                let beside = lay_beside_line(
+                    self.run.current(),
+                    self.food,
+                    cut,
+                    self.last_round,
+                    self.cfg.roll_tolerance_m,
+                );
+                self.beside_after_cut = Some(beside);
+                beside
+            }
+        }
+    }
+
+    /// One attempt to part the pieces at the last cut's seam: a separating
+    /// push every second time (turning the blade frees pieces that stick,
+    /// but only a push opens a gap the camera can see), else a disturb.
+    fn disturb(&mut self, n: u32, cut: &CutPlan) -> Result<Parting, LoopError> {
+        if !self.run.room_for(1) {
+            return Ok(Parting::Flow(Flow::Done(GoalOutcome::BudgetExhausted)));
+        }
+        let food = self.food;
+        let (xy, angle) = (seam_after(cut, self.run.current(), food), cut.angle_rad);
+        self.note(Note::Stuck {
+            observed: n,
+            expected: self.expected,
+        })?;
+        let id = self.run.next_id();
+        if self.disturbs % 2 == 1 && self.cfg.separate_push_m > 0.0 {
+            self.separating_push(id, xy, angle)?;
+            return Ok(Parting::Flow(Flow::Again));
+        }
+        let purpose = format!("separate {food:?} pieces stuck at the last cut");
+        let r = self.run.act(
+            SkillRequest::disturb(id, xy, angle, self.cfg.disturb_force_n),
+            purpose,
+        )?;
+        if !disturb_met_whole_piece(&r, food, cut.style, self.last_round) {
+            self.disturbs += 1;
+            self.run.observe()?;
+            return Ok(Parting::Flow(Flow::Again));
+        }
+        // The blade met a whole piece where the cut should be: the cut did
+        // not split it (it rolled or slid from under the blade).
+        Ok(Parting::MetWholePiece(r.detail))
+    }
+
+    /// Slides the blade down the cut at `xy` (direction `angle`) and sweeps
+    /// the pieces on the side towards the board's centre, where they have
+    /// the most room, [`LoopConfig::separate_push_m`] away from it; then
+    /// looks.
+    fn separating_push(&mut self, id: u64, xy: [f64; 2], angle: f64) -> Result<(), LoopError> {
+        let (s, c) = angle.sin_cos();
+        let mut n = [-s, c];
+        if n[0] * -xy[0] + n[1] * -xy[1] < 0.0 {
+            n = [-n[0], -n[1]];
+        }
+        let to = [
+            xy[0] + n[0] * self.cfg.separate_push_m,
+            xy[1] + n[1] * self.cfg.separate_push_m,
+        ];
+        let purpose = format!("push the {:?} pieces at the last cut apart", self.food);
+        self.run.act(
+            SkillRequest::push(id, xy, to, self.cfg.push_force_n),
+            purpose,
+        )?;
+        self.disturbs += 1;
+        self.run.observe()?;
+        Ok(())
+    }
+
+    /// The pieces still read as one across the cut's line after every
+    /// attempt to part them: the blade reached the board through a piece
+    /// that did not roll away, so the cut counts by the robot's record, and
+    /// its line is kept as a seam that splits the mask.
+    fn count_by_record(&mut self, n: u32, cut: &CutPlan) -> Result<Flow, LoopError> {
+        let seam = record_seam(
+            self.run.current(),
+            self.food,
+            cut,
+            self.cfg.roll_tolerance_m,
+        );
+        self.note(Note::CountFromRecord {
+            observed: n,
+            expected: self.expected,
+            seam_board_xy_m: seam.map(|s| s.board_xy_m),
+            seam_angle_rad: cut.angle_rad,
+        })?;
+        if let Some(seam) = seam {
+            self.run.seams.push(seam);
+            self.run.view = split_view(&self.run.view, &[seam]);
+        }
+        self.last_cut = None;
+        self.disturbs = 0;
+        self.expected = self.count();
+        Ok(Flow::Again)
+    }
+
+    /// The last cut is found not to have split its piece (it rolled or slid
+    /// from under the blade, a little): it is no longer counted and is
+    /// planned again, at most [`LoopConfig::max_roll_replans`] times in a
+    /// goal. `acted`: a skill ran since the last look, so look again.
+    fn not_split(&mut self, n: u32, reason: String, acted: bool) -> Result<Flow, LoopError> {
+        self.note(Note::CutNotCounted { reason })?;
+        self.cuts = self.cuts.saturating_sub(1);
+        self.uncut += 1;
+        if self.uncut > self.cfg.max_roll_replans {
+            let rolls = self.uncut;
+            return Ok(unreachable(Unreachable::KeepsRollingAway { rolls }));
+        }
+        self.expected = n;
+        self.last_cut = None;
+        self.disturbs = 0;
+        if acted {
+            self.run.observe()?;
+        }
+        Ok(Flow::Again)
+    }
+
+    // ------------------------------------------------ the cut
+
+    /// Cuts `plan` and looks; a cut that reached the board is judged
+    /// ([`judge_cut`]): split or held together counts, a roll does not.
+    fn cut(&mut self, n: u32, plan: CutPlan) -> Result<Flow, LoopError> {
+        if !self.run.room_for(1) {
+            return Ok(Flow::Done(GoalOutcome::BudgetExhausted));
+        }
+        let id = self.run.next_id();
+        let purpose = format!(
+            "cut object {} ({:?}, {})",
+            plan.target_index,
+            self.food,
+            plan.style.name()
+        );
+        let round = self
+            .run
+            .current()
+            .objects()
+            .get(plan.target_index)
+            .is_some_and(is_round);
+        let result = self
+            .run
+            .act(plan.request(id, self.cfg.cut_force_n), purpose)?;
+        self.run.observe()?;
+        if !result.board_reached {
+            return self.board_missed(&result);
+        }
+        self.cut_failures = 0;
+        let verdict = judge_cut(
+            self.run.current(),
+            self.food,
+            n,
+            &plan,
+            round,
+            self.cfg.roll_tolerance_m,
+        );
+        if let AfterCut::RolledAway { nearest_m } = verdict {
+            return self.rolled_away(&plan, nearest_m);
+        }
+        self.rolls = 0;
+        self.cuts += 1;
+        self.expected = n + 1;
+        self.last_cut = Some(plan);
+        self.beside_after_cut = None;
+        self.last_round = round;
+        Ok(Flow::Again)
+    }
+
+    /// The blade did not reach the board (it stopped on the piece, or on
+    /// something else), so nothing is known to be cut: not counted, planned
+    /// again, at most [`LoopConfig::max_cut_retries`] times in a row.
+    fn board_missed(&mut self, result: &SkillResult) -> Result<Flow, LoopError> {
+        self.cut_failures += 1;
+        self.note(Note::CutNotCounted {
+            reason: format!("{:?}: {}", result.failure, result.detail),
+        })?;
+        if self.cut_failures > self.cfg.max_cut_retries {
+            let attempts = self.cut_failures;
+            return Ok(unreachable(Unreachable::BoardNotReached { attempts }));
+        }
+        Ok(Flow::Again)
+    }
+
+    /// The target rolled from under the blade (no more pieces, and none of
+    /// the food left on the cut): not counted, planned again where it now
+    /// lies, at most [`LoopConfig::max_roll_replans`] times in a row.
+    fn rolled_away(&mut self, plan: &CutPlan, nearest_m: Option<f64>) -> Result<Flow, LoopError> {
+        self.rolls += 1;
+        self.note(Note::RolledAway {
+            cut_board_xy_m: plan.cut_board_xy_m,
+            nearest_m,
+        })?;
+        if self.rolls > self.cfg.max_roll_replans {
+            let rolls = self.rolls;
+            return Ok(unreachable(Unreachable::KeepsRollingAway { rolls }));
+        }
+        Ok(Flow::Again)
+    }
+
+    // ------------------------------------------------ the blade's path
+
+    /// Plans the cut on the largest piece and clears its path: pushes the
+    /// target off a wall or each colliding neighbour out of the way, looks
+    /// and plans again (the target may have moved), at most
+    /// [`LoopConfig::max_clear_rounds`] rounds. A clear piece of similar
+    /// size is cut instead before any push.
+    fn clear_path(&mut self, n: u32) -> Result<Cleared, LoopError> {
+        let mut rounds = 0;
+        loop {
+            let plan = match plan_cut(self.run.current(), self.food, self.goal.style, &self.cfg) {
+                Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
+                Err(refusal) => return self.refused(refusal).map(Cleared::Flow),
+            };
+            let checked = self.check(plan);
+            let blocked = checked.blocked();
+            // Every push risks shoving pieces together, which the camera
+            // then counts as one: a clear piece of similar size first.
+            if blocked
+                && rounds == 0
+                && let Some((alt, alt_footprint)) = self.clear_alternative(
+                    checked.plan.target_index,
+                    self.cfg.clear_piece_min_fraction * checked.plan.target_area_m2,
+                )
+            {
+                self.cut_elsewhere(&checked.plan, &alt, alt_footprint)?;
+                return Ok(Cleared::Plan(alt));
+            }
+            let decision = if checked.wall == WallCheck::TooLarge
+                || (blocked && (rounds >= self.cfg.max_clear_rounds || checked.pushes.is_empty()))
+            {
+                Decision::GiveUp
+            } else if blocked {
+                Decision::Push
+            } else {
+                Decision::Cut
+            };
+            self.record_decision(&checked, decision)?;
+            match decision {
+                Decision::Cut => return Ok(Cleared::Plan(checked.plan)),
+                Decision::GiveUp => return self.give_up(checked, rounds),
+                Decision::Push => {}
+            }
+            let skills = u32::try_from(checked.pushes.len()).unwrap_or(u32::MAX);
+            if !self.run.room_for(skills) {
+                return Ok(Cleared::Flow(Flow::Done(GoalOutcome::BudgetExhausted)));
+            }
+            self.push(&checked.pushes)?;
+            self.run.observe()?;
+            rounds += 1;
+            self.check_target_moved(&checked.plan, &checked.pushes)?;
+            if self.count() != n {
+                // A push changed the count (separated stuck pieces, merged
+                // two): start over from the count.
+                return Ok(Cleared::Flow(Flow::Again));
+            }
+        }
+    }
+
+    /// No cut can be planned (no piece, or a piece the cut would leave too
+    /// small to count): the goal cannot be reached.
+    fn refused(&mut self, refusal: CutRefusal) -> Result<Flow, LoopError> {
+        self.note(Note::CutRefused {
+            refusal: refusal.clone(),
+        })?;
+        Ok(unreachable(Unreachable::CutRefused { refusal }))
+    }
+
+    /// `plan`'s blade footprint against the walls and the other pieces'
+    /// contours, with the pushes that would clear it.
+    fn check(&self, plan: CutPlan) -> Checked {
+        let footprint = BladeFootprint::for_cut(&plan, &self.cfg);
+        let wall = wall_check(&footprint, self.run.board, self.cfg.wall_clearance_m);
+        let colliding = colliding_objects(&footprint, self.run.current(), plan.target_index);
+        let pushes = match wall {
+            WallCheck::TooLarge => Vec::new(),
+            WallCheck::Shift { shift_board_m } => self.wall_push(&plan, &footprint, shift_board_m),
+            WallCheck::Clear => self.neighbour_pushes(&plan, &footprint, &colliding),
+        };
+        Checked {
+            plan,
+            footprint,
+            wall,
+            colliding,
+            pushes,
+        }
+    }
+
+    /// The blade would reach over a wall: push the target `shift_board_m`
+    /// away from it, since the blade cannot go down on the wall.
+    fn wall_push(
+        &self,
+        plan: &CutPlan,
+        footprint: &BladeFootprint,
+        shift_board_m: [f64; 2],
+    ) -> Vec<PushPlan> {
+        plan_wall_push(
+            self.run.current(),
+            plan.target_index,
+            footprint,
+            shift_board_m,
+            self.run.board,
+            &self.cfg,
+        )
+        .into_iter()
+        .collect()
+    }
+
+    /// Pieces under the blade's footprint would be cut too: push each
+    /// colliding neighbour out of the blade's way.
+    fn neighbour_pushes(
+        &self,
+        plan: &CutPlan,
+        footprint: &BladeFootprint,
+        colliding: &[usize],
+    ) -> Vec<PushPlan> {
+        colliding
+            .iter()
+            .filter_map(|&i| {
+                plan_neighbour_push(
+                    self.run.current(),
+                    plan.target_index,
+                    i,
+                    footprint,
+                    self.run.board,
+                    &self.cfg,
+                )
+            })
+            .collect()
+    }
+
+    fn record_decision(&mut self, checked: &Checked, decision: Decision) -> Result<(), LoopError> {
+        let step = self.run.actions.total();
+        self.run.sink.record(&RunEvent::Decision(DecisionRecord {
+            step,
+            cut: checked.plan.clone(),
+            footprint: checked.footprint,
+            colliding: checked.colliding.clone(),
+            wall: checked.wall,
+            pushes: checked.pushes.clone(),
+            decision,
+        }))?;
+        Ok(())
+    }
+
+    /// The path cannot be cleared (no push helps, the rounds are spent, or
+    /// the blade does not fit between the walls): cut another piece whose
+    /// path is clear, of any size, else the goal cannot be reached.
+    fn give_up(&mut self, checked: Checked, rounds: u32) -> Result<Cleared, LoopError> {
+        let Checked {
+            plan,
+            wall,
+            colliding,
+            ..
+        } = checked;
+        if wall != WallCheck::TooLarge
+            && let Some((alt, alt_footprint)) = self.clear_alternative(plan.target_index, 0.0)
+        {
+            self.cut_elsewhere(&plan, &alt, alt_footprint)?;
+            return Ok(Cleared::Plan(alt));
+        }
+        let reason = if wall == WallCheck::TooLarge {
+            Unreachable::FootprintTooLarge
+        } else {
+            Unreachable::PathNotCleared {
+                rounds,
+                colliding,
+                at_wall: wall != WallCheck::Clear,
+            }
+        };
+        Ok(Cleared::Flow(unreachable(reason)))
+    }
+
+    /// Runs one round of pushes.
+    fn push(&mut self, pushes: &[PushPlan]) -> Result<(), LoopError> {
+        for p in pushes {
+            let id = self.run.next_id();
+            let purpose = match p.reason {
+                PushReason::Wall => "push the target off the wall".to_owned(),
+                PushReason::Neighbour => {
+                    format!("push object {} out of the blade's way", p.pushed_index)
+                }
+            };
+            self.run
+                .act(p.request(id, self.cfg.push_force_n), purpose)?;
+        }
+        Ok(())
+    }
+
+    /// After a round of pushes, notes when no piece of the food lies within
+    /// [`LoopConfig::roll_tolerance_m`] of where the target should be: a
+    /// push can drag or roll it (the next plan is made on where it is).
+    fn check_target_moved(&mut self, plan: &CutPlan, pushes: &[PushPlan]) -> Result<(), LoopError> {
+        let expected_xy = expected_target_xy(plan, pushes);
+        let nearest = nearest_of(self.run.current(), self.food, expected_xy);
+        if nearest.is_none_or(|d| d > self.cfg.roll_tolerance_m) {
+            self.note(Note::TargetMoved {
+                expected_board_xy_m: expected_xy,
+                nearest_m: nearest,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Another piece of the food (largest first, not `blocked`, at least
+    /// `min_area_m2`) whose cut is allowed and whose blade footprint is
+    /// already clear of walls and neighbours, with that footprint.
+    fn clear_alternative(
+        &self,
+        blocked: usize,
+        min_area_m2: f64,
+    ) -> Option<(CutPlan, BladeFootprint)> {
+        let (cfg, board) = (&self.cfg, self.run.board);
+        let detections = self.run.current();
+        pieces_by_area(detections, self.food)
+            .into_iter()
+            .filter(|&i| i != blocked)
+            .filter(|&i| {
+                detections
+                    .objects()
+                    .get(i)
+                    .is_some_and(|o| f64::from(o.area_board_m2) >= min_area_m2)
+            })
+            .find_map(|i| {
+                let plan = plan_cut_on(detections, i, self.goal.style, cfg).ok()?;
+                let plan = place_blade(&plan, detections, board, cfg);
+                let footprint = BladeFootprint::for_cut(&plan, cfg);
+                let clear = wall_check(&footprint, board, cfg.wall_clearance_m) == WallCheck::Clear
+                    && colliding_objects(&footprint, detections, i).is_empty();
+                clear.then_some((plan, footprint))
+            })
+    }
+
+    /// Notes and records that `alt` is cut because `blocked`'s path is not
+    /// clear.
+    fn cut_elsewhere(
+        &mut self,
+        blocked: &CutPlan,
+        alt: &CutPlan,
+        footprint: BladeFootprint,
+    ) -> Result<(), LoopError> {
+        self.note(Note::CutElsewhere {
+            blocked_index: blocked.target_index,
+            instead_index: alt.target_index,
+        })?;
+        let step = self.run.actions.total();
+        self.run.sink.record(&RunEvent::Decision(DecisionRecord {
+            step,
+            cut: alt.clone(),
+            footprint,
+            colliding: Vec::new(),
+            wall: WallCheck::Clear,
+            pushes: Vec::new(),
+            decision: Decision::Cut,
+        }))?;
+        Ok(())
+    }
+}
+
+/// Where the target should be after a round of pushes: where a wall push
+/// predicts it, else where it was (neighbour pushes leave it).
+fn expected_target_xy(plan: &CutPlan, pushes: &[PushPlan]) -> [f64; 2] {
+    pushes
+        .iter()
+        .find(|p| p.reason == PushReason::Wall)
+        .map_or(plan.cut_board_xy_m, PushPlan::predicted_centroid_board_m)
+}

@@ -63,7 +63,8 @@ pub fn wrap_half_pi(a: f64) -> f64 {
     w
 }
 
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+/// Dot product of two plane vectors.
+pub(crate) fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
 

@@ -191,6 +191,43 @@ where
     S: FnMut(usize, u64) -> Vec<RenderPiece>,
     P: FnMut(usize, usize),
 {
+    validate(options)?;
+    let abs = create_layout(out_dir, seed)?;
+    let mut renderer = Renderer::new();
+    let mut summary = DatasetSummary {
+        out_dir: abs,
+        train_images: 0,
+        val_images: 0,
+        boxes_per_class: [0; FoodClass::ALL.len()],
+    };
+    for index in 0..count {
+        let iseed = image_seed(seed, index);
+        let mut rng = ChaCha8Rng::seed_from_u64(iseed);
+        let scene = RenderScene {
+            geometry: options.geometry,
+            pieces: scene_for(index, iseed),
+        };
+        let mut image = render_image(&mut renderer, &scene, options, &mut rng);
+        image.augment(&options.augment, &mut rng);
+        let split = if is_val(index, options.val_fraction) {
+            "val"
+        } else {
+            "train"
+        };
+        let labels = image.labels(options.min_visible_px, &mut summary.boxes_per_class);
+        image.write(out_dir, split, &format!("{index:06}"), &labels)?;
+        if split == "val" {
+            summary.val_images += 1;
+        } else {
+            summary.train_images += 1;
+        }
+        progress(index + 1, count);
+    }
+    Ok(summary)
+}
+
+/// Options that cannot make a data set are an error before anything is written.
+fn validate(options: &DatasetOptions) -> Result<(), DatasetError> {
     if !(0.0..=1.0).contains(&options.val_fraction) {
         return Err(DatasetError::InvalidOptions(format!(
             "val_fraction {} is not in [0, 1]",
@@ -208,6 +245,12 @@ where
             "augmentation out of range: {a:?}"
         )));
     }
+    Ok(())
+}
+
+/// Makes the split folders and writes `data.yaml`; returns the absolute
+/// output folder.
+fn create_layout(out_dir: &Path, seed: u64) -> Result<PathBuf, DatasetError> {
     for split in ["train", "val"] {
         for kind in ["images", "labels", "masks"] {
             let dir = out_dir.join(kind).join(split);
@@ -233,35 +276,57 @@ where
     let _ = writeln!(yaml, "names: {{{}}}", names.join(", "));
     let yaml_path = out_dir.join("data.yaml");
     fs::write(&yaml_path, yaml).map_err(io_err(&yaml_path))?;
+    Ok(abs)
+}
 
-    let mut renderer = Renderer::new();
-    let mut summary = DatasetSummary {
-        out_dir: abs,
-        train_images: 0,
-        val_images: 0,
-        boxes_per_class: [0; FoodClass::ALL.len()],
-    };
+/// One image of the data set on its way to the files.
+struct Image {
+    width: u32,
+    height: u32,
+    rgb: Vec<u8>,
+    instance: Vec<u16>,
+    classes: Vec<FoodClass>,
+}
+
+/// Label and mask lines of an image, the same pieces in the same order.
+struct Labels {
+    /// `class cx cy w h` per visible piece.
+    boxes: String,
+    /// `instance_id class_id area_px` per visible piece.
+    masks: String,
+}
+
+/// Renders `scene` from the observe pose with a jitter and a lighting drawn
+/// from `rng` (in that order).
+fn render_image(
+    renderer: &mut Renderer,
+    scene: &RenderScene,
+    options: &DatasetOptions,
+    rng: &mut ChaCha8Rng,
+) -> Image {
     let k = options.camera.intrinsics;
-    let (w, h) = (k.width as usize, k.height as usize);
-    for index in 0..count {
-        let iseed = image_seed(seed, index);
-        let mut rng = ChaCha8Rng::seed_from_u64(iseed);
-        let scene = RenderScene {
-            geometry: options.geometry,
-            pieces: scene_for(index, iseed),
-        };
-        let base_t_flange = options.observe_flange_pose_base * random_jitter(&mut rng, options);
-        let board_t_camera = options
-            .camera
-            .board_t_camera(&options.geometry, &base_t_flange);
-        let variation = Variation::random(rng.random());
-        let frame = renderer.render(&scene, &board_t_camera, &k, &variation);
-        let mut rgb = frame.rgb.clone();
-        let mut instance = frame.instance.clone();
-        let classes = frame.classes.clone();
+    let base_t_flange = options.observe_flange_pose_base * random_jitter(rng, options);
+    let board_t_camera = options
+        .camera
+        .board_t_camera(&options.geometry, &base_t_flange);
+    let variation = Variation::random(rng.random());
+    let frame = renderer.render(scene, &board_t_camera, &k, &variation);
+    Image {
+        width: k.width,
+        height: k.height,
+        rgb: frame.rgb.clone(),
+        instance: frame.instance.clone(),
+        classes: frame.classes.clone(),
+    }
+}
 
-        // Draw every augmentation's numbers whatever the options, so that
-        // changing one option leaves the others' draws (and the scene) alone.
+impl Image {
+    /// Applies the augmentations, drawn from `rng`. Every augmentation's
+    /// numbers are drawn whatever the options, so that changing one option
+    /// leaves the others' draws (and the scene) alone.
+    fn augment(&mut self, a: &AugmentOptions, rng: &mut ChaCha8Rng) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (rgb, instance) = (&mut self.rgb, &mut self.instance);
         let (flip_h, flip_v) = (rng.random::<f64>(), rng.random::<f64>());
         let (sat, blur, noise) = (
             rng.random_range(-1.0..=1.0),
@@ -269,36 +334,35 @@ where
             rng.random::<f64>(),
         );
         if flip_h < a.flip_horizontal_prob {
-            flip_horizontal(&mut rgb, 3, w, h);
-            flip_horizontal(&mut instance, 1, w, h);
+            flip_horizontal(rgb, 3, w, h);
+            flip_horizontal(instance, 1, w, h);
         }
         if flip_v < a.flip_vertical_prob {
-            flip_vertical(&mut rgb, 3, w, h);
-            flip_vertical(&mut instance, 1, w, h);
+            flip_vertical(rgb, 3, w, h);
+            flip_vertical(instance, 1, w, h);
         }
         if a.saturation_max > 0.0 {
-            adjust_saturation(&mut rgb, 1.0 + sat * a.saturation_max);
+            adjust_saturation(rgb, 1.0 + sat * a.saturation_max);
         }
         if a.blur_max_sigma_px > 0.0 {
-            gaussian_blur(&mut rgb, w, h, blur * a.blur_max_sigma_px);
+            gaussian_blur(rgb, w, h, blur * a.blur_max_sigma_px);
         }
         if a.noise_max_fraction > 0.0 {
-            salt_noise(&mut rgb, noise * a.noise_max_fraction, &mut rng);
+            salt_noise(rgb, noise * a.noise_max_fraction, rng);
         }
+    }
 
-        let split = if is_val(index, options.val_fraction) {
-            "val"
-        } else {
-            "train"
-        };
-        let stem = format!("{index:06}");
+    /// The label and mask lines of every piece showing at least
+    /// `min_visible_px`, counted into `boxes_per_class`.
+    fn labels(&self, min_visible_px: u32, boxes_per_class: &mut [usize]) -> Labels {
+        let (w, h) = (self.width as usize, self.height as usize);
         let mut labels = String::new();
         let mut mask_lines = String::new();
-        for s in instance_stats(&instance, k.width, k.height, classes.len()) {
-            if s.area_px < options.min_visible_px {
+        for s in instance_stats(&self.instance, self.width, self.height, self.classes.len()) {
+            if s.area_px < min_visible_px {
                 continue;
             }
-            let class = classes[s.index];
+            let class = self.classes[s.index];
             let [u0, v0, u1, v1] = s.bbox_px;
             let (bw, bh) = (
                 (u1 - u0 + 1) as f64 / w as f64,
@@ -318,36 +382,46 @@ where
                 bh.clamp(0.0, 1.0)
             );
             let _ = writeln!(mask_lines, "{} {} {}", s.index + 1, class.id(), s.area_px);
-            summary.boxes_per_class[class.id() as usize] += 1;
+            boxes_per_class[class.id() as usize] += 1;
         }
+        Labels {
+            boxes: labels,
+            masks: mask_lines,
+        }
+    }
+
+    /// Writes the image, its labels, its mask and its mask lines as `stem`
+    /// in `split`.
+    fn write(
+        &self,
+        out_dir: &Path,
+        split: &str,
+        stem: &str,
+        labels: &Labels,
+    ) -> Result<(), DatasetError> {
+        let (width, height) = (self.width, self.height);
         let image_path = out_dir
             .join("images")
             .join(split)
             .join(format!("{stem}.png"));
-        save_rgb_png(&image_path, k.width, k.height, &rgb)?;
+        save_rgb_png(&image_path, width, height, &self.rgb)?;
         let label_path = out_dir
             .join("labels")
             .join(split)
             .join(format!("{stem}.txt"));
-        fs::write(&label_path, labels).map_err(io_err(&label_path))?;
+        fs::write(&label_path, &labels.boxes).map_err(io_err(&label_path))?;
         let mask_path = out_dir
             .join("masks")
             .join(split)
             .join(format!("{stem}.png"));
-        save_instance_u16_png(&mask_path, k.width, k.height, &instance)?;
+        save_instance_u16_png(&mask_path, width, height, &self.instance)?;
         let mask_txt = out_dir
             .join("masks")
             .join(split)
             .join(format!("{stem}.txt"));
-        fs::write(&mask_txt, mask_lines).map_err(io_err(&mask_txt))?;
-        if split == "val" {
-            summary.val_images += 1;
-        } else {
-            summary.train_images += 1;
-        }
-        progress(index + 1, count);
+        fs::write(&mask_txt, &labels.masks).map_err(io_err(&mask_txt))?;
+        Ok(())
     }
-    Ok(summary)
 }
 
 /// A small random flange-frame perturbation: each translation axis uniform

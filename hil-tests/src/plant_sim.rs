@@ -12,12 +12,17 @@ use std::sync::mpsc;
 use std::thread;
 use std::time::Duration;
 
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::Node;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use robochop_shared::food::FoodClass;
 use robochop_shared::ipc::{self, IpcError, MAX_FRAME_BYTES};
-use robochop_shared::messages::{PlantControlKind, RobotMode, TorqueCommand, Validate};
+use robochop_shared::messages::{
+    PlantControl, PlantControlKind, RobotMode, RobotState, TorqueCommand, Validate,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{CameraIntrinsics, Renderer};
@@ -90,51 +95,18 @@ pub enum PlantSimError {
 /// Run the plant until `stop` is set, a shutdown request arrives, or the
 /// duration runs out.
 pub fn run(
-    mut plant: Plant,
+    plant: Plant,
     options: &PlantSimOptions,
     stop: &AtomicBool,
 ) -> Result<PlantSimReport, PlantSimError> {
-    let node = ipc::node("plant-sim")?;
-    let state_pub = ipc::robot_state(&node, &options.instance)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError {
-            what: "robot state publisher".into(),
-            detail: format!("{e:?}"),
-        })?;
-    let command_sub = ipc::torque_command(&node, &options.instance)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IpcError {
-            what: "torque command subscriber".into(),
-            detail: format!("{e:?}"),
-        })?;
-    let control_sub = ipc::plant_control(&node, &options.instance)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IpcError {
-            what: "plant control subscriber".into(),
-            detail: format!("{e:?}"),
-        })?;
-
+    let ports = Ports::open(&options.instance)?;
     let frames_published = Arc::new(AtomicU64::new(0));
     let camera = CameraThread::start(
         options.instance.clone(),
         plant.config().camera.intrinsics,
         Arc::clone(&frames_published),
     )?;
-
-    let mut report = PlantSimReport::default();
-    let mut rng = ChaCha8Rng::seed_from_u64(plant.config().seed ^ 0x5eed);
-    let mut drop_states = 0u64;
-    let mut ignore_commands = 0u64;
-    let mut frame_delay_s = 0.0;
-    let mut noise_rad = 0.0;
-    let frame_every = if options.frame_rate_hz > 0.0 {
-        (1000.0 / options.frame_rate_hz).round().max(1.0) as u64
-    } else {
-        0
-    };
+    let mut cycles = PlantLoop::new(plant, ports, camera, options);
     // The robot's own 1 kHz loop is hard real time; so is its stand-in's,
     // where the system allows it (below the controller's default of 99).
     if let Err(why) = crate::wall_clock::try_fifo_priority(options.fifo_priority) {
@@ -142,83 +114,209 @@ pub fn run(
     }
     let start_ns = monotonic_ns();
     let mut timer = PeriodicTimer::new(Duration::from_millis(1));
-    let mut shutdown = false;
-    while !stop.load(Ordering::Relaxed) && !shutdown {
+    while !stop.load(Ordering::Relaxed) && !cycles.shutdown {
         if let Some(limit) = options.duration_s
             && (monotonic_ns() - start_ns) as f64 * 1e-9 >= limit
         {
             break;
         }
-        let mut frame_requested = false;
-        while let Ok(Some(sample)) = control_sub.receive() {
-            let c = *sample;
-            if c.validate().is_err() {
-                report.invalid_messages += 1;
-                continue;
-            }
-            match c.kind() {
-                Some(PlantControlKind::RequestFrame) => frame_requested = true,
-                Some(PlantControlKind::DropStateMessages) => drop_states = c.count,
-                Some(PlantControlKind::DelayFrames) => frame_delay_s = c.value.max(0.0),
-                Some(PlantControlKind::SensorNoise) => noise_rad = c.value.max(0.0),
-                Some(PlantControlKind::IgnoreCommands) => ignore_commands = c.count,
-                Some(PlantControlKind::Recover) => plant.arm_mut().recover(),
-                Some(PlantControlKind::Shutdown) => shutdown = true,
-                None => report.invalid_messages += 1,
+        cycles.cycle();
+        let late_ns = timer.wait();
+        let report = &mut cycles.report;
+        report.max_wakeup_latency_us = report.max_wakeup_latency_us.max(late_ns as f64 / 1000.0);
+    }
+    Ok(cycles.finish(timer.overruns(), &frames_published))
+}
+
+/// The plant process's iceoryx2 ports (dropped in this order, the node last).
+struct Ports {
+    control_sub: Subscriber<ipc::Service, PlantControl, ()>,
+    command_sub: Subscriber<ipc::Service, TorqueCommand, ()>,
+    state_pub: Publisher<ipc::Service, RobotState, ()>,
+    _node: Node<ipc::Service>,
+}
+
+impl Ports {
+    /// The node and its ports on the services of `instance`.
+    fn open(instance: &str) -> Result<Ports, IpcError> {
+        let node = ipc::node("plant-sim")?;
+        let state_pub = ipc::robot_state(&node, instance)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| IpcError {
+                what: "robot state publisher".into(),
+                detail: format!("{e:?}"),
+            })?;
+        let command_sub = ipc::torque_command(&node, instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError {
+                what: "torque command subscriber".into(),
+                detail: format!("{e:?}"),
+            })?;
+        let control_sub = ipc::plant_control(&node, instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError {
+                what: "plant control subscriber".into(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Ports {
+            control_sub,
+            command_sub,
+            state_pub,
+            _node: node,
+        })
+    }
+}
+
+/// The faults injected over the plant-control service.
+#[derive(Debug, Default)]
+struct Faults {
+    /// Robot state messages still to drop.
+    drop_states: u64,
+    /// Cycles still to run as if no command had come.
+    ignore_commands: u64,
+    /// Delay of each camera frame, seconds.
+    frame_delay_s: f64,
+    /// Standard deviation of the noise on the published joint angles, radians.
+    noise_rad: f64,
+}
+
+/// The 1 kHz loop between cycles: the plant, its ports and camera, the
+/// faults in force and the report so far.
+struct PlantLoop {
+    plant: Plant,
+    ports: Ports,
+    camera: CameraThread,
+    report: PlantSimReport,
+    rng: ChaCha8Rng,
+    faults: Faults,
+    /// Publish a frame every this many cycles (0: on request only).
+    frame_every: u64,
+    /// A shutdown request came.
+    shutdown: bool,
+}
+
+impl PlantLoop {
+    fn new(plant: Plant, ports: Ports, camera: CameraThread, options: &PlantSimOptions) -> Self {
+        let rng = ChaCha8Rng::seed_from_u64(plant.config().seed ^ 0x5eed);
+        let frame_every = if options.frame_rate_hz > 0.0 {
+            (1000.0 / options.frame_rate_hz).round().max(1.0) as u64
+        } else {
+            0
+        };
+        PlantLoop {
+            plant,
+            ports,
+            camera,
+            report: PlantSimReport::default(),
+            rng,
+            faults: Faults::default(),
+            frame_every,
+            shutdown: false,
+        }
+    }
+
+    /// One cycle: control messages, the newest command, a plant step, the
+    /// state published and a frame requested when due.
+    fn cycle(&mut self) {
+        let frame_requested = self.read_control();
+        let command = self.read_command();
+        let mut state = self.plant.step(command.as_ref());
+        let report = &mut self.report;
+        report.cycles += 1;
+        if self.faults.noise_rad > 0.0
+            && let Ok(normal) = Normal::new(0.0, self.faults.noise_rad)
+        {
+            for q in &mut state.q_rad {
+                *q += normal.sample(&mut self.rng);
             }
         }
-        // The newest valid command of this cycle; older ones are stale.
+        if self.faults.drop_states > 0 {
+            self.faults.drop_states -= 1;
+        } else if self.ports.state_pub.send_copy(state).is_ok() {
+            report.states_published += 1;
+        }
+        if frame_requested
+            || (self.frame_every > 0 && report.cycles.is_multiple_of(self.frame_every))
+        {
+            self.camera
+                .request(self.plant.frame_request(), self.faults.frame_delay_s);
+        }
+    }
+
+    /// Applies the plant-control messages that arrived; returns whether a
+    /// frame was requested.
+    fn read_control(&mut self) -> bool {
+        let mut frame_requested = false;
+        while let Ok(Some(sample)) = self.ports.control_sub.receive() {
+            let c = *sample;
+            if c.validate().is_err() {
+                self.report.invalid_messages += 1;
+                continue;
+            }
+            let faults = &mut self.faults;
+            match c.kind() {
+                Some(PlantControlKind::RequestFrame) => frame_requested = true,
+                Some(PlantControlKind::DropStateMessages) => faults.drop_states = c.count,
+                Some(PlantControlKind::DelayFrames) => faults.frame_delay_s = c.value.max(0.0),
+                Some(PlantControlKind::SensorNoise) => faults.noise_rad = c.value.max(0.0),
+                Some(PlantControlKind::IgnoreCommands) => faults.ignore_commands = c.count,
+                Some(PlantControlKind::Recover) => self.plant.arm_mut().recover(),
+                Some(PlantControlKind::Shutdown) => self.shutdown = true,
+                None => self.report.invalid_messages += 1,
+            }
+        }
+        frame_requested
+    }
+
+    /// The newest valid command of this cycle (older ones are stale), or
+    /// none while commands are being ignored; counted in the report.
+    fn read_command(&mut self) -> Option<TorqueCommand> {
         let mut command: Option<TorqueCommand> = None;
-        while let Ok(Some(sample)) = command_sub.receive() {
+        while let Ok(Some(sample)) = self.ports.command_sub.receive() {
             let c = *sample;
             if c.validate().is_ok() {
                 command = Some(c);
             } else {
-                report.invalid_messages += 1;
+                self.report.invalid_messages += 1;
             }
         }
-        if ignore_commands > 0 {
-            ignore_commands -= 1;
+        if self.faults.ignore_commands > 0 {
+            self.faults.ignore_commands -= 1;
             command = None;
         }
         match command {
-            Some(_) => report.commands_received += 1,
-            None => report.cycles_without_command += 1,
+            Some(_) => self.report.commands_received += 1,
+            None => self.report.cycles_without_command += 1,
         }
-        let mut state = plant.step(command.as_ref());
-        report.cycles += 1;
-        if noise_rad > 0.0
-            && let Ok(normal) = Normal::new(0.0, noise_rad)
-        {
-            for q in &mut state.q_rad {
-                *q += normal.sample(&mut rng);
-            }
-        }
-        if drop_states > 0 {
-            drop_states -= 1;
-        } else if state_pub.send_copy(state).is_ok() {
-            report.states_published += 1;
-        }
-        if frame_requested || (frame_every > 0 && report.cycles % frame_every == 0) {
-            camera.request(plant.frame_request(), frame_delay_s);
-        }
-        let late_ns = timer.wait();
-        report.max_wakeup_latency_us = report.max_wakeup_latency_us.max(late_ns as f64 / 1000.0);
+        command
     }
-    report.overruns = timer.overruns();
-    report.final_mode = format!(
-        "{:?}",
-        plant.state().robot_mode().unwrap_or(RobotMode::Idle)
-    );
-    report.sim_time_s = plant.time_s();
-    let truth = plant.truth();
-    report.truth_counts = FoodClass::ALL
-        .iter()
-        .map(|&f| (f.name().to_string(), truth.count(f) as u32))
-        .collect();
-    camera.stop();
-    report.frames_published = frames_published.load(Ordering::Relaxed);
-    Ok(report)
+
+    /// The report at the end of the run; stops the camera thread.
+    fn finish(self, overruns: u64, frames_published: &AtomicU64) -> PlantSimReport {
+        let PlantLoop {
+            plant,
+            camera,
+            mut report,
+            ..
+        } = self;
+        report.overruns = overruns;
+        report.final_mode = format!(
+            "{:?}",
+            plant.state().robot_mode().unwrap_or(RobotMode::Idle)
+        );
+        report.sim_time_s = plant.time_s();
+        let truth = plant.truth();
+        report.truth_counts = FoodClass::ALL
+            .iter()
+            .map(|&f| (f.name().to_string(), truth.count(f) as u32))
+            .collect();
+        camera.stop();
+        report.frames_published = frames_published.load(Ordering::Relaxed);
+        report
+    }
 }
 
 /// The camera thread: renders requested frames and publishes them.

@@ -257,7 +257,7 @@ impl PieceShape {
 
     /// Footprint area, square metres.
     pub fn footprint_area_m2(&self) -> f64 {
-        polygon_area_m2(&self.footprint_local_m())
+        signed_area(&self.footprint_local_m())
     }
 
     /// Highest point of the piece above the board, metres (sampled over the
@@ -316,44 +316,7 @@ pub fn clip_polygon(poly: &[[f64; 2]], cut: &HalfPlane) -> Vec<[f64; 2]> {
     out
 }
 
-/// Area of a simple polygon (shoelace), square metres; positive for CCW.
-pub fn polygon_area_m2(poly: &[[f64; 2]]) -> f64 {
-    let n = poly.len();
-    if n < 3 {
-        return 0.0;
-    }
-    let mut s = 0.0;
-    for i in 0..n {
-        let p = poly[i];
-        let q = poly[(i + 1) % n];
-        s += p[0] * q[1] - q[0] * p[1];
-    }
-    0.5 * s
-}
-
-/// Area centroid of a simple polygon (the vertex mean if degenerate).
-pub fn polygon_centroid(poly: &[[f64; 2]]) -> [f64; 2] {
-    let n = poly.len();
-    if n == 0 {
-        return [0.0, 0.0];
-    }
-    let a = polygon_area_m2(poly);
-    if a.abs() < 1e-12 {
-        let (sx, sy) = poly
-            .iter()
-            .fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
-        return [sx / n as f64, sy / n as f64];
-    }
-    let (mut cx, mut cy) = (0.0, 0.0);
-    for i in 0..n {
-        let p = poly[i];
-        let q = poly[(i + 1) % n];
-        let w = p[0] * q[1] - q[0] * p[1];
-        cx += (p[0] + q[0]) * w;
-        cy += (p[1] + q[1]) * w;
-    }
-    [cx / (6.0 * a), cy / (6.0 * a)]
-}
+pub use robochop_shared::polygon::{polygon_centroid, signed_area};
 
 /// Typical whole sizes per food (reference sheet: apple 55-90 mm diameter,
 /// cucumber 110-300 mm long and 35-50 mm wide, carrot 150-230 mm long and

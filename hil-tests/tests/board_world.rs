@@ -8,7 +8,7 @@ use robochop_hil::board_world::{
     BladeContact, BladeState, BoardWorld, FailureModes, PieceId, WorldConfig,
 };
 use robochop_hil::produce::{
-    FoodDimensions, PieceShape, fraction_piece, polygon_area_m2, polygon_centroid,
+    FoodDimensions, PieceShape, fraction_piece, polygon_centroid, signed_area,
 };
 use robochop_hil::scene::{RandomSceneConfig, SceneError, SceneSpec};
 use robochop_shared::cell::BoardGeometry;
@@ -733,7 +733,7 @@ proptest! {
             let (aa, ab, ap) = (a.footprint_area_m2(), b.footprint_area_m2(), piece.footprint_area_m2());
             prop_assert!((aa + ab - ap).abs() <= 1e-9 * ap, "{aa} + {ab} != {ap}");
             prop_assert!(convex_polygons_separated(&a.footprint_local_m(), &b.footprint_local_m(), -1e-9));
-            prop_assert!(polygon_area_m2(&a.footprint_local_m()) > 0.0);
+            prop_assert!(signed_area(&a.footprint_local_m()) > 0.0);
         }
     }
 }

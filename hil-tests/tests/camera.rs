@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use nalgebra::{Isometry3, Point3};
 use robochop_hil::camera::{RenderOutput, RenderPiece, RenderScene, Renderer, Variation};
 use robochop_hil::dataset::{AugmentOptions, DatasetOptions, write_dataset};
-use robochop_hil::produce::{FoodDimensions, fraction_piece, polygon_area_m2};
+use robochop_hil::produce::{FoodDimensions, fraction_piece, signed_area};
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::cell::{
     PinholeIntrinsics, WristCamera, default_observe_flange_pose_base, project_board_point,
@@ -175,7 +175,7 @@ fn an_apple_is_red_and_its_mask_matches_its_footprint() {
             project_board_point(&board_t_camera, &k, &pb).expect("in front")
         })
         .collect();
-    let area_px = polygon_area_m2(&outline).abs();
+    let area_px = signed_area(&outline).abs();
     let stats = frame.instance_stats();
     assert_eq!(stats.len(), 1);
     let ratio = stats[0].area_px as f64 / area_px;

@@ -21,4 +21,5 @@ pub mod ipc;
 pub mod limits;
 pub mod messages;
 pub mod model;
+pub mod polygon;
 pub mod services;

@@ -12,19 +12,9 @@ use crate::board_projection::{BoardProjector, nominal_half_height_m, pose_from_c
 use crate::error::VisionError;
 use crate::pipeline::SceneResult;
 
-/// Area of a closed polygon (shoelace), in its units squared.
+/// Area of a closed polygon, in its units squared.
 fn polygon_area(points: &[[f64; 2]]) -> f64 {
-    let n = points.len();
-    if n < 3 {
-        return 0.0;
-    }
-    let twice: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (points[i], points[(i + 1) % n]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum();
-    0.5 * twice.abs()
+    robochop_shared::polygon::signed_area(points).abs()
 }
 
 /// Builds the message for `result`, a frame with `header`, processed in

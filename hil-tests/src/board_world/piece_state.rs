@@ -10,7 +10,7 @@ use rapier2d::prelude::{
 
 use super::cutting::Engagement;
 use super::{BoardWorld, PieceId, geometry};
-use crate::produce::{FoodDimensions, PieceShape, polygon_area_m2, polygon_centroid};
+use crate::produce::{FoodDimensions, PieceShape, polygon_centroid, signed_area};
 
 /// Collision groups: pieces collide with pieces, walls and (when allowed) the blade.
 pub(super) const GROUP_PIECE: Group = Group::GROUP_1;
@@ -67,7 +67,7 @@ impl BoardWorld {
         blade_contact: bool,
     ) -> PieceState {
         let footprint = geometry::dedup_polygon(&shape.footprint_local_m(), 1e-7);
-        let area_m2 = polygon_area_m2(&footprint);
+        let area_m2 = signed_area(&footprint);
         let centroid = polygon_centroid(&footprint);
         let radius_m = footprint
             .iter()

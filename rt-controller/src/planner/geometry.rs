@@ -76,39 +76,7 @@ pub fn object_polygon(object: &DetectedObject) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// Signed area (positive counter-clockwise), square metres.
-pub fn signed_area(poly: &[[f64; 2]]) -> f64 {
-    if poly.len() < 3 {
-        return 0.0;
-    }
-    let mut s = 0.0;
-    for (i, a) in poly.iter().enumerate() {
-        let b = poly[(i + 1) % poly.len()];
-        s += cross(*a, b);
-    }
-    0.5 * s
-}
-
-/// Area centroid of a simple polygon; the vertex mean when its area is
-/// (near) zero.
-pub fn polygon_centroid(poly: &[[f64; 2]]) -> [f64; 2] {
-    let a = signed_area(poly);
-    if a.abs() <= EPS_M * EPS_M || poly.is_empty() {
-        let n = poly.len().max(1) as f64;
-        let s = poly
-            .iter()
-            .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
-        return [s[0] / n, s[1] / n];
-    }
-    let mut c = [0.0, 0.0];
-    for (i, p) in poly.iter().enumerate() {
-        let q = poly[(i + 1) % poly.len()];
-        let w = cross(*p, q);
-        c[0] += (p[0] + q[0]) * w;
-        c[1] += (p[1] + q[1]) * w;
-    }
-    [c[0] / (6.0 * a), c[1] / (6.0 * a)]
-}
+pub use robochop_shared::polygon::{polygon_centroid, signed_area};
 
 /// Distance from `p` to the nearest edge of a closed polygon, m.
 pub fn distance_to_outline(p: [f64; 2], poly: &[[f64; 2]]) -> f64 {

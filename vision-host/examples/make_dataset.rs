@@ -132,52 +132,17 @@ fn main() -> Result<()> {
         object_count: (args.min_objects, args.max_objects),
         ..RandomSceneConfig::default()
     };
-    let touching = args.touching_fraction.clamp(0.0, 1.0);
     for split in ["train", "val"] {
         let dir = args.out.join("meta").join(split);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let mut meta_error: Option<anyhow::Error> = None;
     let scene_for = |index: usize, image_seed: u64| -> Vec<RenderPiece> {
-        // The scene's own stream, separate from the image's (jitter,
-        // lighting, augmentations), so neither shifts the other.
-        let scene_seed = image_seed ^ 0x5ce4_e5eed_u64;
-        let mut rng = ChaCha8Rng::seed_from_u64(scene_seed);
-        let config = RandomSceneConfig {
-            min_gap_m: if rng.random::<f64>() < touching {
-                0.0
-            } else {
-                base.min_gap_m
-            },
-            ..base.clone()
-        };
-        let scene = SceneSpec::random(scene_seed, &config);
-        let cut_pieces = if rng.random::<f64>() < args.just_cut_fraction.clamp(0.0, 1.0) {
-            just_cut(&scene, &mut rng, scene_seed)
-        } else {
-            None
-        };
+        let (pieces, meta) = make_scene(&args, &base, image_seed);
         let split = if is_val(index, args.val_fraction) {
             "val"
         } else {
             "train"
-        };
-        let meta: String = match &cut_pieces {
-            // Pieces the simulated blade cut: the fraction is not tracked (-1).
-            Some(pieces) => pieces
-                .iter()
-                .enumerate()
-                .map(|(i, p)| {
-                    let fraction = if p.shape.cuts.is_empty() { 1.0 } else { -1.0 };
-                    format!("{} {} {}\n", i + 1, p.shape.food.id(), fraction)
-                })
-                .collect(),
-            None => scene
-                .objects
-                .iter()
-                .enumerate()
-                .map(|(i, o)| format!("{} {} {}\n", i + 1, o.food.id(), o.fraction))
-                .collect(),
         };
         let path = args
             .out
@@ -189,23 +154,7 @@ fn main() -> Result<()> {
         {
             meta_error = Some(anyhow::Error::new(e).context(format!("writing {}", path.display())));
         }
-        if let Some(pieces) = cut_pieces {
-            return pieces;
-        }
-        scene
-            .objects
-            .iter()
-            .enumerate()
-            .filter_map(|(i, o)| {
-                let shape = o.piece_shape().ok()?;
-                let pose_board = o.pose_board(&shape);
-                Some(RenderPiece {
-                    id: i as u32 + 1,
-                    shape,
-                    pose_board,
-                })
-            })
-            .collect()
+        pieces
     };
     let started = std::time::Instant::now();
     let summary = write_dataset(
@@ -235,4 +184,66 @@ fn main() -> Result<()> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The scene of the image with seed `image_seed`: the pieces to render and
+/// its `meta` lines.
+fn make_scene(
+    args: &Args,
+    base: &RandomSceneConfig,
+    image_seed: u64,
+) -> (Vec<RenderPiece>, String) {
+    // The scene's own stream, separate from the image's (jitter,
+    // lighting, augmentations), so neither shifts the other.
+    let scene_seed = image_seed ^ 0x5ce4_e5eed_u64;
+    let mut rng = ChaCha8Rng::seed_from_u64(scene_seed);
+    let touching = args.touching_fraction.clamp(0.0, 1.0);
+    let config = RandomSceneConfig {
+        min_gap_m: if rng.random::<f64>() < touching {
+            0.0
+        } else {
+            base.min_gap_m
+        },
+        ..base.clone()
+    };
+    let scene = SceneSpec::random(scene_seed, &config);
+    if rng.random::<f64>() < args.just_cut_fraction.clamp(0.0, 1.0)
+        && let Some(pieces) = just_cut(&scene, &mut rng, scene_seed)
+    {
+        // Pieces the simulated blade cut: the fraction is not tracked (-1).
+        let meta = pieces
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let fraction = if p.shape.cuts.is_empty() { 1.0 } else { -1.0 };
+                format!("{} {} {}\n", i + 1, p.shape.food.id(), fraction)
+            })
+            .collect();
+        return (pieces, meta);
+    }
+    let meta = scene
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(i, o)| format!("{} {} {}\n", i + 1, o.food.id(), o.fraction))
+        .collect();
+    (scene_pieces(&scene), meta)
+}
+
+/// The objects of a scene as render pieces (ids from 1, in scene order).
+fn scene_pieces(scene: &SceneSpec) -> Vec<RenderPiece> {
+    scene
+        .objects
+        .iter()
+        .enumerate()
+        .filter_map(|(i, o)| {
+            let shape = o.piece_shape().ok()?;
+            let pose_board = o.pose_board(&shape);
+            Some(RenderPiece {
+                id: i as u32 + 1,
+                shape,
+                pose_board,
+            })
+        })
+        .collect()
 }

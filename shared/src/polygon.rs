@@ -1,4 +1,4 @@
-//! Area and centroid of simple polygons given as vertex lists in the board
+//! Area, centroid and inside test of simple polygons given as vertex lists in the board
 //! plane (metres), the one implementation the planner, the vision and the
 //! plant share.
 
@@ -39,6 +39,22 @@ pub fn polygon_centroid(poly: &[[f64; 2]]) -> [f64; 2] {
         c[1] += (p[1] + q[1]) * w;
     }
     [c[0] / (6.0 * a), c[1] / (6.0 * a)]
+}
+
+/// Even-odd point-in-polygon test (points exactly on an edge may fall
+/// either way).
+pub fn point_in_polygon(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
+    let mut inside = false;
+    for (i, a) in poly.iter().enumerate() {
+        let b = poly[(i + 1) % poly.len()];
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+    }
+    inside
 }
 
 #[cfg(test)]

@@ -43,6 +43,11 @@ use robochop_shared::cell::PinholeIntrinsics;
 use sensor::Sensor;
 use shadows::ShadowMap;
 
+/// Resolution of the board shadow map, metres per cell.
+const SHADOW_CELL_M: f64 = 0.002;
+/// Reach of the contact darkening around a piece, metres.
+const AO_REACH_M: f64 = 0.02;
+
 /// One piece of produce to draw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RenderPiece {

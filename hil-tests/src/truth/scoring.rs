@@ -5,6 +5,7 @@
 //! against the truth is the plant's business; the controller and the vision
 //! never call them.
 
+use robochop_shared::polygon::point_in_polygon;
 use std::collections::BTreeSet;
 
 use robochop_shared::food::FoodClass;
@@ -38,7 +39,7 @@ impl GroundTruth {
     pub fn food_at(&self, food: FoodClass, xy_m: [f64; 2]) -> bool {
         self.pieces
             .iter()
-            .any(|p| p.food == food && inside_outline(xy_m, &p.polygon_board_m))
+            .any(|p| p.food == food && point_in_polygon(xy_m, &p.polygon_board_m))
     }
 
     /// Footprint area of the largest piece of `food`, square metres (0 when
@@ -68,7 +69,7 @@ impl GroundTruth {
         let inside = same
             .iter()
             .copied()
-            .filter(|p| inside_outline(c, &p.polygon_board_m))
+            .filter(|p| point_in_polygon(c, &p.polygon_board_m))
             .min_by(|a, b| dist(a).total_cmp(&dist(b)));
         inside.or_else(|| {
             same.into_iter()
@@ -105,23 +106,6 @@ impl TruthPiece {
     pub fn overlaps(&self, footprint: &[[f64; 2]]) -> bool {
         !convex_polygons_separated(footprint, &self.polygon_board_m, 0.0)
     }
-}
-
-/// Even-odd point-in-polygon test, the same rule as the planner's
-/// `point_in_polygon` (the plant does not depend on the controller; points
-/// exactly on an edge may fall either way).
-fn inside_outline(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
-    let mut inside = false;
-    for (i, a) in poly.iter().enumerate() {
-        let b = poly[(i + 1) % poly.len()];
-        if (a[1] > p[1]) != (b[1] > p[1]) {
-            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-            if p[0] < x {
-                inside = !inside;
-            }
-        }
-    }
-    inside
 }
 
 #[cfg(test)]

@@ -76,7 +76,7 @@ pub fn object_polygon(object: &DetectedObject) -> Vec<[f64; 2]> {
         .collect()
 }
 
-pub use robochop_shared::polygon::{polygon_centroid, signed_area};
+pub use robochop_shared::polygon::{point_in_polygon, polygon_centroid, signed_area};
 
 /// Distance from `p` to the nearest edge of a closed polygon, m.
 pub fn distance_to_outline(p: [f64; 2], poly: &[[f64; 2]]) -> f64 {
@@ -183,22 +183,6 @@ pub fn segments_intersect(a0: [f64; 2], a1: [f64; 2], b0: [f64; 2], b1: [f64; 2]
             && p[1] <= q0[1].max(q1[1])
     };
     on(b0, a0, a1, d1) || on(b1, a0, a1, d2) || on(a0, b0, b1, d3) || on(a1, b0, b1, d4)
-}
-
-/// Even-odd point-in-polygon test (points exactly on an edge may fall
-/// either way; [`polygons_intersect`] catches those with its edge tests).
-pub fn point_in_polygon(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
-    let mut inside = false;
-    for (i, a) in poly.iter().enumerate() {
-        let b = poly[(i + 1) % poly.len()];
-        if (a[1] > p[1]) != (b[1] > p[1]) {
-            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-            if p[0] < x {
-                inside = !inside;
-            }
-        }
-    }
-    inside
 }
 
 /// Exact intersection test of two simple polygons (convex or not): they

@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Vector3};
 
 use super::super::raycast::{Background, BackgroundKind};
 use super::super::shading::{self, Palette, Rgb};
-use super::shadows::SHADOW_CELL_M;
+use super::SHADOW_CELL_M;
 use super::{K_BOARD, K_BOARD_SIDE, K_SKY, K_TABLE, K_WALL, Renderer};
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::cell::PinholeIntrinsics;

@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::super::raycast::intersect_piece;
 use super::super::shading;
-use super::shadows::{AO_REACH_M, SHADOW_CELL_M};
+use super::{AO_REACH_M, SHADOW_CELL_M};
 use super::{K_PIECE, RenderPiece, RenderScene, Renderer, Variation};
 use crate::produce::{PieceShape, WholeShape};
 use robochop_shared::cell::PinholeIntrinsics;

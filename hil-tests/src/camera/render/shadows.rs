@@ -7,13 +7,8 @@ use nalgebra::Vector3;
 
 use super::super::raycast::{Background, piece_sdf};
 use super::produce::Prepared;
-use super::{RenderPiece, RenderScene, Renderer};
+use super::{AO_REACH_M, RenderPiece, RenderScene, Renderer, SHADOW_CELL_M};
 use crate::produce::PieceShape;
-
-/// Resolution of the board shadow map, metres per cell.
-pub(super) const SHADOW_CELL_M: f64 = 0.002;
-/// Reach of the contact darkening around a piece, metres.
-pub(super) const AO_REACH_M: f64 = 0.02;
 
 /// A board-plane grid of light visibility and ambient occlusion, stored
 /// y-fastest and interleaved (see [`WoodTexture`] for why y-fastest).

@@ -79,3 +79,31 @@ pub(super) fn pin_to(cpu: usize) -> bool {
         libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
     }
 }
+
+/// Where the two ends run: sender and receiver on two different CPUs, as
+/// the processes of the product are (otherwise, whenever the sender's timer
+/// fires on the receiver's CPU, the "latency" is a context switch back and
+/// forth).
+pub(super) struct Pinning {
+    /// CPUs available before the pinning narrowed this thread's set.
+    pub(super) cpus: usize,
+    pub(super) receiver_cpu: Option<usize>,
+    pub(super) sender_cpu: Option<usize>,
+}
+
+impl Pinning {
+    /// Pins this thread (the receiver) to the last allowed CPU and picks
+    /// the one before it for the sender.
+    pub(super) fn choose() -> Self {
+        let cpus = allowed_cpus();
+        let (receiver_cpu, sender_cpu) = match cpus.as_slice() {
+            [.., a, b] if pin_to(*b) => (Some(*b), Some(*a)),
+            _ => (None, None),
+        };
+        Self {
+            cpus: cpus.len().max(1),
+            receiver_cpu,
+            sender_cpu,
+        }
+    }
+}

@@ -18,7 +18,7 @@ use robochop_shared::codec;
 use robochop_shared::ipc::{self, MAX_FRAME_BYTES, Service};
 use robochop_shared::messages::{Detections, FrameHeader};
 
-use super::os::{allowed_cpus, is_timeout, pin_to, set_socket_buffer};
+use super::os::{Pinning, is_timeout, set_socket_buffer};
 use super::report::{self, IpcReport, Measured, Measurements, SizeStats, Stats};
 use super::{
     CHUNK_HEADER_BYTES, DETECTIONS_RATE_HZ, FRAME_RATE_HZ, FRAME_SIZES, Phase, PhaseLength,
@@ -475,34 +475,6 @@ impl ReceivingEnds {
             uds,
             buf: vec![0u8; MAX_FRAME_BYTES + 4096],
         })
-    }
-}
-
-/// Where the two ends run: sender and receiver on two different CPUs, as
-/// the processes of the product are (otherwise, whenever the sender's timer
-/// fires on the receiver's CPU, the "latency" is a context switch back and
-/// forth).
-pub(super) struct Pinning {
-    /// CPUs available before the pinning narrowed this thread's set.
-    pub(super) cpus: usize,
-    pub(super) receiver_cpu: Option<usize>,
-    pub(super) sender_cpu: Option<usize>,
-}
-
-impl Pinning {
-    /// Pins this thread (the receiver) to the last allowed CPU and picks
-    /// the one before it for the sender.
-    fn choose() -> Self {
-        let cpus = allowed_cpus();
-        let (receiver_cpu, sender_cpu) = match cpus.as_slice() {
-            [.., a, b] if pin_to(*b) => (Some(*b), Some(*a)),
-            _ => (None, None),
-        };
-        Self {
-            cpus: cpus.len().max(1),
-            receiver_cpu,
-            sender_cpu,
-        }
     }
 }
 

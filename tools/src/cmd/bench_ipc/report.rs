@@ -6,8 +6,8 @@ use robochop_shared::codec;
 use robochop_shared::messages::Detections;
 use serde::Serialize;
 
+use super::os::Pinning;
 use super::os::load_average;
-use super::receiver::Pinning;
 use super::{DETECTIONS_RATE_HZ, FRAME_RATE_HZ, UDP_CHUNK_BYTES, full_detections, new_histogram};
 use crate::plots::{self, Panel, Series};
 

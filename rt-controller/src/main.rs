@@ -97,7 +97,7 @@ struct TaskSummary<'a> {
 }
 
 fn main() -> ExitCode {
-    init_tracing();
+    robochop_shared::logging::init();
     let args = Args::parse();
     match run(&args) {
         Ok(code) => ExitCode::from(code),
@@ -244,15 +244,4 @@ fn report_controller(summary: &SupervisorSummary, json: bool) -> anyhow::Result<
         println!("{}", serde_json::to_string(summary)?);
     }
     Ok(())
-}
-
-/// Log to stderr through `tracing` (the real-time set-up's warnings: no
-/// PREEMPT_RT, no rtprio); `RUST_LOG` filters, `warn` by default.
-fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
 }

@@ -19,6 +19,8 @@ pub mod food;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod limits;
+#[cfg(feature = "std")]
+pub mod logging;
 pub mod messages;
 pub mod model;
 pub mod polygon;

@@ -53,7 +53,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    init_tracing();
+    robochop_shared::logging::init();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => cmd::render::run(&a),
@@ -77,15 +77,4 @@ fn main() -> ExitCode {
             ExitCode::from(output::exit_code_for(&e))
         }
     }
-}
-
-/// Log to stderr through `tracing` (the real-time set-up's warnings among
-/// them); `RUST_LOG` filters, `warn` by default.
-fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
 }

@@ -51,7 +51,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    init_tracing();
+    robochop_shared::logging::init();
     let args = Args::parse();
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
@@ -121,14 +121,4 @@ fn run(args: &Args) -> Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     }
     Ok(())
-}
-
-/// Log to stderr through `tracing`; `RUST_LOG` filters, `warn` by default.
-fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
 }

@@ -27,13 +27,12 @@ impl WorkspaceBox {
         (0..3).all(|i| p[i] >= self.min_m[i] - margin_m && p[i] <= self.max_m[i] + margin_m)
     }
 
-    /// `p` moved into the box.
+    /// `p` moved into the box. Written with `max`/`min`, not `f64::clamp`,
+    /// which panics on an inverted box: the loader refuses one
+    /// (`config::checks`), but the control thread must not panic on a box a
+    /// library user built by hand.
     pub fn clamp(&self, p: [f64; 3]) -> [f64; 3] {
-        [
-            p[0].clamp(self.min_m[0], self.max_m[0]),
-            p[1].clamp(self.min_m[1], self.max_m[1]),
-            p[2].clamp(self.min_m[2], self.max_m[2]),
-        ]
+        core::array::from_fn(|i| p[i].max(self.min_m[i]).min(self.max_m[i]))
     }
 }
 

@@ -162,7 +162,9 @@ impl CartesianImpedance {
             let kp = Vector3::new(k[(0, 0)], k[(1, 1)], k[(2, 2)]);
             self.integral_n -=
                 kp.component_mul(&e_p) * (self.gains.integral_gain_per_s * self.period_s);
-            let lim = self.gains.integral_limit_n;
+            // `max(0)` maps a NaN or negative limit to none, so the clamp
+            // never panics (the loader refuses such a limit anyway).
+            let lim = self.gains.integral_limit_n.max(0.0);
             self.integral_n = self.integral_n.map(|v| v.clamp(-lim, lim));
         }
         let mut wrench = -k * error - d * (twist - twist_d) + input.wrench_ff;

@@ -33,7 +33,10 @@ impl Default for TorqueLimitsConfig {
 /// Saturation, rate limit and filter with their state.
 #[derive(Debug, Clone)]
 pub struct TorqueLimiter {
-    config: TorqueLimitsConfig,
+    /// Largest torque per joint, Nm (the robot's times the margin).
+    saturation_nm: [f64; 7],
+    /// Largest change per cycle, Nm.
+    max_step_nm: f64,
     last: JointVector,
     filtered: JointVector,
     alpha: f64,
@@ -44,14 +47,29 @@ impl TorqueLimiter {
     pub fn new(config: TorqueLimitsConfig) -> Self {
         // libfranka's filter gain: alpha = dt / (dt + 1 / (2 pi fc)).
         let alpha = match config.lowpass_cutoff_hz {
-            Some(fc) if fc > 0.0 => {
+            Some(fc) if fc > 0.0 && fc.is_finite() => {
                 let tau = 1.0 / (core::f64::consts::TAU * fc);
                 CONTROL_PERIOD_S / (CONTROL_PERIOD_S + tau)
             }
             _ => 1.0,
         };
+        // The loader refuses a NaN, negative or oversized limit
+        // (`config::checks`); here such a value becomes the safe end (no
+        // torque, no change), so `f64::clamp` in the 1 kHz path never sees
+        // an inverted or NaN range and the limits can never loosen.
+        let margin = if config.torque_margin.is_finite() {
+            config.torque_margin.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let rate_nm_s = if config.rate_limit_nm_s.is_finite() {
+            config.rate_limit_nm_s.clamp(0.0, DTAU_MAX_NM_S)
+        } else {
+            0.0
+        };
         Self {
-            config,
+            saturation_nm: TAU_MAX_NM.map(|t| t * margin),
+            max_step_nm: rate_nm_s * CONTROL_PERIOD_S,
             last: JointVector::zeros(),
             filtered: JointVector::zeros(),
             alpha,
@@ -72,7 +90,7 @@ impl TorqueLimiter {
     /// The command for this cycle: filtered, saturated, rate limited.
     /// Non-finite inputs hold the last command.
     pub fn apply(&mut self, desired: &JointVector) -> JointVector {
-        let max_step = self.config.rate_limit_nm_s * CONTROL_PERIOD_S;
+        let max_step = self.max_step_nm;
         let mut out = JointVector::zeros();
         for i in 0..7 {
             let d = if desired[i].is_finite() {
@@ -81,7 +99,7 @@ impl TorqueLimiter {
                 self.last[i]
             };
             self.filtered[i] += self.alpha * (d - self.filtered[i]);
-            let limit = TAU_MAX_NM[i] * self.config.torque_margin.clamp(0.0, 1.0);
+            let limit = self.saturation_nm[i];
             let sat = self.filtered[i].clamp(-limit, limit);
             out[i] = sat.clamp(self.last[i] - max_step, self.last[i] + max_step);
         }

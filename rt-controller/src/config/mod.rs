@@ -14,6 +14,8 @@ use crate::rt::realtime_config::RealtimeConfig;
 use crate::skills::{SkillConfig, SkillContext};
 use crate::task::io_config::IceoryxIoConfig;
 
+pub mod checks;
+
 /// Which robot to talk to.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, tag = "kind", rename_all = "kebab-case")]
@@ -54,6 +56,11 @@ pub struct ControllerConfig {
     pub nullspace_posture_rad: Option<[f64; 7]>,
     /// Robot backend.
     pub backend: BackendConfig,
+    /// Clear the robot's errors at start (libfranka's automatic error
+    /// recovery) instead of refusing to start. Off by default: on a real
+    /// arm a person should see why it stopped first (`--recover` does it
+    /// once).
+    pub recover_on_start: bool,
     /// Cycles without robot state after which the controller stops the arm
     /// (default 20, the robot's own rule for missed commands).
     pub state_timeout_cycles: u64,
@@ -72,6 +79,7 @@ impl Default for ControllerConfig {
             cell: WorkCell::default(),
             nullspace_posture_rad: None,
             backend: BackendConfig::default(),
+            recover_on_start: false,
             state_timeout_cycles: crate::backend::iceoryx::STATE_TIMEOUT_CYCLES,
             chop_loop: LoopConfig::default(),
             chop_loop_io: IceoryxIoConfig::default(),
@@ -103,9 +111,9 @@ pub enum ConfigError {
     Invalid {
         /// The file.
         path: String,
-        /// The field.
-        field: &'static str,
-        /// What is wrong.
+        /// The field, as in the file (`control.guards.max_tcp_speed_m_s`).
+        field: String,
+        /// What is wrong: the value and the allowed range.
         message: String,
     },
 }
@@ -127,55 +135,29 @@ impl ControllerConfig {
             path: origin.into(),
             message: e.to_string(),
         })?;
-        config.check(origin)?;
+        config.validate(origin)?;
         Ok(config)
     }
 
-    fn check(&self, origin: &str) -> Result<(), ConfigError> {
-        let bad = |field: &'static str, message: String| ConfigError::Invalid {
+    /// Checks every limit against the arm's physical range (see
+    /// [`checks`]); run again after a command-line override.
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let bad = |field: String, message: String| ConfigError::Invalid {
             path: origin.into(),
             field,
             message,
         };
-        let g = &self.control.gains;
-        if g.translational_stiffness_n_m
-            .iter()
-            .chain(g.rotational_stiffness_nm_rad.iter())
-            .any(|k| !(k.is_finite() && *k >= 0.0))
-        {
-            return Err(bad(
-                "control.gains",
-                "stiffnesses must be finite and not negative".into(),
-            ));
-        }
-        if !(g.damping_ratio.is_finite() && g.damping_ratio > 0.0) {
-            return Err(bad(
-                "control.gains.damping_ratio",
-                format!("{} must be positive", g.damping_ratio),
-            ));
-        }
-        let f = self.skills.press.force_n;
-        if !(f.is_finite() && f > 0.0 && f <= self.control.guards.contact_force_limit_n) {
-            return Err(bad(
-                "skills.press.force_n",
-                format!(
-                    "{f} N must be positive and below the contact force limit {} N",
-                    self.control.guards.contact_force_limit_n
-                ),
-            ));
-        }
+        checks::check(self).map_err(|e| bad(e.field, e.message))?;
         if let Err(e) = self.chop_loop.validate() {
-            return Err(bad("chop_loop", e.to_string()));
+            return Err(bad(
+                format!("chop_loop.{}", e.field),
+                format!("{} is outside the allowed range: {}", e.value, e.why),
+            ));
         }
         if let Err(e) = self.chop_loop_io.validate() {
-            return Err(bad("chop_loop_io", e.to_string()));
-        }
-        if let Some(q) = &self.nullspace_posture_rad
-            && !robochop_shared::limits::within_joint_limits(q)
-        {
             return Err(bad(
-                "nullspace_posture_rad",
-                "outside the joint limits".into(),
+                format!("chop_loop_io.{}", e.field),
+                format!("{} is outside the allowed range: {}", e.value, e.why),
             ));
         }
         Ok(())

@@ -41,10 +41,6 @@ impl RobotUnderTest for Lockstep {
         backend.drop_states(cycles);
     }
 
-    fn recover(&mut self, backend: &mut LockstepBackend) {
-        backend.plant_mut().arm_mut().recover();
-    }
-
     fn disconnect(&mut self, backend: LockstepBackend, cycles: u64) {
         let mut plant = backend.into_plant();
         for _ in 0..cycles {
@@ -148,10 +144,6 @@ impl RobotUnderTest for PlantSim {
 
     fn drop_states(&mut self, _backend: &mut IceoryxBackend, cycles: u64) {
         self.send(PlantControlKind::DropStateMessages, cycles);
-    }
-
-    fn recover(&mut self, _backend: &mut IceoryxBackend) {
-        self.send(PlantControlKind::Recover, 0);
     }
 
     fn disconnect(&mut self, backend: IceoryxBackend, cycles: u64) {

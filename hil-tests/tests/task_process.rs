@@ -360,3 +360,113 @@ fn a_goal_it_cannot_understand_exits_2_before_anything_starts() {
     );
     assert!(!text.contains("robot connected"), "{text}");
 }
+
+/// An rt-controller on `instance` with a task (or serving skill requests
+/// when `task` is `None`) and extra arguments, its log in `log_name`.
+fn start_controller_on(
+    instance: &str,
+    dir: &Path,
+    task: Option<&str>,
+    extra: &[&str],
+    log_name: &str,
+) -> Process {
+    let mut args = vec!["--instance", instance, "--state-timeout-cycles", "500"];
+    if let Some(t) = task {
+        args.extend(["--task", t]);
+    }
+    args.extend(extra);
+    Process::start(
+        &binary("robochop-rt", "rt-controller"),
+        &args,
+        &log(dir, log_name),
+    )
+}
+
+fn finish(mut ctl: Process, dir: &Path, log_name: &str) -> (Option<i32>, String) {
+    let status = ctl
+        .wait_timeout(Duration::from_secs(50))
+        .unwrap_or_else(|| panic!("{log_name}: the controller ended in time\n{}", logs(dir)));
+    let text = std::fs::read_to_string(dir.join(log_name)).unwrap_or_default();
+    (status.code(), text)
+}
+
+/// The reproducer, fixed: a controller that exits ends its motion,
+/// so the next one on the same plant-sim starts without recovery. A
+/// controller that dies leaves the robot in its communication error; the
+/// next one says so and refuses to move, and `--recover` clears it.
+#[test]
+fn tasks_run_one_after_another_and_a_robot_in_error_needs_recover() {
+    let instance = unique_instance("again");
+    let dir = work_dir(&instance);
+    let _plant = start_plant(&instance, &dir);
+    let _vision = start_vision(&instance, &dir, "vision-1.log");
+    std::thread::sleep(Duration::from_millis(400));
+
+    let first = start_controller_on(&instance, &dir, Some(TASK), &[], "controller-1.log");
+    let (code, text) = finish(first, &dir, "controller-1.log");
+    assert_eq!(code, Some(0), "first task\n{text}");
+    // Past the plant's missed-command limit (500 cycles here): before the
+    // fix, the robot was in its communication error by now.
+    std::thread::sleep(Duration::from_millis(1000));
+    let second = start_controller_on(
+        &instance,
+        &dir,
+        Some("cut the cucumber into 2 pieces"),
+        &[],
+        "controller-2.log",
+    );
+    let (code, text) = finish(second, &dir, "controller-2.log");
+    assert_eq!(code, Some(0), "second task on the same plant\n{text}");
+
+    // A controller killed while commanding: no motion_finished.
+    let killed = start_controller_on(&instance, &dir, None, &[], "controller-3.log");
+    std::thread::sleep(Duration::from_millis(1500));
+    killed.signal(libc::SIGKILL);
+    drop(killed);
+    std::thread::sleep(Duration::from_millis(1000));
+
+    let refused = start_controller_on(
+        &instance,
+        &dir,
+        Some("cut the cucumber into 2 pieces"),
+        &[],
+        "controller-4.log",
+    );
+    let (code, text) = finish(refused, &dir, "controller-4.log");
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("communication_constraints_violation") && text.contains("--recover"),
+        "{text}"
+    );
+    assert!(!text.contains("observe"), "it moved: {text}");
+
+    let recovered = start_controller_on(
+        &instance,
+        &dir,
+        Some("cut the cucumber into 2 pieces"),
+        &["--recover"],
+        "controller-5.log",
+    );
+    let (code, text) = finish(recovered, &dir, "controller-5.log");
+    assert_eq!(code, Some(0), "after --recover\n{text}");
+    assert!(text.contains("recovering"), "{text}");
+}
+
+#[test]
+fn a_second_controller_on_an_instance_is_refused_naming_the_first() {
+    let instance = unique_instance("owner");
+    let dir = work_dir(&instance);
+    let _plant = start_plant(&instance, &dir);
+    std::thread::sleep(Duration::from_millis(300));
+    let first = start_controller_on(&instance, &dir, None, &[], "controller-1.log");
+    std::thread::sleep(Duration::from_millis(800));
+    let second = start_controller_on(&instance, &dir, None, &[], "controller-2.log");
+    let (code, text) = finish(second, &dir, "controller-2.log");
+    assert_ne!(code, Some(0), "{text}");
+    assert!(
+        text.contains("already has a controller")
+            && text.contains(&format!("rt-controller, pid {}", first.0.id())),
+        "{text}"
+    );
+    drop(first);
+}

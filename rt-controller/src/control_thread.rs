@@ -40,7 +40,9 @@ pub enum CoreCommand {
     Stop,
     /// Clear a stop.
     Reset,
-    /// End the control loop.
+    /// Ask the robot to clear its errors, then clear the stop.
+    Recover,
+    /// End the robot's motion and the control loop.
     Shutdown,
 }
 
@@ -69,6 +71,8 @@ pub struct CoreReport {
     pub max_compute_us: f64,
     /// TCP height of the last cycle, metres (base frame).
     pub tcp_z_m: f64,
+    /// The robot's error flags in the last state (`robot_errors`).
+    pub robot_error_flags: u32,
 }
 
 /// What the control thread returns when it ends.
@@ -183,6 +187,7 @@ struct LoopStats {
     max_wakeup_ns: u64,
     max_compute_ns: u64,
     tcp_z_m: f64,
+    robot_error_flags: u32,
     shutdown: bool,
     error: Option<String>,
 }
@@ -213,8 +218,9 @@ impl<B: RobotBackend> ControlLoop<B> {
             self.take_commands();
             let outcome = control_cycle(&mut self.backend, &mut self.core);
             if let Ok(cycle) = &outcome
-                && cycle.state.is_some()
+                && let Some(state) = &cycle.state
             {
+                self.stats.robot_error_flags = state.error_flags;
                 self.stats.tcp_z_m = self.core.diagnostics().position_error_m.z
                     + self.core.last_setpoint().position_m[2];
             }
@@ -258,7 +264,21 @@ impl<B: RobotBackend> ControlLoop<B> {
                 }
                 CoreCommand::Stop => self.core.request_stop(),
                 CoreCommand::Reset => self.core.reset(),
-                CoreCommand::Shutdown => self.stats.shutdown = true,
+                CoreCommand::Recover => {
+                    // A request the robot side takes; the states that
+                    // follow show whether the errors cleared.
+                    if let Err(e) = self.backend.recover() {
+                        self.stats.error = Some(e.to_string());
+                    }
+                    self.core.reset();
+                }
+                CoreCommand::Shutdown => {
+                    // This cycle's command ends the robot's motion, so the
+                    // robot holds and waits for the next controller instead
+                    // of faulting on the missing commands.
+                    self.core.end_robot_motion();
+                    self.stats.shutdown = true;
+                }
             }
         }
     }
@@ -280,6 +300,7 @@ impl<B: RobotBackend> ControlLoop<B> {
                 max_wakeup_us: stats.max_wakeup_ns as f64 / 1000.0,
                 max_compute_us: stats.max_compute_ns as f64 / 1000.0,
                 tcp_z_m: stats.tcp_z_m,
+                robot_error_flags: stats.robot_error_flags,
             };
             self.reports.try_send(report);
             if periodic {
@@ -347,6 +368,11 @@ impl RemoteCore {
     /// Clear a stop.
     pub fn reset(&mut self) {
         let _ = self.send(CoreCommand::Reset);
+    }
+
+    /// Ask the robot to clear its errors, then clear the stop.
+    pub fn recover(&mut self) {
+        let _ = self.send(CoreCommand::Recover);
     }
 
     /// End the control loop.

@@ -234,12 +234,25 @@ pub fn describe_stop(reason: &StopReason) -> (SkillFailure, String) {
         ),
         StopReason::RobotError { flags } => (
             SkillFailure::Reflex,
-            format!("the robot reported errors 0x{flags:x}"),
+            format!(
+                "the robot reported errors 0x{flags:x} ({}); it needs error recovery (rt-controller --recover)",
+                robot_error_names(*flags)
+            ),
         ),
         StopReason::StateTimeout => (
             SkillFailure::Communication,
             "robot state stopped arriving".into(),
         ),
         StopReason::Requested => (SkillFailure::None, "stop requested".into()),
+    }
+}
+
+/// libfranka's names of the error bits in `flags`, comma-separated.
+pub fn robot_error_names(flags: u32) -> String {
+    let names: Vec<&str> = robochop_shared::messages::robot_errors::names(flags).collect();
+    if names.is_empty() {
+        "unknown bits".into()
+    } else {
+        names.join(", ")
     }
 }

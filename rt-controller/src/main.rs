@@ -24,6 +24,8 @@ use robochop_rt::planner::run_record::{JsonLinesSink, RecordSink};
 use robochop_rt::supervisor::{self, SupervisorSummary};
 use robochop_rt::task::{TaskOutcome, run_task};
 use robochop_shared::cell::{CellError, WorkCell};
+use robochop_shared::error_text::BadInput;
+use robochop_shared::instance_owner::{self, Role};
 
 /// The RoboChop real-time controller.
 #[derive(Debug, Parser)]
@@ -45,6 +47,10 @@ struct Args {
     /// config; the robot's rule is 20).
     #[arg(long)]
     state_timeout_cycles: Option<u64>,
+    /// Clear the robot's errors at start (error recovery) instead of
+    /// refusing to start; the config's `recover_on_start` does it always.
+    #[arg(long)]
+    recover: bool,
     /// Print the configuration in effect (TOML), then the cell, and exit.
     #[arg(long)]
     print_config: bool,
@@ -65,11 +71,6 @@ struct Args {
     #[arg(long, value_name = "FILE", requires = "task")]
     summary: Option<PathBuf>,
 }
-
-/// Input the process cannot work with (exit code 2).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct BadInput(String);
 
 /// What `--summary` writes.
 #[derive(Debug, serde::Serialize)]
@@ -106,13 +107,11 @@ fn main() -> ExitCode {
                 "rt-controller: error: {}",
                 robochop_shared::error_text::chain_text(e.as_ref())
             );
-            let bad_input = e.chain().any(|c| {
+            ExitCode::from(robochop_shared::error_text::exit_code(e.as_ref(), |c| {
                 c.is::<robochop_rt::config::ConfigError>()
                     || c.is::<CellError>()
-                    || c.is::<BadInput>()
                     || c.is::<robochop_rt::planner::loop_config::ConfigError>()
-            });
-            ExitCode::from(if bad_input { 2 } else { 1 })
+            }))
         }
     }
 }
@@ -126,6 +125,14 @@ fn run(args: &Args) -> anyhow::Result<u8> {
     if let Some(n) = args.state_timeout_cycles {
         config.state_timeout_cycles = n;
     }
+    config.recover_on_start |= args.recover;
+    // Again with the cell and the overrides: the board must lie inside the
+    // workspace box, and an override obeys the file's ranges.
+    let origin = match &args.config {
+        Some(p) => p.display().to_string(),
+        None => "the built-in configuration with --cell and --state-timeout-cycles".into(),
+    };
+    config.validate(&origin)?;
     if args.print_config {
         print!(
             "{}\n# The work cell (--cell)\n{}",
@@ -145,13 +152,19 @@ fn run(args: &Args) -> anyhow::Result<u8> {
     let instance = match (&args.instance, &config.backend) {
         (Some(i), _) => i.clone(),
         (None, BackendConfig::PlantSim { instance }) => instance.clone(),
-        (None, BackendConfig::Lockstep) => anyhow::bail!(
-            "backend \"lockstep\" runs the plant in-process and is for `robochop demo --lockstep` and the tests; the rt-controller process needs backend kind = \"plant-sim\""
-        ),
+        (None, BackendConfig::Lockstep) => return Err(BadInput(
+            "backend \"lockstep\" runs the plant in-process and is for `robochop demo --lockstep` and the tests; the rt-controller process needs backend kind = \"plant-sim\"".into(),
+        )
+        .into()),
     };
     if !robochop_shared::services::valid_instance(&instance) {
-        anyhow::bail!("instance {instance:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'");
+        return Err(BadInput(format!(
+            "instance {instance:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'"
+        ))
+        .into());
     }
+    // One controller per instance: a second one would command the same arm.
+    let _owner = instance_owner::claim(&instance, Role::Controller, "rt-controller")?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
@@ -190,6 +203,14 @@ fn run(args: &Args) -> anyhow::Result<u8> {
             }
         ),
         Err(e) => eprintln!("rt-controller: task stopped: {e}"),
+    }
+    if let Ok(r) = &outcome.result {
+        for line in r.shortfalls() {
+            eprintln!("rt-controller:   {line}");
+        }
+        if outcome.interrupted {
+            eprintln!("rt-controller:   a stop signal ended the task early");
+        }
     }
     if let Some(path) = &args.summary {
         let task = TaskSummary {

@@ -22,7 +22,7 @@ use robochop_shared::model::PandaModel;
 
 use crate::config::ControllerConfig;
 use crate::control_core::{ControlCore, CycleEvent, StopReason};
-use crate::control_thread::{self, ControlThreadSummary, RemoteCore};
+use crate::control_thread::{self, ControlThreadSummary, CoreReport, RemoteCore};
 use crate::executor::{SkillExecutor, SkillResult};
 use crate::rt::{IntervalCollector, LatencyReport, RtThread};
 use crate::skills::{self, SkillContext, SkillPlan};
@@ -54,6 +54,28 @@ pub enum SupervisorError {
     /// The control thread ended with an error.
     #[error("control thread: {0}")]
     ControlThread(String),
+    /// The robot was in error when the controller started.
+    #[error(
+        "the robot is in error: {names} (0x{flags:x}). Make sure the arm is clear, then start with --recover (or set recover_on_start = true) to clear it"
+    )]
+    RobotInError {
+        /// The robot's error flags.
+        flags: u32,
+        /// libfranka's names for them.
+        names: String,
+    },
+    /// Error recovery did not clear the robot's errors.
+    #[error(
+        "error recovery did not clear the robot's errors within {waited_s:.0} s: {names} (0x{flags:x}); check the robot (user stop, Desk) and try again"
+    )]
+    RecoveryFailed {
+        /// The flags still set.
+        flags: u32,
+        /// libfranka's names for them.
+        names: String,
+        /// Seconds waited.
+        waited_s: f64,
+    },
 }
 
 /// What a run of the controller did.
@@ -135,6 +157,82 @@ pub fn run(
     supervisor.finish()
 }
 
+/// How long the robot has to send its first state.
+const ROBOT_WAIT: Duration = Duration::from_secs(3);
+/// How long the robot has to clear its errors once asked.
+const RECOVERY_WAIT: Duration = Duration::from_secs(2);
+
+/// Waits for the control thread's first report with robot time started.
+fn wait_for_robot(
+    remote: &mut RemoteCore,
+    thread: &RtThread<ControlThreadSummary>,
+    instance: &str,
+) -> Result<CoreReport, SupervisorError> {
+    let t0 = Instant::now();
+    loop {
+        while remote.next_report().is_some() {}
+        if let Some(r) = remote.last_report()
+            && r.robot_time_s > 0.0
+        {
+            return Ok(*r);
+        }
+        if t0.elapsed() > ROBOT_WAIT || thread.is_finished() {
+            return Err(SupervisorError::NoRobot {
+                service: services::service_name(instance, services::ROBOT_STATE)
+                    .map(|s| s.as_str().to_string())
+                    .unwrap_or_default(),
+                instance: instance.to_string(),
+                waited_s: ROBOT_WAIT.as_secs_f64(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// A robot found in error is reported, or recovered when `recover` says
+/// so (`--recover`, `recover_on_start`); a robot without errors starts
+/// from a clean hold (a hiccup while both sides were starting may have
+/// tripped the watchdog).
+fn clear_robot_errors(
+    remote: &mut RemoteCore,
+    first: CoreReport,
+    recover: bool,
+) -> Result<(), SupervisorError> {
+    let flags = first.robot_error_flags;
+    if flags == 0 {
+        if first.stopped.is_some() {
+            remote.reset();
+        }
+        return Ok(());
+    }
+    let names = crate::executor::robot_error_names(flags);
+    if !recover {
+        return Err(SupervisorError::RobotInError { flags, names });
+    }
+    eprintln!("rt-controller: the robot reports {names} (0x{flags:x}); recovering (--recover)");
+    remote.recover();
+    let t0 = Instant::now();
+    while t0.elapsed() < RECOVERY_WAIT {
+        std::thread::sleep(Duration::from_millis(5));
+        while remote.next_report().is_some() {}
+        if remote.caught_up()
+            && let Some(r) = remote.last_report()
+            && r.robot_error_flags == 0
+        {
+            if r.stopped.is_some() {
+                remote.reset();
+            }
+            return Ok(());
+        }
+    }
+    let left = remote.last_report().map_or(flags, |r| r.robot_error_flags);
+    Err(SupervisorError::RecoveryFailed {
+        flags: left,
+        names: crate::executor::robot_error_names(left),
+        waited_s: RECOVERY_WAIT.as_secs_f64(),
+    })
+}
+
 fn ipc_error(what: &str, e: impl std::fmt::Debug) -> IpcError {
     IpcError {
         what: what.into(),
@@ -172,36 +270,21 @@ impl<'a> Supervisor<'a> {
             &config.realtime,
         )?;
 
-        // Wait for the robot: a report whose robot time has started.
-        let t0 = Instant::now();
-        let wait = Duration::from_secs(3);
-        loop {
-            while remote.next_report().is_some() {}
-            if let Some(r) = remote.last_report()
-                && r.robot_time_s > 0.0
-            {
-                // A hiccup while both sides were starting may have tripped the
-                // watchdog; the link is up now, so start from a clean hold.
-                if r.stopped.is_some() {
-                    remote.reset();
-                }
-                break;
-            }
-            if t0.elapsed() > wait || thread.is_finished() {
+        let first = match wait_for_robot(&mut remote, &thread, instance) {
+            Ok(r) => r,
+            Err(e) => {
                 remote.shutdown();
                 let summary = thread.join().ok();
                 if let Some(ControlThreadSummary { error: Some(e), .. }) = summary {
                     return Err(SupervisorError::ControlThread(e));
                 }
-                return Err(SupervisorError::NoRobot {
-                    service: services::service_name(instance, services::ROBOT_STATE)
-                        .map(|s| s.as_str().to_string())
-                        .unwrap_or_default(),
-                    instance: instance.to_string(),
-                    waited_s: wait.as_secs_f64(),
-                });
+                return Err(e);
             }
-            std::thread::sleep(Duration::from_millis(5));
+        };
+        if let Err(e) = clear_robot_errors(&mut remote, first, config.recover_on_start) {
+            remote.shutdown();
+            let _ = thread.join();
+            return Err(e);
         }
         let rt_mode = if config.realtime.mode == crate::rt::RealtimeMode::Enforce {
             RtMode::Enforced

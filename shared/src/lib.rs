@@ -16,6 +16,8 @@ pub mod codec;
 pub mod error_text;
 pub mod fixed_vec;
 pub mod food;
+#[cfg(feature = "std")]
+pub mod instance_owner;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod limits;

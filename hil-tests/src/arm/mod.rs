@@ -128,6 +128,10 @@ pub struct ArmPlant {
     mode: RobotMode,
     error_flags: u32,
     missed_in_a_row: u32,
+    /// The robot's own joint hold is on: after a controller ended its
+    /// motion (`motion_finished`) or after error recovery, the robot keeps
+    /// the arm where it is until the next motion's first command.
+    holding: bool,
     /// Ring of the last 100 cycles: whether a command arrived.
     received: [bool; 100],
     received_head: usize,
@@ -158,6 +162,7 @@ impl ArmPlant {
             mode: RobotMode::Idle,
             error_flags: 0,
             missed_in_a_row: 0,
+            holding: false,
             received: [true; 100],
             received_head: 0,
             config,
@@ -211,6 +216,16 @@ impl ArmPlant {
         self.error_flags = 0;
         self.missed_in_a_row = 0;
         self.tau_applied = JointVector::zeros();
+        self.holding = true;
+    }
+
+    /// The controller ended its motion: back to idle, holding the arm, so
+    /// commands may stop without a communication error (as libfranka's
+    /// `motion_finished` does).
+    fn finish_motion(&mut self) {
+        self.mode = RobotMode::Idle;
+        self.tau_applied = JointVector::zeros();
+        self.holding = true;
     }
 
     /// Put the arm at rest at `q_rad` (test set-up).
@@ -251,8 +266,13 @@ impl ArmPlant {
         match command {
             Some(cmd) => {
                 self.missed_in_a_row = 0;
-                if !self.braked() {
+                if self.braked() {
+                    // Commands do not move a braked arm.
+                } else if cmd.motion_finished() {
+                    self.finish_motion();
+                } else {
                     self.mode = RobotMode::Move;
+                    self.holding = false;
                     self.tau_applied = self.limit(&JointVector::from(cmd.tau_nm));
                 }
             }
@@ -273,8 +293,8 @@ impl ArmPlant {
 
         let dt = CONTROL_PERIOD_S / self.config.substeps.max(1) as f64;
         for _ in 0..self.config.substeps.max(1) {
-            if self.braked() {
-                // Brakes hold the joints where they are.
+            if self.braked() || self.holding {
+                // Brakes (or the robot's own hold) keep the joints where they are.
                 self.dq = JointVector::zeros();
                 break;
             }

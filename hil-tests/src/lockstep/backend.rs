@@ -104,4 +104,9 @@ impl RobotBackend for LockstepBackend {
     fn overruns(&self) -> u64 {
         0
     }
+
+    fn recover(&mut self) -> Result<(), BackendError> {
+        self.plant.arm_mut().recover();
+        Ok(())
+    }
 }

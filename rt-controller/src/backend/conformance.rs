@@ -26,8 +26,6 @@ pub trait RobotUnderTest {
     /// The robot publishes no state for the next `cycles` cycles (a stalled
     /// robot, or its packets lost), while it keeps running.
     fn drop_states(&mut self, backend: &mut Self::Backend, cycles: u64);
-    /// Clear the robot's errors (libfranka's automatic error recovery).
-    fn recover(&mut self, backend: &mut Self::Backend);
     /// Close the link, and let the robot run on its own for `cycles`
     /// cycles without a controller.
     fn disconnect(&mut self, backend: Self::Backend, cycles: u64);
@@ -51,12 +49,19 @@ pub fn run_all<R: RobotUnderTest>(robot: &mut R) {
     missed_commands_stop_the_robot(robot);
     stale_states_hold_the_setpoint(robot);
     shutdown_leaves_the_robot_safe(robot);
+    a_finished_motion_leaves_the_robot_ready(robot);
 }
 
 fn controller() -> (ControllerConfig, ControlCore) {
     let config = ControllerConfig::default();
     let core = ControlCore::new(config.model(), &config.control, config.posture());
     (config, core)
+}
+
+fn recover<B: RobotBackend>(backend: &mut B) {
+    if let Err(e) = backend.recover() {
+        panic!("asking the robot to recover: {e}");
+    }
 }
 
 fn connect<R: RobotUnderTest>(robot: &mut R) -> R::Backend {
@@ -71,7 +76,7 @@ fn connect<R: RobotUnderTest>(robot: &mut R) -> R::Backend {
 fn fresh<R: RobotUnderTest>(robot: &mut R) -> R::Backend {
     let mut backend = connect(robot);
     first_state(robot, &mut backend);
-    robot.recover(&mut backend);
+    recover(&mut backend);
     for _ in 0..robot.patience(20) {
         let _ = backend.wait_next_cycle();
         if let Ok(s) = backend.read_state()
@@ -168,7 +173,7 @@ pub fn missed_commands_stop_the_robot<R: RobotUnderTest>(robot: &mut R) {
     }
     let s = stopped.expect("the robot did not stop after missed commands");
     assert_eq!(s.robot_mode(), Some(RobotMode::CommunicationError));
-    robot.recover(&mut backend);
+    recover(&mut backend);
     core.reset();
     let s = run_cycles(&mut backend, &mut core, robot.patience(100)).expect("states");
     assert_eq!(
@@ -286,6 +291,29 @@ pub fn shutdown_leaves_the_robot_safe<R: RobotUnderTest>(robot: &mut R) {
     assert_eq!(
         s.error_flags, 0,
         "the robot did not recover: {:#x}",
+        s.error_flags
+    );
+    robot.disconnect(backend, 0);
+}
+
+/// A controller that ends its motion (`motion_finished`, as rt-controller
+/// does on every exit) leaves the robot idle and free of errors however
+/// long no command comes, so the next controller starts without recovery.
+pub fn a_finished_motion_leaves_the_robot_ready<R: RobotUnderTest>(robot: &mut R) {
+    let mut backend = fresh(robot);
+    let (_, mut core) = controller();
+    run_cycles(&mut backend, &mut core, 50);
+    core.end_robot_motion();
+    let last = run_cycles(&mut backend, &mut core, 1).expect("a state");
+    assert_eq!(last.error_flags, 0);
+    robot.disconnect(backend, 3 * robot.missed_commands_limit());
+    let mut backend = connect(robot);
+    let s = first_state(robot, &mut backend);
+    assert_eq!(
+        (s.robot_mode(), s.error_flags),
+        (Some(RobotMode::Idle), 0),
+        "after a finished motion and no commands, the robot is in {:?} with errors {:#x}",
+        s.robot_mode(),
         s.error_flags
     );
     robot.disconnect(backend, 0);

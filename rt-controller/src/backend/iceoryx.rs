@@ -3,7 +3,9 @@
 //! (no blocking wait), keeps the newest sample, and publishes its command.
 
 use robochop_shared::ipc::{self, Service};
-use robochop_shared::messages::{RobotState, TorqueCommand, Validate};
+use robochop_shared::messages::{
+    PlantControl, PlantControlKind, RobotState, TorqueCommand, Validate,
+};
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -22,6 +24,9 @@ pub struct IceoryxBackend {
     _node: Node<Service>,
     state_sub: Subscriber<Service, RobotState, ()>,
     command_pub: Publisher<Service, TorqueCommand, ()>,
+    /// Error recovery goes to plant-sim as a plant-control request, where
+    /// a real arm's link would send its recovery command.
+    recovery_pub: Publisher<Service, PlantControl, ()>,
     clock: PeriodicClock,
     timing: CycleTiming,
     last: Option<RobotState>,
@@ -47,10 +52,16 @@ impl IceoryxBackend {
             .publisher_builder()
             .create()
             .map_err(|e| BackendError::Transport(format!("torque command publisher: {e:?}")))?;
+        let recovery_pub = ipc::plant_control(&node, instance)
+            .map_err(t)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| BackendError::Transport(format!("plant control publisher: {e:?}")))?;
         Ok(Self {
             _node: node,
             state_sub,
             command_pub,
+            recovery_pub,
             clock,
             timing: CycleTiming {
                 tick: 0,
@@ -124,5 +135,12 @@ impl RobotBackend for IceoryxBackend {
 
     fn overruns(&self) -> u64 {
         self.clock.overruns()
+    }
+
+    fn recover(&mut self) -> Result<(), BackendError> {
+        self.recovery_pub
+            .send_copy(PlantControl::new(PlantControlKind::Recover, 0, 0.0))
+            .map(|_| ())
+            .map_err(|e| BackendError::Transport(format!("error recovery: {e:?}")))
     }
 }

@@ -51,4 +51,8 @@ pub trait RobotBackend {
     fn last_timing(&self) -> CycleTiming;
     /// Deadlines missed so far by this side's clock.
     fn overruns(&self) -> u64;
+    /// Ask the robot to clear its errors (libfranka's automatic error
+    /// recovery). Returns once asked; the next states show whether the
+    /// errors cleared. Called while the arm holds, never mid-motion.
+    fn recover(&mut self) -> Result<(), BackendError>;
 }

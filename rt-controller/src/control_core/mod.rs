@@ -168,6 +168,8 @@ pub struct ControlCore {
     initialised: bool,
     /// The robot's sequence number in the last state seen.
     last_sequence: Option<u64>,
+    /// The next command ends the robot's motion ([`Self::end_robot_motion`]).
+    ending_robot_motion: bool,
 }
 
 /// The most robot cycles one controller cycle advances a trajectory by: a
@@ -194,6 +196,7 @@ impl ControlCore {
             hold_in_contact: false,
             initialised: false,
             last_sequence: None,
+            ending_robot_motion: false,
         }
     }
 
@@ -264,6 +267,14 @@ impl ControlCore {
         self.begin_segment();
         self.motion = Motion::Press(PressMotion::new(params, self.hold.position_m[2]));
         true
+    }
+
+    /// Every command from now on carries `motion_finished`: the robot ends
+    /// the motion and holds the arm itself, so commands may stop without a
+    /// communication error (libfranka's `MotionFinished`). The controller's
+    /// last cycle before it exits.
+    pub fn end_robot_motion(&mut self) {
+        self.ending_robot_motion = true;
     }
 
     /// Stop now and hold where the arm is.
@@ -438,7 +449,9 @@ impl ControlCore {
         self.last_setpoint = sp;
         let tau = tau + self.guards.joint_limit_torque(&q, &dq);
         let tau = self.limiter.apply(&tau);
-        (TorqueCommand::new(tau.into(), state.sequence), event)
+        let mut command = TorqueCommand::new(tau.into(), state.sequence);
+        command.set_motion_finished(self.ending_robot_motion);
+        (command, event)
     }
 }
 

@@ -53,6 +53,26 @@ pub mod robot_errors {
     pub const SELF_COLLISION: u32 = 1 << 6;
     /// The robot's power limit was exceeded.
     pub const POWER_LIMIT: u32 = 1 << 7;
+    /// Each bit with libfranka's name for it, for messages.
+    pub const NAMES: [(u32, &str); 8] = [
+        (JOINT_LIMIT, "joint_position_limits_violation"),
+        (JOINT_VELOCITY_LIMIT, "joint_velocity_violation"),
+        (TORQUE_LIMIT, "tau_j_range_violation"),
+        (COMMUNICATION, "communication_constraints_violation"),
+        (JOINT_REFLEX, "joint_reflex"),
+        (CARTESIAN_REFLEX, "cartesian_reflex"),
+        (SELF_COLLISION, "self_collision_avoidance_violation"),
+        (POWER_LIMIT, "power_limit_violation"),
+    ];
+
+    /// The names of the bits set in `flags`.
+    pub fn names(flags: u32) -> impl Iterator<Item = &'static str> {
+        NAMES
+            .into_iter()
+            .filter(move |(bit, _)| flags & bit != 0)
+            .map(|(_, name)| name)
+    }
+
     /// Every defined bit; others are rejected by validation.
     pub const ALL: u32 = JOINT_LIMIT
         | JOINT_VELOCITY_LIMIT

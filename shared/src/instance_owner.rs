@@ -1,0 +1,184 @@
+//! One owner per role on an instance: one robot (plant-sim, or whatever
+//! publishes robot state), one controller, one vision host.
+//!
+//! iceoryx2 lets several publishers share a service, so two plant-sims on
+//! one instance would both publish robot state and the controller would
+//! follow whichever it read last; two controllers would both command the
+//! arm. Each binary therefore claims its role before it opens a service:
+//! an exclusive advisory lock (`flock`) on `robochop/<instance>/<role>.lock`
+//! in the temporary directory, holding the owner's pid and program.
+//!
+//! The kernel drops the lock when the owner's process ends, however it
+//! ends, so a stale owner (a crashed or killed process) never blocks the
+//! next one, and no file needs deleting.
+
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::PathBuf;
+use std::string::{String, ToString};
+
+/// A role on an instance that only one process may hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// The robot side: publishes robot state, takes torque commands.
+    Robot,
+    /// The controller: commands the robot.
+    Controller,
+    /// The vision host: publishes detections.
+    Vision,
+}
+
+impl Role {
+    /// Lower-case name, as in the lock file's name and in messages.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Role::Robot => "robot",
+            Role::Controller => "controller",
+            Role::Vision => "vision",
+        }
+    }
+}
+
+/// Why a role could not be claimed.
+#[derive(Debug, thiserror::Error)]
+pub enum OwnerError {
+    /// Another live process holds the role.
+    #[error(
+        "instance '{instance}' already has a {role}: {owner}. Stop it first, or use another --instance"
+    )]
+    Taken {
+        /// The instance.
+        instance: String,
+        /// The role's name.
+        role: &'static str,
+        /// Who holds it, as its lock file says (`plant-sim, pid 1234`).
+        owner: String,
+    },
+    /// The lock file could not be created or locked.
+    #[error("cannot claim the {role} of instance '{instance}' ({path}): {source}")]
+    Io {
+        /// The instance.
+        instance: String,
+        /// The role's name.
+        role: &'static str,
+        /// The lock file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// The held role; dropping it (or the process ending) releases it.
+#[derive(Debug)]
+pub struct InstanceOwner {
+    _file: File,
+    path: PathBuf,
+}
+
+impl InstanceOwner {
+    /// The lock file.
+    pub fn path(&self) -> &std::path::Path {
+        &self.path
+    }
+}
+
+/// The lock file of `role` on `instance`.
+pub fn lock_path(instance: &str, role: Role) -> PathBuf {
+    std::env::temp_dir()
+        .join("robochop")
+        .join(instance)
+        .join(std::format!("{}.lock", role.name()))
+}
+
+/// Claims `role` on `instance` for this process, named `program` in the
+/// message another claimant gets.
+pub fn claim(instance: &str, role: Role, program: &str) -> Result<InstanceOwner, OwnerError> {
+    let path = lock_path(instance, role);
+    let io = |source: std::io::Error| OwnerError::Io {
+        instance: instance.into(),
+        role: role.name(),
+        path: path.display().to_string(),
+        source,
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    // Not truncated on open: the owner's record must survive a failed claim.
+    let mut file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(io)?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(TryLockError::WouldBlock) => {
+            let mut owner = String::new();
+            let _ = file.read_to_string(&mut owner);
+            let owner = owner.trim();
+            return Err(OwnerError::Taken {
+                instance: instance.into(),
+                role: role.name(),
+                owner: if owner.is_empty() {
+                    "a process that has not said who it is yet".into()
+                } else {
+                    owner.into()
+                },
+            });
+        }
+        Err(TryLockError::Error(e)) => return Err(io(e)),
+    }
+    let record = std::format!("{program}, pid {}", std::process::id());
+    file.set_len(0)
+        .and_then(|()| file.seek(SeekFrom::Start(0)))
+        .and_then(|_| file.write_all(record.as_bytes()))
+        .and_then(|()| file.flush())
+        .map_err(io)?;
+    Ok(InstanceOwner { _file: file, path })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn instance(tag: &str) -> String {
+        std::format!("owner-test-{tag}-{}", std::process::id())
+    }
+
+    #[test]
+    fn a_second_claim_is_refused_naming_the_first() {
+        let i = instance("second");
+        let first = claim(&i, Role::Robot, "plant-sim").expect("first claim");
+        let e = claim(&i, Role::Robot, "plant-sim").expect_err("second claim");
+        let text = e.to_string();
+        assert!(
+            text.contains(&std::format!("plant-sim, pid {}", std::process::id())),
+            "{text}"
+        );
+        assert!(text.contains("already has a robot"), "{text}");
+        // Other roles on the same instance are free.
+        let _controller = claim(&i, Role::Controller, "rt-controller").expect("controller");
+        drop(first);
+        let again = claim(&i, Role::Robot, "plant-sim").expect("free again after the owner let go");
+        drop(again);
+        remove(&i);
+    }
+
+    fn remove(instance: &str) {
+        if let Some(dir) = lock_path(instance, Role::Robot).parent() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+
+    #[test]
+    fn instances_do_not_share_owners() {
+        let (ia, ib) = (instance("a"), instance("b"));
+        let a = claim(&ia, Role::Vision, "vision-host").expect("a");
+        let b = claim(&ib, Role::Vision, "vision-host").expect("b");
+        assert_ne!(a.path(), b.path());
+        drop((a, b));
+        remove(&ia);
+        remove(&ib);
+    }
+}

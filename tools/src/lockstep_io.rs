@@ -6,6 +6,7 @@
 //! [`Detections`] built from rendered pixels by the real pipeline. The
 //! plant's ground truth is read only by the caller, to judge the outcome.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use image::RgbImage;
@@ -67,6 +68,7 @@ pub struct LockstepIo<'a> {
     pub vision_wall_s: f64,
     /// Simulated seconds a skill may take before it is a timeout.
     pub skill_timeout_s: f64,
+    stop: Option<&'a AtomicBool>,
 }
 
 impl<'a> LockstepIo<'a> {
@@ -91,7 +93,15 @@ impl<'a> LockstepIo<'a> {
             on_observation: None,
             vision_wall_s: 0.0,
             skill_timeout_s: 60.0,
+            stop: None,
         }
+    }
+
+    /// Every observation and skill from now on fails with
+    /// [`LoopIoError::Interrupted`] once `stop` is set (a stop signal), so
+    /// the loop ends and records why.
+    pub fn stop_on(&mut self, stop: &'a AtomicBool) {
+        self.stop = Some(stop);
     }
 
     /// Calls `hook` after every observation.
@@ -110,6 +120,9 @@ impl<'a> LockstepIo<'a> {
     }
 
     fn run_plan(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        if self.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(LoopIoError::Interrupted);
+        }
         let plan = plan_for(request, self.rig.context(), &self.model).ok_or_else(|| {
             LoopIoError::Backend {
                 detail: format!("skill kind {} is not known", request.kind),

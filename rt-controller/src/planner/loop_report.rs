@@ -100,6 +100,24 @@ pub enum GoalOutcome {
     BudgetExhausted,
 }
 
+impl core::fmt::Display for GoalOutcome {
+    /// How it ended, in words: every outcome but `Reached` says why.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            GoalOutcome::Reached => write!(f, "reached"),
+            GoalOutcome::Exceeded { observed } => write!(
+                f,
+                "exceeded: {observed} pieces seen (a cut split more than planned; cuts cannot be undone)"
+            ),
+            GoalOutcome::Unreachable { reason } => write!(f, "unreachable: {reason}"),
+            GoalOutcome::BudgetExhausted => write!(
+                f,
+                "not reached: the run's action budget (chop_loop.max_actions) ran out first"
+            ),
+        }
+    }
+}
+
 impl GoalOutcome {
     /// The reason, for an unreachable goal.
     pub fn unreachable(&self) -> Option<&Unreachable> {
@@ -159,10 +177,70 @@ pub struct LoopReport {
 }
 
 impl LoopReport {
+    /// One line per goal not reached: the food, the count seen against the
+    /// target, and why.
+    pub fn shortfalls(&self) -> Vec<String> {
+        self.goals
+            .iter()
+            .filter(|g| !matches!(g.outcome, GoalOutcome::Reached))
+            .map(|g| {
+                format!(
+                    "{}: {} of {} pieces seen, {}",
+                    g.goal.food.name(),
+                    g.observed_at_end,
+                    g.goal.pieces,
+                    g.outcome
+                )
+            })
+            .collect()
+    }
+
     /// True when every goal was reached, as observed.
     pub fn all_reached(&self) -> bool {
         self.goals
             .iter()
             .all(|g| matches!(g.outcome, GoalOutcome::Reached))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::goals::CutStyle;
+
+    fn report(outcome: GoalOutcome) -> LoopReport {
+        LoopReport {
+            goals: vec![GoalReport {
+                goal: Goal {
+                    food: FoodClass::Apple,
+                    pieces: 4,
+                    style: CutStyle::Even,
+                },
+                outcome,
+                observed_at_start: 1,
+                observed_at_end: 3,
+                cuts_counted: 2,
+            }],
+            actions: ActionCounts::default(),
+            observed_counts: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn every_goal_not_reached_says_why() {
+        assert!(report(GoalOutcome::Reached).shortfalls().is_empty());
+        let budget = report(GoalOutcome::BudgetExhausted).shortfalls();
+        assert_eq!(budget.len(), 1);
+        assert!(
+            budget[0].starts_with("apple: 3 of 4 pieces seen") && budget[0].contains("max_actions"),
+            "{budget:?}"
+        );
+        let stuck = report(GoalOutcome::Unreachable {
+            reason: Unreachable::StuckAfterDisturbs { disturbs: 3 },
+        })
+        .shortfalls();
+        assert!(stuck[0].contains("still stuck after 3"), "{stuck:?}");
+        let over = report(GoalOutcome::Exceeded { observed: 5 }).shortfalls();
+        assert!(over[0].contains("5 pieces seen"), "{over:?}");
     }
 }

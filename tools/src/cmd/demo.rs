@@ -187,7 +187,7 @@ fn run_lockstep(
         pictures: Rc::clone(&pictures),
         record: JsonLinesSink::new(std::io::BufWriter::new(file)),
     };
-    let (outcome, trace) = run_task::run_lockstep(&spec, Some(hook), &mut sink)?;
+    let (outcome, trace) = run_task::run_lockstep(&spec, Some(hook), &mut sink, None)?;
     drop(sink);
     let pictures = Rc::try_unwrap(pictures)
         .map_err(|_| anyhow::anyhow!("the run's pictures are still shared after the run"))?

@@ -8,6 +8,8 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -19,7 +21,7 @@ use robochop_rt::config::ControllerConfig;
 use robochop_rt::planner::chop_loop::{ChopLoop, LoopError, LoopReport};
 use robochop_rt::planner::goals::{Goal, parse_goals};
 use robochop_rt::planner::loop_config::LoopConfig;
-use robochop_rt::planner::run_record::RecordSink;
+use robochop_rt::planner::run_record::{JsonLinesSink, RecordSink};
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::cell::WorkCell;
 use robochop_shared::food::FoodClass;
@@ -287,16 +289,21 @@ pub fn lockstep_io_for<'a>(spec: &TaskSpec) -> Result<(LockstepIo<'a>, BoardGeom
 }
 
 /// Runs a task in lockstep. `hook` sees every observation; `sink` gets the
-/// run record.
-pub fn run_lockstep(
+/// run record as the run goes; once `stop` is set (a stop signal) the loop
+/// ends at the next action, and the record says so.
+pub fn run_lockstep<'a>(
     spec: &TaskSpec,
-    hook: Option<ObservationHook<'_>>,
+    hook: Option<ObservationHook<'a>>,
     sink: &mut dyn RecordSink,
+    stop: Option<&'a AtomicBool>,
 ) -> Result<(TaskOutcome, TaskTrace)> {
     let t0 = Instant::now();
     let (mut io, board) = lockstep_io_for(spec)?;
     if let Some(h) = hook {
         io.on_observation(h);
+    }
+    if let Some(s) = stop {
+        io.stop_on(s);
     }
     let chop = ChopLoop::new(spec.loop_config, board).map_err(|e| BadInput(e.to_string()))?;
     let result = chop.run(&spec.goals, &mut io, sink);
@@ -359,11 +366,7 @@ pub fn summary_lines(o: &TaskOutcome) -> Vec<String> {
         o.actions.observe, o.actions.cut, o.actions.push, o.actions.disturb, o.sim_time_s, o.wall_time_s, o.vision_wall_s
     ));
     if let Some(r) = &o.report {
-        for g in &r.goals {
-            if let Some(reason) = g.outcome.unreachable() {
-                lines.push(format!("  {} unreachable: {reason}", g.goal.food.name()));
-            }
-        }
+        lines.extend(r.shortfalls().into_iter().map(|l| format!("  {l}")));
     }
     if let Some(e) = &o.error {
         lines.push(format!("  stopped: {e}"));
@@ -371,7 +374,18 @@ pub fn summary_lines(o: &TaskOutcome) -> Vec<String> {
     lines
 }
 
-/// Runs `robochop run`.
+/// The run record's sink: the file, created before the run so a bad path
+/// fails before anything runs, written and flushed event by event so an
+/// interrupted run keeps what happened; no file, no record.
+pub fn record_sink(path: Option<&Path>) -> Result<Box<dyn RecordSink>> {
+    let Some(path) = path else {
+        return Ok(Box::new(JsonLinesSink::new(std::io::sink())));
+    };
+    let file = std::fs::File::create(path)
+        .map_err(|e| BadInput(format!("cannot create the record {}: {e}", path.display())))?;
+    Ok(Box::new(JsonLinesSink::new(std::io::BufWriter::new(file))))
+}
+
 /// Reads and checks a chop-loop settings file; errors name the file, and
 /// the line and field where TOML places them.
 pub fn load_loop_config(path: &Path) -> Result<LoopConfig> {
@@ -385,6 +399,7 @@ pub fn load_loop_config(path: &Path) -> Result<LoopConfig> {
     Ok(config)
 }
 
+/// Runs `robochop run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let scene = load_scene(&args.scene)?;
     let goals = goals_of(&args.prompt)?;
@@ -408,17 +423,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             None => LoopConfig::default(),
         },
     };
-    let mut events = Vec::new();
-    let (outcome, _) = run_lockstep(&spec, None, &mut events)?;
-    if let Some(path) = &args.record {
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut sink =
-            robochop_rt::planner::run_record::JsonLinesSink::new(std::io::BufWriter::new(file));
-        for e in &events {
-            sink.record(e)?;
-        }
+    let mut sink = record_sink(args.record.as_deref())?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("installing the signal handler")?;
     }
+    let (outcome, _) = run_lockstep(&spec, None, sink.as_mut(), Some(&stop))?;
     eprintln!(
         "robochop run: {}",
         if outcome.success {

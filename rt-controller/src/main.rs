@@ -87,6 +87,8 @@ struct TaskSummary<'a> {
     report: Option<&'a LoopReport>,
     /// Why the loop stopped early.
     error: Option<String>,
+    /// Why each goal not reached was not (empty on success).
+    shortfalls: Vec<String>,
     /// A stop signal ended the task.
     interrupted: bool,
     /// Robot time the task took, s.
@@ -184,6 +186,16 @@ fn run(args: &Args) -> anyhow::Result<u8> {
         }
         None => Box::new(JsonLinesSink::new(std::io::sink())),
     };
+    // Created now, so a path that cannot be written fails before the arm moves.
+    let summary_file = match &args.summary {
+        Some(path) => Some((
+            path,
+            File::create(path).map_err(|e| {
+                BadInput(format!("cannot create the summary {}: {e}", path.display()))
+            })?,
+        )),
+        None => None,
+    };
     let (summary, outcome) = run_task(&config, &instance, &stop, &goals, sink.as_mut())?;
     report_controller(&summary, args.json)?;
     let code = task_exit_code(&outcome);
@@ -212,7 +224,7 @@ fn run(args: &Args) -> anyhow::Result<u8> {
             eprintln!("rt-controller:   a stop signal ended the task early");
         }
     }
-    if let Some(path) = &args.summary {
+    if let Some((path, file)) = summary_file {
         let task = TaskSummary {
             prompt,
             goals: &goals,
@@ -220,12 +232,17 @@ fn run(args: &Args) -> anyhow::Result<u8> {
             exit_code: code,
             report: outcome.result.as_ref().ok(),
             error: outcome.result.as_ref().err().map(ToString::to_string),
+            shortfalls: outcome
+                .result
+                .as_ref()
+                .map(LoopReport::shortfalls)
+                .unwrap_or_default(),
             interrupted: outcome.interrupted,
             robot_time_s: outcome.robot_time_s,
             wall_time_s: outcome.wall_time_s,
             controller: &summary,
         };
-        write_json(path, &task)?;
+        write_json(path, file, &task)?;
     }
     Ok(code)
 }
@@ -242,9 +259,8 @@ fn task_exit_code(outcome: &TaskOutcome) -> u8 {
     }
 }
 
-fn write_json(path: &Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
-    let mut file =
-        BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
+fn write_json(path: &Path, file: File, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    let mut file = BufWriter::new(file);
     serde_json::to_writer_pretty(&mut file, value)
         .with_context(|| format!("writing {}", path.display()))?;
     file.write_all(b"\n")

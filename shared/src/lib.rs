@@ -27,3 +27,5 @@ pub mod messages;
 pub mod model;
 pub mod polygon;
 pub mod services;
+#[cfg(feature = "std")]
+pub mod toml_text;

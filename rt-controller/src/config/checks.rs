@@ -104,6 +104,18 @@ fn below(field: &str, value: f64, bound_name: &str, bound: f64, unit: &str) -> C
     }
 }
 
+/// `value` at most `bound` (another field, named in `bound_name`).
+fn at_most(field: &str, value: f64, bound_name: &str, bound: f64, unit: &str) -> Check {
+    if value <= bound {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("{value} {unit} must be at most {bound_name} ({bound} {unit})"),
+        ))
+    }
+}
+
 /// Every check of `config`, first failure first.
 pub fn check(config: &ControllerConfig) -> Check {
     gains(&config.control.gains)?;
@@ -216,8 +228,15 @@ fn guards(g: &GuardConfig) -> Check {
     positive(
         "control.guards.free_space_force_limit_n",
         g.free_space_force_limit_n,
+        MAX_FORCE_N,
+        "N",
+    )?;
+    at_most(
+        "control.guards.free_space_force_limit_n",
+        g.free_space_force_limit_n,
+        "control.guards.contact_force_limit_n",
         g.contact_force_limit_n,
-        "N (at most control.guards.contact_force_limit_n)",
+        "N",
     )?;
     positive(
         "control.guards.joint_limit_zone_rad",
@@ -333,8 +352,15 @@ fn press(p: &PressParams, g: &GuardConfig) -> Check {
     positive(
         "skills.press.max_descent_m_s",
         p.max_descent_m_s,
+        CART_V_MAX_M_S,
+        "m/s",
+    )?;
+    below(
+        "skills.press.max_descent_m_s",
+        p.max_descent_m_s,
+        "control.guards.max_tcp_speed_m_s",
         g.max_tcp_speed_m_s,
-        "m/s (at most control.guards.max_tcp_speed_m_s)",
+        "m/s",
     )?;
     within(
         "skills.press.brake_damping_n_s_m",

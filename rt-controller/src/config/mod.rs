@@ -107,10 +107,12 @@ pub enum ConfigError {
         message: String,
     },
     /// A value is out of range.
-    #[error("{path}: {field}: {message}")]
+    #[error("{path}{}: {field}: {message}", line.map(|l| format!(", line {l}")).unwrap_or_default())]
     Invalid {
         /// The file.
         path: String,
+        /// The line the field is written on, when it is in the file.
+        line: Option<usize>,
         /// The field, as in the file (`control.guards.max_tcp_speed_m_s`).
         field: String,
         /// What is wrong: the value and the allowed range.
@@ -133,10 +135,22 @@ impl ControllerConfig {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let config: ControllerConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: origin.into(),
-            message: e.to_string(),
+            message: robochop_shared::toml_text::parse_error(text, &e),
         })?;
-        config.validate(origin)?;
-        Ok(config)
+        match config.validate(origin) {
+            Err(ConfigError::Invalid {
+                path,
+                field,
+                message,
+                ..
+            }) => Err(ConfigError::Invalid {
+                line: robochop_shared::toml_text::line_of(text, &field),
+                path,
+                field,
+                message,
+            }),
+            other => other.map(|()| config),
+        }
     }
 
     /// Checks every limit against the arm's physical range (see
@@ -144,6 +158,7 @@ impl ControllerConfig {
     pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         let bad = |field: String, message: String| ConfigError::Invalid {
             path: origin.into(),
+            line: None,
             field,
             message,
         };

@@ -63,7 +63,7 @@ impl WorkCell {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<WorkCell, CellError> {
         let cell: WorkCell = toml::from_str(text).map_err(|e| CellError::Parse {
             path: origin.into(),
-            message: e.to_string().trim_end().to_string(),
+            message: crate::toml_text::parse_error(text, &e),
         })?;
         match cell.violation() {
             None => Ok(cell),
@@ -73,7 +73,7 @@ impl WorkCell {
                 allowed,
             }) => Err(CellError::Invalid {
                 path: origin.into(),
-                line: line_of(text, field),
+                line: crate::toml_text::line_of(text, field),
                 field,
                 value,
                 allowed,
@@ -85,34 +85,6 @@ impl WorkCell {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
     }
-}
-
-/// The 1-based line where the dotted `field` (`table.key` or
-/// `table.sub.key[i]`) is written, if it is.
-fn line_of(text: &str, field: &str) -> Option<usize> {
-    let field = field.split('[').next().unwrap_or(field);
-    let (table, key) = field.rsplit_once('.').unwrap_or(("", field));
-    let mut current = String::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if let Some(header) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
-            current = header.trim().to_string();
-            continue;
-        }
-        let Some((k, _)) = line.split_once('=') else {
-            continue;
-        };
-        let k = k.trim();
-        let full = if current.is_empty() {
-            k.to_string()
-        } else {
-            format!("{current}.{k}")
-        };
-        if full == field || (current == table && k == key) {
-            return Some(i + 1);
-        }
-    }
-    None
 }
 
 #[cfg(test)]

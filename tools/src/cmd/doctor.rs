@@ -133,7 +133,7 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode> {
         stale_iceoryx2(args.fix),
         onnx_runtime(),
         models(&args.models),
-        config_files(&configs, &args.scenes),
+        config_files(&configs, &args.scenes, &cell_files_to_check(&args.cells)),
         cell_files(&cell_files_to_check(&args.cells)),
     ];
     for c in &checks {
@@ -906,7 +906,10 @@ fn cell_files(cells: &[PathBuf]) -> Check {
     }
 }
 
-fn config_files(configs: &[PathBuf], scenes: &[PathBuf]) -> Check {
+/// The controller configs as rt-controller loads them: each checked again
+/// with the first valid cell file (the board must lie in the workspace
+/// box), or the built-in cell; and the scene files.
+fn config_files(configs: &[PathBuf], scenes: &[PathBuf], cells: &[PathBuf]) -> Check {
     if configs.is_empty() && scenes.is_empty() {
         return check(
             "config-files",
@@ -916,10 +919,20 @@ fn config_files(configs: &[PathBuf], scenes: &[PathBuf]) -> Check {
             ),
         );
     }
+    let cell = cells
+        .iter()
+        .find_map(|p| WorkCell::from_file(p).ok())
+        .unwrap_or_default();
+    let load = |p: &PathBuf| {
+        ControllerConfig::from_file(p).and_then(|mut c| {
+            c.cell = cell;
+            c.validate(&p.display().to_string()).map(|()| c)
+        })
+    };
     let mut ok = Vec::new();
     let mut bad = Vec::new();
     for p in configs {
-        match ControllerConfig::from_file(p) {
+        match load(p) {
             Ok(_) => ok.push(format!("{} (rt-controller)", p.display())),
             Err(e) => bad.push(format!("rt-controller config {e}")),
         }

@@ -61,8 +61,7 @@ pub fn run(args: &RenderArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let scene = SceneSpec::from_file(&args.scene)
-        .with_context(|| format!("in scene file {}", args.scene.display()))?;
+    let scene = SceneSpec::from_file(&args.scene)?;
     let geometry = BoardGeometry::default();
     let world = BoardWorld::from_scene(&scene, geometry, WorldConfig::default(), args.seed)?;
     let render_scene = RenderScene::of_world(&world);

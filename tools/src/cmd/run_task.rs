@@ -391,11 +391,19 @@ pub fn record_sink(path: Option<&Path>) -> Result<Box<dyn RecordSink>> {
 pub fn load_loop_config(path: &Path) -> Result<LoopConfig> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| BadInput(format!("reading {}: {e}", path.display())))?;
-    let config: LoopConfig =
-        toml::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-    config
-        .validate()
-        .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    let config: LoopConfig = toml::from_str(&text).map_err(|e| {
+        BadInput(format!(
+            "{}: {}",
+            path.display(),
+            robochop_shared::toml_text::parse_error(&text, &e)
+        ))
+    })?;
+    config.validate().map_err(|e| {
+        let line = robochop_shared::toml_text::line_of(&text, e.field)
+            .map(|l| format!(", line {l}"))
+            .unwrap_or_default();
+        BadInput(format!("{}{line}: {e}", path.display()))
+    })?;
     Ok(config)
 }
 

@@ -167,15 +167,23 @@ fn detected_object() -> impl Strategy<Value = DetectedObject> {
 
 fn detections() -> impl Strategy<Value = Detections> {
     (
-        any::<u64>(),
-        finite64(),
-        0.0f32..1.0,
+        (any::<u64>(), finite64(), 0.0f32..1.0),
+        (any::<u32>(), any::<u32>()),
         prop::collection::vec(detected_object(), 0..=MAX_OBJECTS),
     )
         .prop_map(
-            |(frame_sequence, capture_time_s, processing_time_s, objects)| {
+            |(
+                (frame_sequence, capture_time_s, processing_time_s),
+                (left_out, dropped),
+                objects,
+            )| {
                 let mut d = Detections::new(frame_sequence, capture_time_s);
                 d.processing_time_s = processing_time_s;
+                d.objects_left_out = left_out;
+                // Only a full message can have dropped pieces for capacity.
+                if objects.len() == MAX_OBJECTS {
+                    d.objects_dropped_over_capacity = dropped;
+                }
                 for o in objects {
                     d.push(o).expect("strategy stays within capacity");
                 }
@@ -481,7 +489,7 @@ fn layouts_are_pinned() {
         ("TorqueCommand", 72, 8),
         ("FrameHeader", 168, 8),
         ("DetectedObject", 848, 4),
-        ("Detections", 20376, 8),
+        ("Detections", 20384, 8),
         ("SkillRequest", 64, 8),
         ("SkillStatus", 24, 8),
         ("ControllerHealth", 56, 8),
@@ -530,6 +538,8 @@ fn worst_case_encodings_fit() {
     };
     object.set_food_class(FoodClass::Carrot);
     let mut d = Detections::new(u64::MAX, f64::MAX);
+    d.objects_left_out = u32::MAX;
+    d.objects_dropped_over_capacity = u32::MAX;
     for _ in 0..MAX_OBJECTS {
         d.push(object).expect("room");
     }

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::checks;
 use crate::error::VisionError;
 use crate::mask_geometry::BinaryMask;
 use crate::segmenter::{ImageEmbedding, Prompt, Segmenter};
@@ -43,30 +44,40 @@ impl Default for AutoMaskConfig {
 }
 
 impl AutoMaskConfig {
-    /// Checks the ranges.
+    /// Checks the ranges (named as in the vision-host TOML's
+    /// `[pipeline.automatic_masks]` section).
     pub fn validate(&self) -> Result<(), VisionError> {
-        let unit = |v: f32| (0.0..=1.0).contains(&v);
-        if self.points_per_side == 0 || self.points_per_side > 128 {
-            return Err(VisionError::InvalidConfig(format!(
-                "points_per_side {} must be 1..=128",
-                self.points_per_side
-            )));
+        checks::within(
+            "pipeline.automatic_masks.points_per_side",
+            self.points_per_side,
+            1,
+            128,
+        )?;
+        for (name, v) in [
+            (
+                "pipeline.automatic_masks.pred_iou_thresh",
+                self.pred_iou_thresh,
+            ),
+            (
+                "pipeline.automatic_masks.stability_score_thresh",
+                self.stability_score_thresh,
+            ),
+            (
+                "pipeline.automatic_masks.box_nms_thresh",
+                self.box_nms_thresh,
+            ),
+        ] {
+            checks::within(name, v, 0.0, 1.0)?;
         }
-        if !unit(self.pred_iou_thresh)
-            || !unit(self.stability_score_thresh)
-            || !unit(self.box_nms_thresh)
-        {
-            return Err(VisionError::InvalidConfig(
-                "pred_iou_thresh, stability_score_thresh and box_nms_thresh must be in [0, 1]"
-                    .to_string(),
-            ));
+        if self.stability_score_offset.is_finite() && self.stability_score_offset >= 0.0 {
+            Ok(())
+        } else {
+            Err(checks::not_allowed(
+                "pipeline.automatic_masks.stability_score_offset",
+                self.stability_score_offset,
+                "a finite number, 0 or more",
+            ))
         }
-        if !(self.stability_score_offset.is_finite() && self.stability_score_offset >= 0.0) {
-            return Err(VisionError::InvalidConfig(
-                "stability_score_offset must be finite and >= 0".to_string(),
-            ));
-        }
-        Ok(())
     }
 }
 

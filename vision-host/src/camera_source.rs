@@ -188,7 +188,10 @@ impl ImageFiles {
         let files = if path.is_dir() {
             let mut v: Vec<PathBuf> = std::fs::read_dir(path)
                 .map_err(|e| {
-                    VisionError::InvalidConfig(format!("cannot list {}: {e}", path.display()))
+                    VisionError::InvalidConfig(format!(
+                        "camera.path = {}: cannot list it: {e}",
+                        path.display()
+                    ))
                 })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| is_image(p))
@@ -199,13 +202,13 @@ impl ImageFiles {
             vec![path.to_path_buf()]
         } else {
             return Err(VisionError::InvalidConfig(format!(
-                "camera path {} does not exist",
+                "camera.path = {}: no such file or folder",
                 path.display()
             )));
         };
         if files.is_empty() {
             return Err(VisionError::InvalidConfig(format!(
-                "no PNG or JPEG images in {}",
+                "camera.path = {}: no PNG or JPEG images in it",
                 path.display()
             )));
         }

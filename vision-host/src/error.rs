@@ -53,10 +53,53 @@ pub enum VisionError {
     /// An image whose size or buffer does not fit.
     #[error("invalid image: {0}")]
     InvalidImage(String),
-    /// A configuration value out of range.
+    /// A configuration that cannot be used (a combination of settings, a
+    /// camera path that is not there).
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
+    /// A configuration value outside what it may be.
+    #[error("{field} = {value} is not allowed (allowed: {allowed})")]
+    ConfigValue {
+        /// Dotted path of the field in the vision-host TOML.
+        field: &'static str,
+        /// The value found.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// A configuration file that could not be read, parsed or accepted.
+    #[error("configuration file {path}{}: {message}", line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    ConfigFile {
+        /// The file.
+        path: String,
+        /// The line at fault, when known.
+        line: Option<usize>,
+        /// What is wrong, on one line.
+        message: String,
+    },
     /// The `names` metadata of a model could not be parsed.
     #[error("class names: {0}")]
     Names(#[from] crate::detector::names::NamesError),
+}
+
+impl VisionError {
+    /// The text without the "invalid configuration" prefix, for wrapping
+    /// in an error that says what kind it is.
+    pub(crate) fn into_message(self) -> String {
+        match self {
+            VisionError::InvalidConfig(m) => m,
+            other => other.to_string(),
+        }
+    }
+
+    /// True for errors in what the user supplied (a configuration file or
+    /// value, a camera path): the binaries exit with code 2 for these.
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            VisionError::InvalidConfig(_)
+                | VisionError::ConfigValue { .. }
+                | VisionError::ConfigFile { .. }
+        )
+    }
 }

@@ -10,7 +10,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use robochop_shared::messages::Detections;
+use robochop_shared::messages::{Detections, MAX_OBJECTS};
 use serde::Serialize;
 
 use crate::board_projection::BoardProjector;
@@ -82,10 +82,16 @@ pub struct HostStats {
     pub published: u64,
     /// Waits that ended without a frame.
     pub timeouts: u64,
-    /// Objects found but left out of a message (unknown class, empty mask,
-    /// off the board, or beyond the message's capacity).
+    /// Objects found but left out of a message as unusable (unknown class,
+    /// empty mask, off the board).
     pub objects_left_out: u64,
+    /// Usable objects dropped because a message was full.
+    pub objects_dropped_over_capacity: u64,
 }
+
+/// How often the "message full" warning may repeat: a crowded board stays
+/// crowded frame after frame, and one line per frame would drown the log.
+const CAPACITY_WARNING_EVERY: Duration = Duration::from_secs(10);
 
 /// Loop settings.
 #[derive(Debug, Clone, Copy)]
@@ -120,6 +126,7 @@ pub fn run(
 ) -> Result<HostStats, VisionError> {
     let mut stats = HostStats::default();
     let mut last_silence_log = Instant::now();
+    let mut last_capacity_warning: Option<Instant> = None;
     while !stop.load(Ordering::Relaxed) {
         let frame = match source.next_frame(options.frame_wait)? {
             NextFrame::Frame(f) => f,
@@ -141,13 +148,20 @@ pub fn run(
         last_silence_log = Instant::now();
         let t0 = Instant::now();
         let result = pipeline.process(&frame.image)?;
-        let (detections, left_out) = to_detections(
+        let (detections, _) = to_detections(
             &result,
             &frame.header,
             projector,
             t0.elapsed().as_secs_f64(),
         )?;
-        stats.objects_left_out += left_out as u64;
+        stats.objects_left_out += u64::from(detections.objects_left_out);
+        stats.objects_dropped_over_capacity += u64::from(detections.objects_dropped_over_capacity);
+        if detections.objects_dropped_over_capacity > 0
+            && last_capacity_warning.is_none_or(|t| t.elapsed() >= CAPACITY_WARNING_EVERY)
+        {
+            warn_over_capacity(&detections);
+            last_capacity_warning = Some(Instant::now());
+        }
         sink.publish(&detections)?;
         stats.frames += 1;
         stats.published += 1;
@@ -165,4 +179,16 @@ pub fn run(
         }
     }
     Ok(stats)
+}
+
+/// The warning for a full message; the message itself carries the count too.
+fn warn_over_capacity(detections: &Detections) {
+    eprintln!(
+        "vision-host: warning: frame {}: a message holds {} pieces; {} more were dropped, \
+         the least confident first (this warning repeats at most every {} s)",
+        detections.frame_sequence,
+        MAX_OBJECTS,
+        detections.objects_dropped_over_capacity,
+        CAPACITY_WARNING_EVERY.as_secs()
+    );
 }

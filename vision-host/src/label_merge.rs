@@ -15,6 +15,7 @@
 use image::{Rgb, RgbImage};
 use serde::{Deserialize, Serialize};
 
+use crate::checks;
 use crate::detector::Detector;
 use crate::error::VisionError;
 use crate::mask_geometry::BinaryMask;
@@ -36,6 +37,25 @@ impl Default for MergeConfig {
             enabled: true,
             white_border_px: 10,
         }
+    }
+}
+
+impl MergeConfig {
+    /// Most white border, pixels: the border is added on every side before
+    /// the detector letterboxes the pasted crop, so a wide one only shrinks
+    /// the object it is meant to frame (and a huge one overflows the image
+    /// size).
+    pub const MAX_WHITE_BORDER_PX: u32 = 256;
+
+    /// Checks the ranges (named as in the vision-host TOML's
+    /// `[pipeline.merge]` section).
+    pub fn validate(&self) -> Result<(), VisionError> {
+        checks::within(
+            "pipeline.merge.white_border_px",
+            self.white_border_px,
+            0,
+            Self::MAX_WHITE_BORDER_PX,
+        )
     }
 }
 

@@ -23,6 +23,7 @@ pub mod automatic_masks;
 pub mod board_projection;
 pub mod calibration;
 pub mod camera_source;
+mod checks;
 pub mod config;
 pub mod detector;
 pub mod error;

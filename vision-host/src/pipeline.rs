@@ -23,6 +23,7 @@ use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
 use crate::automatic_masks::{self, AutoMaskConfig};
+use crate::checks;
 use crate::detector::{Detection, Detector};
 use crate::error::VisionError;
 use crate::label_merge::{self, MergeConfig, MergeOutcome};
@@ -114,39 +115,24 @@ impl Default for PipelineConfig {
 }
 
 impl PipelineConfig {
-    /// Checks the ranges.
+    /// Checks the ranges (named as in the vision-host TOML's `[pipeline]`
+    /// section).
     pub fn validate(&self) -> Result<(), VisionError> {
-        if !(0.0..=1.0).contains(&self.crop_margin) {
-            return Err(VisionError::InvalidConfig(format!(
-                "crop_margin {} must be in [0, 1]",
-                self.crop_margin
-            )));
-        }
-        if self.duplicate_mask_iou.is_nan() || self.duplicate_mask_iou <= 0.0 {
-            return Err(VisionError::InvalidConfig(format!(
-                "duplicate_mask_iou {} must be above 0 (above 1 turns it off)",
-                self.duplicate_mask_iou
-            )));
-        }
-        if self.nested_mask_fraction.is_nan() || self.nested_mask_fraction <= 0.0 {
-            return Err(VisionError::InvalidConfig(format!(
-                "nested_mask_fraction {} must be above 0 (above 1 turns it off)",
-                self.nested_mask_fraction
-            )));
-        }
-        if !(0.0..=1.0).contains(&self.min_mask_in_box) {
-            return Err(VisionError::InvalidConfig(format!(
-                "min_mask_in_box {} must be in [0, 1]",
-                self.min_mask_in_box
-            )));
-        }
-        if self.points_per_box > 16 {
-            return Err(VisionError::InvalidConfig(format!(
-                "points_per_box {} must be at most 16",
-                self.points_per_box
-            )));
-        }
-        self.automatic_masks.validate()
+        checks::within("pipeline.crop_margin", self.crop_margin, 0.0, 1.0)?;
+        checks::above_zero(
+            "pipeline.duplicate_mask_iou",
+            self.duplicate_mask_iou,
+            " (above 1 turns it off)",
+        )?;
+        checks::above_zero(
+            "pipeline.nested_mask_fraction",
+            self.nested_mask_fraction,
+            " (above 1 turns it off)",
+        )?;
+        checks::within("pipeline.min_mask_in_box", self.min_mask_in_box, 0.0, 1.0)?;
+        checks::within("pipeline.points_per_box", self.points_per_box, 0, 16)?;
+        self.automatic_masks.validate()?;
+        self.merge.validate()
     }
 }
 

@@ -20,6 +20,7 @@ use std::sync::Mutex;
 
 use ort::environment::Environment;
 
+use crate::checks;
 use crate::error::VisionError;
 
 /// The environment variable `ort` itself reads.
@@ -31,8 +32,33 @@ pub struct RuntimeConfig {
     /// An explicit `libonnxruntime.so*`; searched for when `None`.
     pub library_path: Option<PathBuf>,
     /// Intra-op threads per session; 0 lets ONNX Runtime choose (one per
-    /// physical core).
+    /// physical core); at most [`available_cores`] ([`RuntimeConfig::validate`]).
     pub intra_threads: usize,
+}
+
+impl RuntimeConfig {
+    /// Checks the thread count against the cores this process may use
+    /// ([`available_cores`]): ONNX Runtime starts every thread it is asked
+    /// for, so 100000 grew memory by 60 MB/s before the first frame and
+    /// 1000 drove the load average to 325.
+    pub fn validate(&self) -> Result<(), VisionError> {
+        let cores = available_cores();
+        if self.intra_threads > cores {
+            return Err(checks::not_allowed(
+                "runtime.intra_threads",
+                self.intra_threads,
+                format!("0 (ONNX Runtime's choice) to {cores}, the cores this machine has"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The cores this process may run on (its CPU affinity and cgroup quota
+/// included); 1 when the system cannot say, so a thread count that cannot
+/// be checked is refused rather than trusted.
+pub fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
 }
 
 /// The loaded library and its environment.
@@ -83,6 +109,8 @@ pub fn load_session(
     use ort::session::Session;
     use ort::session::builder::GraphOptimizationLevel;
 
+    // Checked here too, for configurations built in code.
+    config.validate()?;
     if !path.is_file() {
         return Err(VisionError::ModelMissing {
             path: path.to_path_buf(),
@@ -316,6 +344,28 @@ mod tests {
         let found = find_library_with(None, None, std::slice::from_ref(&d)).expect("found");
         assert_eq!(found, new.join("libonnxruntime.so.1.31.1"));
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn thread_counts_above_the_cores_are_refused() {
+        let cores = available_cores();
+        let with = |intra_threads| RuntimeConfig {
+            intra_threads,
+            ..RuntimeConfig::default()
+        };
+        assert!(with(0).validate().is_ok());
+        assert!(with(cores).validate().is_ok());
+        let msg = with(cores + 1)
+            .validate()
+            .expect_err("too many")
+            .to_string();
+        assert!(msg.contains("runtime.intra_threads"), "{msg}");
+        assert!(msg.contains(&format!("= {}", cores + 1)), "{msg}");
+        assert!(
+            msg.contains(&format!("0 (ONNX Runtime's choice) to {cores}")),
+            "{msg}"
+        );
+        assert!(with(100_000).validate().is_err());
     }
 
     #[test]

@@ -5,12 +5,12 @@
 //! Each piece is projected onto the plane at its food's nominal half height
 //! (see [`crate::board_projection`] for why not the board surface).
 
-use nalgebra::Point3;
-use robochop_shared::messages::{DetectedObject, Detections, FrameHeader, MAX_OBJECTS};
+use nalgebra::{Isometry3, Point3};
+use robochop_shared::messages::{DetectedObject, Detections, FrameHeader, MAX_CONTOUR_POINTS};
 
 use crate::board_projection::{BoardProjector, nominal_half_height_m, pose_from_column_major};
 use crate::error::VisionError;
-use crate::pipeline::SceneResult;
+use crate::pipeline::{SceneObject, SceneResult};
 
 /// Area of a closed polygon, in its units squared.
 fn polygon_area(points: &[[f64; 2]]) -> f64 {
@@ -19,87 +19,177 @@ fn polygon_area(points: &[[f64; 2]]) -> f64 {
 
 /// Builds the message for `result`, a frame with `header`, processed in
 /// `processing_time_s`. Objects whose class is not a known food, with an
-/// empty mask, or that do not project onto the board are left out (their
-/// count is returned); beyond [`MAX_OBJECTS`] the least confident are
-/// dropped.
+/// empty mask, or that do not project onto the board are left out
+/// ([`Detections::objects_left_out`]); beyond
+/// [`MAX_OBJECTS`](robochop_shared::messages::MAX_OBJECTS) the least
+/// confident are dropped ([`Detections::objects_dropped_over_capacity`]).
+/// Also returns the two counts' sum.
 pub fn to_detections(
     result: &SceneResult,
     header: &FrameHeader,
     projector: &BoardProjector,
     processing_time_s: f64,
 ) -> Result<(Detections, usize), VisionError> {
-    let o_t_ee = pose_from_column_major(&header.o_t_ee_at_capture)?;
+    // The pose came with the frame, not from the user: a bad one is a bad
+    // frame, not bad input.
+    let o_t_ee = pose_from_column_major(&header.o_t_ee_at_capture).map_err(|e| {
+        let why = e.into_message();
+        VisionError::InvalidImage(format!(
+            "frame {}: o_t_ee_at_capture: {why}",
+            header.sequence
+        ))
+    })?;
     let mut out = Detections::new(header.sequence, header.capture_time_s);
     out.processing_time_s = processing_time_s.max(0.0) as f32;
-    let mut left_out = 0usize;
     // The detector returns objects best first, so truncation drops the least confident.
     for obj in &result.objects {
-        let (Some(food), Some(g)) = (obj.food, obj.geometry.as_ref()) else {
-            left_out += 1;
+        let Some(o) = board_object(obj, projector, &o_t_ee) else {
+            out.objects_left_out = out.objects_left_out.saturating_add(1);
             continue;
         };
-        let h = nominal_half_height_m(food);
-        let to_board =
-            |uv: [f64; 2]| -> Option<Point3<f64>> { projector.pixel_to_board(uv, &o_t_ee, h) };
-        let Some(centroid) = to_board(g.centroid_px) else {
-            left_out += 1;
-            continue;
-        };
-        let contour_board: Vec<[f64; 2]> = g
-            .contour_px
-            .iter()
-            .filter_map(|&p| to_board(p).map(|b| [b.x, b.y]))
-            .collect();
-        let ends: Vec<[f64; 2]> = g
-            .longest_diameter_px
-            .iter()
-            .filter_map(|&p| to_board(p).map(|b| [b.x, b.y]))
-            .collect();
-        let axis_deg = projector
-            .board_angle_of_image_angle_deg(g.centroid_px, g.principal_axis_deg, &o_t_ee, h)
-            .unwrap_or(0.0);
-        let mut o = DetectedObject {
-            confidence: obj.detection.confidence.clamp(0.0, 1.0),
-            bbox_px: obj.detection.bbox_px,
-            centroid_px: [g.centroid_px[0] as f32, g.centroid_px[1] as f32],
-            centroid_board_m: [centroid.x as f32, centroid.y as f32, centroid.z as f32],
-            mask_area_px: u32::try_from(g.area_px).unwrap_or(u32::MAX),
-            area_board_m2: polygon_area(&contour_board) as f32,
-            principal_axis_rad: robochop_shared::messages::fold_axis_angle(
-                axis_deg.to_radians() as f32
-            ),
-            ..DetectedObject::default()
-        };
-        o.set_food_class(food);
-        if let [a, b] = ends.as_slice() {
-            o.longest_diameter_board_m = [[a[0] as f32, a[1] as f32], [b[0] as f32, b[1] as f32]];
+        if out.push(o).is_err() {
+            out.objects_dropped_over_capacity = out.objects_dropped_over_capacity.saturating_add(1);
         }
-        for p in contour_board
-            .iter()
-            .take(robochop_shared::messages::MAX_CONTOUR_POINTS)
-        {
-            let _ = o.contour_board_m.push([p[0] as f32, p[1] as f32]);
-        }
-        for p in g
-            .contour_px
-            .iter()
-            .take(robochop_shared::messages::MAX_CONTOUR_POINTS)
-        {
-            let _ = o.contour_px.push([p[0] as f32, p[1] as f32]);
-        }
-        if out.objects().len() >= MAX_OBJECTS {
-            left_out += 1;
-            continue;
-        }
-        // Capacity was checked above.
-        let _ = out.push(o);
     }
+    let left_out = out.objects_left_out as usize + out.objects_dropped_over_capacity as usize;
     Ok((out, left_out))
+}
+
+/// One object in the board frame, or `None` when its class is not a known
+/// food, its mask is empty or its centroid does not project onto the board.
+fn board_object(
+    obj: &SceneObject,
+    projector: &BoardProjector,
+    o_t_ee: &Isometry3<f64>,
+) -> Option<DetectedObject> {
+    let (Some(food), Some(g)) = (obj.food, obj.geometry.as_ref()) else {
+        return None;
+    };
+    let h = nominal_half_height_m(food);
+    let to_board =
+        |uv: [f64; 2]| -> Option<Point3<f64>> { projector.pixel_to_board(uv, o_t_ee, h) };
+    let centroid = to_board(g.centroid_px)?;
+    let contour_board: Vec<[f64; 2]> = g
+        .contour_px
+        .iter()
+        .filter_map(|&p| to_board(p).map(|b| [b.x, b.y]))
+        .collect();
+    let ends: Vec<[f64; 2]> = g
+        .longest_diameter_px
+        .iter()
+        .filter_map(|&p| to_board(p).map(|b| [b.x, b.y]))
+        .collect();
+    let axis_deg = projector
+        .board_angle_of_image_angle_deg(g.centroid_px, g.principal_axis_deg, o_t_ee, h)
+        .unwrap_or(0.0);
+    let mut o = DetectedObject {
+        confidence: obj.detection.confidence.clamp(0.0, 1.0),
+        bbox_px: obj.detection.bbox_px,
+        centroid_px: [g.centroid_px[0] as f32, g.centroid_px[1] as f32],
+        centroid_board_m: [centroid.x as f32, centroid.y as f32, centroid.z as f32],
+        mask_area_px: u32::try_from(g.area_px).unwrap_or(u32::MAX),
+        area_board_m2: polygon_area(&contour_board) as f32,
+        principal_axis_rad: robochop_shared::messages::fold_axis_angle(axis_deg.to_radians() as f32),
+        ..DetectedObject::default()
+    };
+    o.set_food_class(food);
+    if let [a, b] = ends.as_slice() {
+        o.longest_diameter_board_m = [[a[0] as f32, a[1] as f32], [b[0] as f32, b[1] as f32]];
+    }
+    // The pipeline simplifies outlines to MAX_CONTOUR_POINTS already; `take`
+    // only keeps a push from failing.
+    for p in contour_board.iter().take(MAX_CONTOUR_POINTS) {
+        let _ = o.contour_board_m.push([p[0] as f32, p[1] as f32]);
+    }
+    for p in g.contour_px.iter().take(MAX_CONTOUR_POINTS) {
+        let _ = o.contour_px.push([p[0] as f32, p[1] as f32]);
+    }
+    Some(o)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detector::Detection;
+    use crate::label_merge::MergeOutcome;
+    use crate::mask_geometry::{BinaryMask, GeometryConfig, MaskGeometry};
+    use crate::pipeline::{SegmentMode, StageCounts, StageTimings};
+    use robochop_shared::cell::{WorkCell, default_observe_flange_pose_base};
+    use robochop_shared::food::FoodClass;
+    use robochop_shared::messages::{MAX_OBJECTS, PixelFormat, Validate};
+
+    /// A 20 px square piece at the image centre, which the observe pose
+    /// sees on the board; `food: None` makes it unusable.
+    fn piece(food: Option<FoodClass>) -> SceneObject {
+        let mask = BinaryMask::from_fn(640, 480, |u, v| {
+            (310..330).contains(&u) && (230..250).contains(&v)
+        });
+        SceneObject {
+            detection: Detection {
+                class_id: 0,
+                class_name: "apple".to_string(),
+                confidence: 0.9,
+                bbox_px: [310.0, 230.0, 330.0, 250.0],
+            },
+            food,
+            geometry: MaskGeometry::compute(&mask, &GeometryConfig::default()),
+            mask,
+            merge: MergeOutcome::Single,
+            fallback: false,
+        }
+    }
+
+    fn observe_header(cell: &WorkCell) -> FrameHeader {
+        let mut header = FrameHeader::new(640, 480, PixelFormat::Rgb8);
+        let o_t_ee = default_observe_flange_pose_base() * cell.tool().flange_t_tcp;
+        header
+            .o_t_ee_at_capture
+            .copy_from_slice(o_t_ee.to_homogeneous().as_slice());
+        header
+    }
+
+    #[test]
+    fn pieces_over_capacity_are_counted_apart_from_unusable_ones() {
+        let cell = WorkCell::default();
+        let mut objects: Vec<SceneObject> = (0..MAX_OBJECTS + 6)
+            .map(|_| piece(Some(FoodClass::Apple)))
+            .collect();
+        objects.insert(3, piece(None));
+        objects.push(piece(None));
+        let result = SceneResult {
+            size: [640, 480],
+            objects,
+            timings: StageTimings::default(),
+            counts: StageCounts::default(),
+            mode: SegmentMode::Fast,
+        };
+        let projector = crate::calibration::projector(&cell);
+        let (d, left_out) =
+            to_detections(&result, &observe_header(&cell), &projector, 0.01).expect("message");
+        assert_eq!(d.objects().len(), MAX_OBJECTS);
+        assert_eq!(d.objects_dropped_over_capacity, 6);
+        assert_eq!(d.objects_left_out, 2);
+        assert_eq!(left_out, 8);
+        assert_eq!(d.validate(), Ok(()));
+    }
+
+    #[test]
+    fn a_message_with_room_drops_nothing() {
+        let cell = WorkCell::default();
+        let result = SceneResult {
+            size: [640, 480],
+            objects: vec![piece(Some(FoodClass::Apple)), piece(None)],
+            timings: StageTimings::default(),
+            counts: StageCounts::default(),
+            mode: SegmentMode::Fast,
+        };
+        let projector = crate::calibration::projector(&cell);
+        let (d, _) =
+            to_detections(&result, &observe_header(&cell), &projector, 0.01).expect("message");
+        assert_eq!(d.objects().len(), 1);
+        assert_eq!(d.objects_dropped_over_capacity, 0);
+        assert_eq!(d.objects_left_out, 1);
+    }
 
     #[test]
     fn shoelace_area() {

@@ -98,7 +98,8 @@ fn shipped_model_matches_ultralytics_and_finds_the_pieces() {
     let config = DetectorConfig {
         runtime: robochop_vision::RuntimeConfig {
             library_path: None,
-            intra_threads: 2,
+            // More threads than cores are refused.
+            intra_threads: robochop_vision::runtime::available_cores().min(2),
         },
         ..DetectorConfig::default()
     };

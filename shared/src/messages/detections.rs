@@ -14,7 +14,9 @@ use crate::fixed_vec::{CapacityError, FixedVec};
 use crate::food::FoodClass;
 
 /// Most objects one [`Detections`] carries; more are dropped by the producer
-/// (lowest confidence first). A board holds far fewer pieces.
+/// (lowest confidence first) and counted in
+/// [`Detections::objects_dropped_over_capacity`]. A board holds far fewer
+/// pieces.
 pub const MAX_OBJECTS: usize = 24;
 
 /// Most points of a contour polygon; producers simplify outlines to fit.
@@ -131,8 +133,10 @@ impl Validate for DetectedObject {
 
 /// Every food piece found in one frame.
 ///
-/// 20376 bytes ([`Detections::SIZE_BYTES`]); postcard encodes only live
-/// objects and contour points, so logs stay small.
+/// 20384 bytes ([`Detections::SIZE_BYTES`]), with no padding: the two `u32`
+/// counts fill the slot between `processing_time_s` and the 4-aligned
+/// `objects`, so the size stays a multiple of the 8-byte alignment. Postcard
+/// encodes only live objects and contour points, so logs stay small.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ZeroCopySend)]
 #[type_name("robochop::Detections")]
@@ -143,13 +147,19 @@ pub struct Detections {
     pub capture_time_s: f64,
     /// Time vision spent on the frame, s.
     pub processing_time_s: f32,
+    /// Pieces found but not usable, so not in `objects`: a class that is
+    /// not a known food, an empty mask, or not on the board.
+    pub objects_left_out: u32,
+    /// Usable pieces dropped because `objects` was full ([`MAX_OBJECTS`]):
+    /// nonzero means the scene holds more than this message says.
+    pub objects_dropped_over_capacity: u32,
     /// The pieces, at most [`MAX_OBJECTS`].
     pub objects: FixedVec<DetectedObject, MAX_OBJECTS>,
 }
 
 impl Detections {
     /// `size_of::<Detections>()`; changing the layout must be deliberate.
-    pub const SIZE_BYTES: usize = 20376;
+    pub const SIZE_BYTES: usize = 20384;
 
     /// No objects yet for frame `frame_sequence` captured at `capture_time_s`.
     pub fn new(frame_sequence: u64, capture_time_s: f64) -> Self {
@@ -182,6 +192,13 @@ impl Validate for Detections {
                 field: "objects",
                 len: self.objects.raw_len(),
                 capacity: MAX_OBJECTS as u32,
+            });
+        }
+        // Pieces are only dropped for capacity once every slot is taken.
+        if self.objects_dropped_over_capacity > 0 && self.objects.len() < MAX_OBJECTS {
+            return Err(MessageError::Inconsistent {
+                field: "objects_dropped_over_capacity",
+                why: "pieces dropped for capacity while `objects` has room",
             });
         }
         self.objects.iter().try_for_each(Validate::validate)
@@ -220,6 +237,7 @@ mod tests {
     fn sample() -> Detections {
         let mut d = Detections::new(41, 3.25);
         d.processing_time_s = 0.018;
+        d.objects_left_out = 2;
         d.push(object(FoodClass::Cucumber)).expect("room");
         d.push(object(FoodClass::Carrot)).expect("room");
         d
@@ -330,6 +348,30 @@ mod tests {
     }
 
     #[test]
+    fn pieces_dropped_for_capacity_need_a_full_message() {
+        let mut d = sample();
+        d.objects_dropped_over_capacity = 1;
+        assert!(matches!(
+            d.validate(),
+            Err(MessageError::Inconsistent {
+                field: "objects_dropped_over_capacity",
+                ..
+            })
+        ));
+        let mut full = Detections::new(0, 0.0);
+        for _ in 0..MAX_OBJECTS {
+            full.push(object(FoodClass::Apple)).expect("room");
+        }
+        full.objects_dropped_over_capacity = 7;
+        full.objects_left_out = 3;
+        assert_eq!(full.validate(), Ok(()));
+        // Pieces left out as unusable say nothing about capacity.
+        let mut d = sample();
+        d.objects_left_out = 5;
+        assert_eq!(d.validate(), Ok(()));
+    }
+
+    #[test]
     fn corrupt_lengths_are_rejected() {
         // Write a bogus length field through the raw layout, as a misbehaving
         // peer in shared memory could.
@@ -360,7 +402,15 @@ mod tests {
             core::mem::offset_of!(DetectedObject, contour_px),
             72 + 4 + 8 * MAX_CONTOUR_POINTS
         );
-        assert_eq!(core::mem::offset_of!(Detections, objects), 20);
+        assert_eq!(core::mem::offset_of!(Detections, objects_left_out), 20);
+        assert_eq!(
+            core::mem::offset_of!(Detections, objects_dropped_over_capacity),
+            24
+        );
+        assert_eq!(core::mem::offset_of!(Detections, objects), 28);
+        // No padding: the fields' sizes add up to the whole.
+        let objects = 4 + MAX_OBJECTS * DetectedObject::SIZE_BYTES;
+        assert_eq!(8 + 8 + 4 + 4 + 4 + objects, Detections::SIZE_BYTES);
         const { assert!(Detections::SIZE_BYTES < 32 * 1024) };
     }
 }

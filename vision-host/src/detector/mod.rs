@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 use ort::session::Session;
 use ort::value::TensorRef;
 
+use crate::checks;
 use crate::error::VisionError;
 use crate::runtime::{self, RuntimeConfig};
 use decode::OutputLayout;
@@ -59,25 +60,24 @@ impl Default for DetectorConfig {
 }
 
 impl DetectorConfig {
-    /// Checks the thresholds and limits.
+    /// Checks the thresholds and limits (named as in the vision-host TOML's
+    /// `[detector]` section) and the runtime settings.
     pub fn validate(&self) -> Result<(), VisionError> {
-        let unit = |name: &str, v: f32| {
-            if (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(VisionError::InvalidConfig(format!(
-                    "{name} {v} is not in [0, 1]"
-                )))
-            }
-        };
-        unit("conf_threshold", self.conf_threshold)?;
-        unit("iou_threshold", self.iou_threshold)?;
-        if self.max_detections == 0 || self.max_candidates == 0 {
-            return Err(VisionError::InvalidConfig(
-                "max_detections and max_candidates must be at least 1".to_string(),
-            ));
-        }
-        Ok(())
+        self.runtime.validate()?;
+        checks::within("detector.conf_threshold", self.conf_threshold, 0.0, 1.0)?;
+        checks::within("detector.iou_threshold", self.iou_threshold, 0.0, 1.0)?;
+        checks::within(
+            "detector.max_detections",
+            self.max_detections,
+            1,
+            usize::MAX,
+        )?;
+        checks::within(
+            "detector.max_candidates",
+            self.max_candidates,
+            1,
+            usize::MAX,
+        )
     }
 }
 
@@ -166,13 +166,26 @@ impl Detector {
                 "input `{input_name}` has shape {shape:?}, expected [1, 3, H, W]"
             )));
         }
-        let output_name = session
+        let output = session
             .outputs()
             .iter()
             .find(|o| o.name() == "output0")
             .or_else(|| session.outputs().first())
-            .map(|o| o.name().to_string())
             .ok_or_else(|| invalid("the model has no outputs".to_string()))?;
+        let output_name = output.name().to_string();
+        // Checked here, not at the first frame: a SAM encoder has the same
+        // input as a detector, and only its output tells them apart.
+        let out_shape: Vec<i64> = output
+            .dtype()
+            .tensor_shape()
+            .map(|s| s.to_vec())
+            .unwrap_or_default();
+        if !matches!(out_shape.as_slice(), [_, c, _] if *c < 0 || *c >= 5) {
+            return Err(invalid(format!(
+                "output `{output_name}` has shape {out_shape:?}, expected [1, 4 + classes, N] \
+                 (an Ultralytics YOLOv8 detection export)"
+            )));
+        }
 
         let (names_text, imgsz_text) = {
             let meta = session

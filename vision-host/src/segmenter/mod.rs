@@ -272,13 +272,22 @@ impl Segmenter {
                 )));
             }
         };
-        let encoder_output = encoder
+        let output = encoder
             .outputs()
             .iter()
             .find(|o| o.name() == "image_embeddings")
             .or_else(|| encoder.outputs().first())
-            .map(|o| o.name().to_string())
             .ok_or_else(|| enc_invalid("the model has no outputs".to_string()))?;
+        let encoder_output = output.name().to_string();
+        // A detector has the same input as an encoder; its output is 3-D,
+        // an embedding 4-D.
+        let out_rank = output.dtype().tensor_shape().map_or(0, |s| s.len());
+        if out_rank != 4 {
+            return Err(enc_invalid(format!(
+                "output `{encoder_output}` has {out_rank} dimensions, expected a SAM image \
+                 embedding [1, C, H, W]"
+            )));
+        }
 
         let inputs = names(decoder.inputs().iter().map(|i| i.name().to_string()));
         let outputs = names(decoder.outputs().iter().map(|o| o.name().to_string()));

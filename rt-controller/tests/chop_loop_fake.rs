@@ -201,7 +201,10 @@ impl FakeBoard {
                 ..DetectedObject::default()
             };
             o.set_food_class(self.pieces[i].food);
-            d.push(o).expect("room for the objects");
+            // As vision does: what does not fit is counted, not sent.
+            if d.push(o).is_err() {
+                d.objects_dropped_over_capacity += 1;
+            }
         }
         d
     }
@@ -1085,4 +1088,51 @@ fn a_carrot_that_rolled_a_little_and_was_turned_by_the_disturbs_is_cut_again() {
     );
     assert_eq!(report.actions.cut, 2, "{events:#?}");
     assert_eq!(turning.board.true_count(FoodClass::Carrot), 2);
+}
+
+/// A square crumb of `food`, 6 mm a side, centred at `c`.
+fn crumb(food: FoodClass, c: [f64; 2]) -> Piece {
+    let h = 0.003;
+    Piece {
+        food,
+        polygon: vec![
+            [c[0] - h, c[1] - h],
+            [c[0] + h, c[1] - h],
+            [c[0] + h, c[1] + h],
+            [c[0] - h, c[1] + h],
+        ],
+        stuck_group: None,
+    }
+}
+
+#[test]
+fn a_scene_fuller_than_the_message_is_reported_as_possibly_miscounted() {
+    let mut pieces = vec![apple([-0.05, 0.0])];
+    pieces.extend((0..23).map(|i| {
+        crumb(
+            FoodClass::Carrot,
+            [0.13 + f64::from(i % 2) * 0.02, -0.22 + f64::from(i / 2) * 0.04],
+        )
+    }));
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let (result, events) = run_with(
+        &mut board,
+        &[goal(FoodClass::Apple, 2, CutStyle::Even)],
+        LoopConfig::default(),
+    );
+    let report = result.expect("the run completes");
+    assert!(report.truncated_observations >= 1, "{events:#?}");
+    assert!(
+        report
+            .shortfalls()
+            .iter()
+            .any(|l| l.contains("counts may be low")),
+        "{:?}",
+        report.shortfalls()
+    );
+    // The record carries the flag with every truncated observation.
+    assert!(events.iter().any(|e| matches!(
+        e,
+        RunEvent::Observation(o) if o.detections.objects_dropped_over_capacity > 0
+    )));
 }

@@ -254,8 +254,7 @@ fn guards(g: &GuardConfig) -> Check {
 }
 
 fn workspace(b: &WorkspaceBox) -> Check {
-    const AXES: [&str; 3] = ["x", "y", "z"];
-    for i in 0..3 {
+    for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
         let (lo, hi) = (b.min_m[i], b.max_m[i]);
         within(
             &format!("control.guards.workspace.min_m[{i}]"),
@@ -274,10 +273,7 @@ fn workspace(b: &WorkspaceBox) -> Check {
         if lo >= hi {
             return Err(invalid(
                 &format!("control.guards.workspace.min_m[{i}]"),
-                format!(
-                    "{lo} m must be below max_m[{i}] ({hi} m): the box is empty along {}",
-                    AXES[i]
-                ),
+                format!("{lo} m must be below max_m[{i}] ({hi} m): the box is empty along {axis}"),
             ));
         }
     }

@@ -72,7 +72,7 @@
 
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::food::FoodClass;
-use robochop_shared::messages::{Detections, SkillKind, SkillRequest, Validate};
+use robochop_shared::messages::{Detections, MAX_OBJECTS, SkillKind, SkillRequest, Validate};
 
 use super::cut_plan::count_of;
 #[cfg(doc)]
@@ -228,6 +228,7 @@ impl ChopLoop {
             view: Detections::default(),
             seams: Vec::new(),
             last_sequence: None,
+            truncated_observations: 0,
         };
         let result = run.all(goals);
         if let Err(e) = &result {
@@ -259,6 +260,8 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     seams: Vec<Seam>,
     /// Its frame sequence; `None` before the first.
     last_sequence: Option<u64>,
+    /// Observations in which vision dropped pieces for the message's capacity.
+    truncated_observations: u32,
 }
 
 impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
@@ -304,6 +307,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
             goals: reports,
             actions: self.actions,
             observed_counts: food_counts(self.current()),
+            truncated_observations: self.truncated_observations,
         };
         self.sink.record(&RunEvent::Finished {
             report: report.clone(),
@@ -364,6 +368,14 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                             detections: d,
                         })))?;
                     self.last_sequence = Some(d.frame_sequence);
+                    if d.objects_dropped_over_capacity > 0 {
+                        // The counts may be low: say so in the report.
+                        self.truncated_observations += 1;
+                        tracing::warn!(
+                            dropped = d.objects_dropped_over_capacity,
+                            "vision dropped pieces: the detections message holds at most {MAX_OBJECTS}"
+                        );
+                    }
                     for seam in follow(&mut self.seams, &d) {
                         self.note(
                             seam.food,

@@ -174,13 +174,19 @@ pub struct LoopReport {
     pub actions: ActionCounts,
     /// Counts in the last observation, every food.
     pub observed_counts: Vec<FoodCount>,
+    /// Observations in which vision found more pieces than the detections
+    /// message holds (`MAX_OBJECTS`) and dropped the least confident: their
+    /// counts may be low. Zero in a trustworthy run.
+    #[serde(default)]
+    pub truncated_observations: u32,
 }
 
 impl LoopReport {
     /// One line per goal not reached: the food, the count seen against the
     /// target, and why.
     pub fn shortfalls(&self) -> Vec<String> {
-        self.goals
+        let mut lines: Vec<String> = self
+            .goals
             .iter()
             .filter(|g| !matches!(g.outcome, GoalOutcome::Reached))
             .map(|g| {
@@ -192,7 +198,15 @@ impl LoopReport {
                     g.outcome
                 )
             })
-            .collect()
+            .collect();
+        if self.truncated_observations > 0 {
+            lines.push(format!(
+                "{} observation(s) held more pieces than the detections message carries ({}): their counts may be low",
+                self.truncated_observations,
+                robochop_shared::messages::MAX_OBJECTS
+            ));
+        }
+        lines
     }
 
     /// True when every goal was reached, as observed.
@@ -223,6 +237,7 @@ mod tests {
             }],
             actions: ActionCounts::default(),
             observed_counts: Vec::new(),
+            truncated_observations: 0,
         }
     }
 
@@ -242,5 +257,10 @@ mod tests {
         assert!(stuck[0].contains("still stuck after 3"), "{stuck:?}");
         let over = report(GoalOutcome::Exceeded { observed: 5 }).shortfalls();
         assert!(over[0].contains("5 pieces seen"), "{over:?}");
+        let mut truncated = report(GoalOutcome::Reached);
+        truncated.truncated_observations = 2;
+        let lines = truncated.shortfalls();
+        assert_eq!(lines.len(), 1);
+        assert!(lines[0].contains("counts may be low"), "{lines:?}");
     }
 }

@@ -5,19 +5,19 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 /// Bad input (a file, an option): exit code 2.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
+pub use robochop_shared::error_text::BadInput;
 
-/// The exit code for an error: 2 for bad input, 1 otherwise.
+/// The exit code for an error: 2 for bad input (a scene, cell, controller
+/// or vision file, an option), 1 otherwise.
 pub fn exit_code_for(e: &anyhow::Error) -> u8 {
-    if e.chain()
-        .any(|c| c.is::<BadInput>() || c.is::<robochop_hil::scene::SceneError>())
-    {
-        2
-    } else {
-        1
-    }
+    robochop_shared::error_text::exit_code(e.as_ref(), |c| {
+        c.is::<robochop_hil::scene::SceneError>()
+            || c.is::<robochop_shared::cell::CellError>()
+            || c.is::<robochop_rt::config::ConfigError>()
+            || c
+                .downcast_ref::<robochop_vision::error::VisionError>()
+                .is_some_and(|v| v.is_bad_input())
+    })
 }
 
 /// Print `value` as one JSON document on the last line of stdout.

@@ -184,7 +184,9 @@ impl VisionHostConfig {
         let config: VisionHostConfig =
             toml::from_str(text).map_err(|e| VisionError::ConfigFile {
                 path: origin.to_string(),
-                line: e.span().map(|s| line_at(text, s.start)),
+                line: e
+                    .span()
+                    .map(|s| robochop_shared::toml_text::line_at(text, s.start)),
                 message: e.message().trim().replace('\n', " "),
             })?;
         config.validate().map_err(|e| in_file(e, origin, text))?;
@@ -279,7 +281,7 @@ impl VisionHostConfig {
 /// naming the file and, for a field written in it, its line.
 fn in_file(error: VisionError, origin: &str, text: &str) -> VisionError {
     let line = match &error {
-        VisionError::ConfigValue { field, .. } => line_of(text, field),
+        VisionError::ConfigValue { field, .. } => robochop_shared::toml_text::line_of(text, field),
         _ => None,
     };
     VisionError::ConfigFile {
@@ -287,42 +289,6 @@ fn in_file(error: VisionError, origin: &str, text: &str) -> VisionError {
         line,
         message: error.into_message(),
     }
-}
-
-/// The 1-based line of byte `offset` in `text`.
-fn line_at(text: &str, offset: usize) -> usize {
-    let end = offset.min(text.len());
-    text.as_bytes()[..end]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
-}
-
-/// The 1-based line where the dotted `field` (`table.key`,
-/// `table.sub.key`) is written, if it is.
-fn line_of(text: &str, field: &str) -> Option<usize> {
-    let mut table = String::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if let Some(header) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
-            table = header.trim().to_string();
-            continue;
-        }
-        let Some((key, _)) = line.split_once('=') else {
-            continue;
-        };
-        let key = key.trim();
-        let full = if table.is_empty() {
-            key.to_string()
-        } else {
-            format!("{table}.{key}")
-        };
-        if full == field {
-            return Some(i + 1);
-        }
-    }
-    None
 }
 
 /// Resolves a relative model path: as given when it exists from the

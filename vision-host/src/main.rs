@@ -16,6 +16,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use robochop_shared::cell::{CellError, WorkCell};
 use robochop_shared::error_text::{BadInput, chain_text, exit_code};
+use robochop_shared::instance_owner::{self, Role};
 use robochop_shared::services::{DEFAULT_INSTANCE, valid_instance};
 use robochop_vision::camera_source::{FrameSource, IceoryxFrames, ImageFiles};
 use robochop_vision::config::{SourceKind, VisionHostConfig, resolve_path};
@@ -97,6 +98,8 @@ fn run_host(args: &RunArgs) -> Result<()> {
     if args.print_config {
         return print_config(&config);
     }
+    // One vision host per instance: two would publish competing detections.
+    let _owner = instance_owner::claim(&args.instance, Role::Vision, "vision-host")?;
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))

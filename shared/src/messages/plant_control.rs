@@ -1,6 +1,8 @@
 //! Requests to the simulated plant (`plant-sim`): camera frames on demand
 //! and fault injection for the multi-process tests. A real robot has no such
-//! service; nothing in the controller depends on it.
+//! service; the controller's iceoryx2 backend sends only `Recover` on it
+//! (its `RobotBackend::recover`), where a real arm's link has a recovery
+//! command of its own.
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;

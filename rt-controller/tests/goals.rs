@@ -2,7 +2,7 @@
 //! test that no input makes the parser panic.
 
 use proptest::prelude::*;
-use robochop_rt::planner::goals::{CutStyle, Goal, GoalError, parse_goals};
+use robochop_rt::planner::goals::{CutStyle, Goal, GoalError, MAX_PIECES, parse_goals};
 use robochop_shared::food::FoodClass::{self, Apple, Carrot, Cucumber};
 
 fn goal(food: FoodClass, pieces: u32, style: CutStyle) -> Goal {
@@ -81,7 +81,7 @@ fn word_numbers_and_digits() {
             "{word}"
         );
     }
-    assert_eq!(ok("apple into 64"), vec![goal(Apple, 64, Even)]);
+    assert_eq!(ok("apple into 24"), vec![goal(Apple, 24, Even)]);
     assert_eq!(ok("carrot in two"), vec![goal(Carrot, 2, Even)]);
     assert_eq!(ok("cut 4 even slices of apple"), vec![goal(Apple, 4, Even)]);
 }
@@ -244,10 +244,10 @@ fn empty_text() {
 fn piece_counts_out_of_range() {
     for (text, pieces) in [
         ("apple into 0", 0),
+        ("apple into 25", 25),
         ("apple into 65", 65),
         ("zero apples in half", 0),
         ("twenty apples into quarters", 80),
-        ("apple into 99999999999999999999999", u64::MAX),
     ] {
         let e = err(text);
         assert_eq!(
@@ -258,7 +258,7 @@ fn piece_counts_out_of_range() {
             },
             "{text}"
         );
-        assert!(e.to_string().contains("1 to 64"), "{e}");
+        assert!(e.to_string().contains("1 to 24"), "{e}");
     }
 }
 
@@ -287,7 +287,7 @@ proptest! {
         let text = words.join(" ");
         if let Ok(goals) = parse_goals(&text) {
             for g in goals {
-                prop_assert!((1..=64).contains(&g.pieces), "{text}: {g:?}");
+                prop_assert!((1..=MAX_PIECES).contains(&g.pieces), "{text}: {g:?}");
             }
         }
     }

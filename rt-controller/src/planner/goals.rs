@@ -35,14 +35,25 @@
 //! - The same food named twice must ask for the same target; two different
 //!   ones (or one "apple into 4" and one "apple into 6") are an error rather
 //!   than a guess at which one was meant.
+//! - Numbers are whole counts: digits ("4") or words ("four"). A number
+//!   written any other way ("-3", "2.5", "1,000", "3-4", "1/2",
+//!   "twenty-four") is one word and an error naming it as written, never
+//!   read as the digits in it ("-3" is not 3, "2.5" is not 2 and 5). A
+//!   comma or point that does not touch a digit on both sides still
+//!   separates ("apple into 4, carrot into 2." is two parts).
+//! - Each food gets 1 to [`MAX_PIECES`] pieces, and all foods together at
+//!   most [`MAX_OBJECTS`]: the vision reports at most that many pieces in
+//!   one detections message, so more could never be counted as reached.
 
 use robochop_shared::food::FoodClass;
+use robochop_shared::messages::MAX_OBJECTS;
 use serde::{Deserialize, Serialize};
 
-/// The most pieces a goal may ask of one food. Beyond this the pieces are
-/// too small to detect and cut reliably (and a typo like "40" for "4" is
-/// more likely than a real wish).
-pub const MAX_PIECES: u32 = 64;
+/// The most pieces a goal may ask of one food: as many as one detections
+/// message carries ([`MAX_OBJECTS`]), since pieces the vision cannot report
+/// can never be counted as done. The total over all foods has the same
+/// bound ([`GoalError::TooManyPieces`]).
+pub const MAX_PIECES: u32 = MAX_OBJECTS as u32;
 
 /// How the pieces should be cut.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -188,13 +199,68 @@ pub enum GoalError {
         second: String,
     },
     /// A piece count of 0 or above [`MAX_PIECES`].
-    #[error("{pieces} pieces of {food} is out of range; accepted: 1 to {MAX_PIECES}")]
+    #[error(
+        "{pieces} pieces of {food} is out of range; accepted: 1 to {MAX_PIECES} \
+         (the most pieces the vision reports at once)"
+    )]
     PieceCount {
         /// The food.
         food: FoodClass,
-        /// The count asked for (saturated at `u64::MAX`).
+        /// The count asked for (exact: every number in a goal fits a `u32`,
+        /// so a product of two fits a `u64`).
         pieces: u64,
     },
+    /// A number that is not a whole count: negative, a decimal, grouped
+    /// with commas, a range, a fraction, too large, or hyphenated.
+    #[error(
+        "'{word}' in '{part}' is {problem}; accepted: whole numbers from 1 to {MAX_PIECES}, \
+         as digits (4) or words (one to twenty)"
+    )]
+    BadNumber {
+        /// The number as written.
+        word: String,
+        /// The part of the goal it is in.
+        part: String,
+        /// What is wrong with it.
+        problem: NumberProblem,
+    },
+    /// More pieces over all foods than one detections message carries.
+    #[error(
+        "the goal asks for {total} pieces in all ({foods}), but at most {MAX_OBJECTS} \
+         can be counted: the vision reports at most {MAX_OBJECTS} pieces at once; ask for fewer"
+    )]
+    TooManyPieces {
+        /// Pieces over all foods.
+        total: u64,
+        /// Each food's pieces, e.g. "20 apple + 10 cucumber".
+        foods: String,
+    },
+}
+
+/// Why a word that looks like a number is not a count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum NumberProblem {
+    /// "-3".
+    #[error("a negative number")]
+    Negative,
+    /// "2.5".
+    #[error("not a whole number")]
+    Decimal,
+    /// "1/2".
+    #[error("a fraction written with '/' (say 'in half', 'into thirds' or 'into quarters')")]
+    Slash,
+    /// "1,000".
+    #[error("a number with separators (write plain digits)")]
+    Grouped,
+    /// "3-4".
+    #[error("a range (give one number)")]
+    Range,
+    /// More digits than any count ("99999999999999999999").
+    #[error("too large to be a count")]
+    TooLarge,
+    /// "twenty-four", "one-two".
+    #[error("a hyphenated number (write one number; above twenty, as digits)")]
+    Hyphenated,
 }
 
 /// Parse a one-line goal into one [`Goal`] per food, in the order the foods
@@ -255,18 +321,42 @@ pub fn parse_goals(text: &str) -> Result<Vec<Goal>, GoalError> {
             }
         }
     }
+    check_total(&goals)?;
     Ok(goals)
 }
 
+/// All foods' pieces together must fit one detections message, or the
+/// loop could never see the goal reached.
+fn check_total(goals: &[Goal]) -> Result<(), GoalError> {
+    let total: u64 = goals.iter().map(|g| u64::from(g.pieces)).sum();
+    if total <= MAX_OBJECTS as u64 {
+        return Ok(());
+    }
+    let foods = goals
+        .iter()
+        .map(|g| format!("{} {}", g.pieces, g.food.name()))
+        .collect::<Vec<_>>()
+        .join(" + ");
+    Err(GoalError::TooManyPieces { total, foods })
+}
+
 /// Split into parts at ',', ';' and "and"; each part is its lower-case
-/// words. Words are runs of alphanumeric characters (and apostrophes);
-/// everything else (spaces, '.', '-', '!') only separates words.
+/// words. Words are runs of alphanumeric characters (and apostrophes), with
+/// the punctuation that belongs to them ([`joins_word`], [`starts_number`]);
+/// everything else (spaces, '!', a '.' or ',' not between digits) only
+/// separates words.
 fn split_parts(text: &str) -> Vec<Vec<String>> {
+    let chars: Vec<char> = text.chars().collect();
     let mut parts = Vec::new();
     let mut part: Vec<String> = Vec::new();
     let mut word = String::new();
-    for c in text.chars() {
-        if c.is_alphanumeric() || c == '\'' {
+    for (i, &c) in chars.iter().enumerate() {
+        let next = chars.get(i + 1).copied();
+        if c.is_alphanumeric() || c == '\'' || joins_word(&word, c, next) {
+            word.push(c);
+        } else if starts_number(c, next) {
+            // "apple-3": the sign belongs to the number, not to "apple".
+            flush_word(&mut word, &mut part, &mut parts);
             word.push(c);
         } else {
             flush_word(&mut word, &mut part, &mut parts);
@@ -278,6 +368,26 @@ fn split_parts(text: &str) -> Vec<Vec<String>> {
     flush_word(&mut word, &mut part, &mut parts);
     end_part(&mut part, &mut parts);
     parts
+}
+
+/// Whether `c` continues `word`: punctuation between two digits is part of
+/// a number ("1,000", "2.5", "3-4", "1/2"), and a hyphen between letters
+/// part of one word ("twenty-four"), so that neither is read as two words.
+fn joins_word(word: &str, c: char, next: Option<char>) -> bool {
+    let Some(prev) = word.chars().last() else {
+        return false;
+    };
+    let next_digit = next.is_some_and(|n| n.is_ascii_digit());
+    let next_letter = next.is_some_and(char::is_alphabetic);
+    let between_digits = matches!(c, ',' | '.' | '-' | '/') && prev.is_ascii_digit() && next_digit;
+    let between_letters = c == '-' && prev.is_alphabetic() && next_letter;
+    between_digits || between_letters
+}
+
+/// Whether `c` starts a number written with a sign or a leading point
+/// ("-3", ".5").
+fn starts_number(c: char, next: Option<char>) -> bool {
+    matches!(c, '-' | '.') && next.is_some_and(|n| n.is_ascii_digit())
 }
 
 /// End the current word; "and" ends the part instead of joining it.
@@ -380,38 +490,77 @@ const FILLER: &[&str] = &[
     "like", "make", "can", "you", "with", "all", "both", "equal", "my", "me", "for",
 ];
 
-/// A number word or digits, saturated at `u64::MAX`.
+/// A number word or digits that fit a `u32` (larger digits are a
+/// [`NumberProblem::TooLarge`], found by [`bad_number`] first).
 fn number(word: &str) -> Option<u64> {
-    if !word.is_empty() && word.bytes().all(|b| b.is_ascii_digit()) {
-        // Saturate rather than fail so "99999999999999999999" reports as a
-        // piece count out of range, not as an unknown word.
-        return Some(word.parse().unwrap_or(u64::MAX));
+    if is_digits(word) {
+        return word.parse::<u32>().ok().map(u64::from);
     }
-    const WORDS: [&str; 21] = [
-        "zero",
-        "one",
-        "two",
-        "three",
-        "four",
-        "five",
-        "six",
-        "seven",
-        "eight",
-        "nine",
-        "ten",
-        "eleven",
-        "twelve",
-        "thirteen",
-        "fourteen",
-        "fifteen",
-        "sixteen",
-        "seventeen",
-        "eighteen",
-        "nineteen",
-        "twenty",
-    ];
-    WORDS.iter().position(|w| *w == word).map(|n| n as u64)
+    NUMBER_WORDS
+        .iter()
+        .position(|w| *w == word)
+        .map(|n| n as u64)
 }
+
+fn is_digits(word: &str) -> bool {
+    !word.is_empty() && word.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// What is wrong with a word that looks like a number but is not a count;
+/// `None` for a count and for words that are not numbers at all.
+fn bad_number(word: &str) -> Option<NumberProblem> {
+    if is_digits(word) {
+        return number(word).is_none().then_some(NumberProblem::TooLarge);
+    }
+    if word.split('-').count() > 1 && word.split('-').all(|w| NUMBER_WORDS.contains(&w)) {
+        return Some(NumberProblem::Hyphenated);
+    }
+    // Only digits and number punctuation: a mixed word ("4th") is an
+    // unknown word instead.
+    let numeric = word.bytes().any(|b| b.is_ascii_digit())
+        && word
+            .bytes()
+            .all(|b| b.is_ascii_digit() || b"-.,/".contains(&b));
+    if !numeric {
+        return None;
+    }
+    Some(if word.starts_with('-') {
+        NumberProblem::Negative
+    } else if word.contains('/') {
+        NumberProblem::Slash
+    } else if word.contains('.') {
+        NumberProblem::Decimal
+    } else if word.contains(',') {
+        NumberProblem::Grouped
+    } else {
+        NumberProblem::Range
+    })
+}
+
+/// Numbers spelled out, by value.
+const NUMBER_WORDS: [&str; 21] = [
+    "zero",
+    "one",
+    "two",
+    "three",
+    "four",
+    "five",
+    "six",
+    "seven",
+    "eight",
+    "nine",
+    "ten",
+    "eleven",
+    "twelve",
+    "thirteen",
+    "fourteen",
+    "fifteen",
+    "sixteen",
+    "seventeen",
+    "eighteen",
+    "nineteen",
+    "twenty",
+];
 
 /// Pieces per item for a fraction word.
 fn fraction(word: &str) -> Option<u64> {
@@ -444,6 +593,14 @@ fn food(word: &str) -> Option<FoodClass> {
 
 fn parse_part(words: &[String]) -> Result<Part, GoalError> {
     let text = words.join(" ");
+    // Before anything else, so "-3" is not taken for an unknown food.
+    if let Some((w, problem)) = words.iter().find_map(|w| bad_number(w).map(|p| (w, p))) {
+        return Err(GoalError::BadNumber {
+            word: w.clone(),
+            part: text,
+            problem,
+        });
+    }
     let mut food_at: Option<(usize, FoodClass)> = None;
     let mut unknown: Option<&str> = None;
     for (i, w) in words.iter().enumerate() {
@@ -549,4 +706,65 @@ fn known(word: &str) -> bool {
         || number(word).is_some()
         || fraction(word).is_some()
         || style(word).is_some()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn words(text: &str) -> Vec<Vec<String>> {
+        split_parts(text)
+    }
+
+    #[test]
+    fn number_punctuation_stays_in_the_word() {
+        let cases: [(&str, &[&[&str]]); 9] = [
+            ("into -3 pieces", &[&["into", "-3", "pieces"]]),
+            ("into 2.5", &[&["into", "2.5"]]),
+            ("into 1,000 pieces", &[&["into", "1,000", "pieces"]]),
+            ("into 3-4", &[&["into", "3-4"]]),
+            ("into 1/2", &[&["into", "1/2"]]),
+            ("into .5", &[&["into", ".5"]]),
+            ("apple-3", &[&["apple", "-3"]]),
+            ("twenty-four", &[&["twenty-four"]]),
+            // A sentence's point and a list's comma still separate.
+            (
+                "apple into 4, carrot into 2.",
+                &[&["apple", "into", "4"], &["carrot", "into", "2"]],
+            ),
+        ];
+        for (text, want) in cases {
+            let want: Vec<Vec<String>> = want
+                .iter()
+                .map(|p| p.iter().map(|w| w.to_string()).collect())
+                .collect();
+            assert_eq!(words(text), want, "{text:?}");
+        }
+    }
+
+    #[test]
+    fn bad_numbers_are_classified() {
+        use NumberProblem::*;
+        let cases = [
+            ("-3", Some(Negative)),
+            ("-0", Some(Negative)),
+            ("2.5", Some(Decimal)),
+            (".5", Some(Decimal)),
+            ("1,000", Some(Grouped)),
+            ("3-4", Some(Range)),
+            ("1/2", Some(Slash)),
+            ("99999999999999999999", Some(TooLarge)),
+            ("4294967296", Some(TooLarge)),
+            ("twenty-four", Some(Hyphenated)),
+            ("4294967295", None),
+            ("4", None),
+            ("four", None),
+            ("4th", None),
+            ("apple", None),
+            ("half-moon", None),
+        ];
+        for (word, want) in cases {
+            assert_eq!(bad_number(word), want, "{word}");
+        }
+    }
 }

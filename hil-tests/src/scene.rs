@@ -16,6 +16,12 @@
 //! person pointing at the piece means), not the origin of the whole it was
 //! cut from. Errors name the line, the object and the field, because a scene
 //! file is edited by hand and "invalid type" alone does not say where.
+//!
+//! Every number must be finite and in range: the footprint inside the walls,
+//! `yaw_deg` within one turn either way (±360), sizes within the food's
+//! plausible range ([`plausible_size_m`]). Objects may touch but not lie on
+//! each other: footprints overlapping by more than [`OVERLAP_TOLERANCE_M`]
+//! are refused, naming both objects and the overlap.
 
 use std::path::{Path, PathBuf};
 
@@ -24,15 +30,31 @@ use rand_chacha::ChaCha8Rng;
 use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
-use crate::board_world::geometry::{convex_polygons_separated, rotate, transform_polygon};
+use crate::board_world::geometry::{
+    convex_polygons_separated, extent_along, rotate, transform_polygon,
+};
 use crate::produce::{FoodDimensions, PieceShape, fraction_piece, polygon_centroid};
 use robochop_shared::cell::BoardGeometry;
 
 /// The fractions of a whole a scene may hold (the paper's sizes).
 pub const FRACTIONS: [f64; 4] = [1.0, 0.5, 0.25, 0.125];
 
-/// Sizes outside this range (metres) are typing mistakes, not produce.
-const SIZE_RANGE_M: (f64, f64) = (0.005, 0.35);
+/// Yaw beyond one turn either way is a typing mistake; far beyond it
+/// (1e100) the rotation is numerical noise and the piece lands anywhere.
+pub const YAW_LIMIT_DEG: f64 = 360.0;
+
+/// Footprints may overlap this much and still load: touching pieces (halves
+/// placed as cut, with coordinates rounded to the millimetre) overlap by a
+/// rounding error, and the physics pushes so little apart without a jump.
+pub const OVERLAP_TOLERANCE_M: f64 = 0.001;
+
+/// The sizes (metres) a scene may give a whole of a food, for a range of
+/// real sizes (`FoodDimensions`): half the smallest to 1.5 times the
+/// largest, so a baby carrot or a large apple loads but centimetres typed
+/// for metres do not.
+pub fn plausible_size_m(real_m: (f64, f64)) -> (f64, f64) {
+    (0.5 * real_m.0, 1.5 * real_m.1)
+}
 
 /// A scene: the objects on the board at the start of a run.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -114,9 +136,40 @@ pub enum SceneError {
         /// What is wrong with it.
         message: String,
     },
+    /// Two objects' footprints overlap: one lies on the other.
+    #[error(
+        "{}object[{second}] ({second_food}) overlaps object[{first}] ({first_food}) by {:.1} mm; \
+         objects may touch (overlap up to {} mm) but not lie on each other: move one of them",
+        describe_line(*line),
+        overlap_m * 1000.0,
+        short(OVERLAP_TOLERANCE_M * 1000.0)
+    )]
+    Overlap {
+        /// 0-based index of the earlier object.
+        first: usize,
+        /// Its food.
+        first_food: FoodClass,
+        /// 0-based index of the later object.
+        second: usize,
+        /// Its food.
+        second_food: FoodClass,
+        /// How deep they overlap: the least distance one must move to
+        /// clear the other, metres.
+        overlap_m: f64,
+        /// 1-based line of the later object's `x_m`, when the scene came from text.
+        line: Option<usize>,
+    },
     /// The scene could not be written as TOML.
     #[error("cannot write scene as TOML: {0}")]
     Serialize(String),
+}
+
+/// A number with at most four decimals and no trailing zeros, for messages
+/// (0.1275, not 0.12749999999999997).
+fn short(v: f64) -> String {
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
 }
 
 fn describe_place(object: Option<usize>, field: Option<&str>) -> String {
@@ -205,9 +258,15 @@ fn line_of_field(src: &str, index: usize, field: &str) -> Option<usize> {
 
 impl SceneSpec {
     /// Parse and check a scene from TOML text. The walls checked are those
-    /// of the default board; [`crate::board_world::BoardWorld::from_scene`]
-    /// checks again against the board it is given.
+    /// of the default board (see [`SceneSpec::from_toml_str_on`]);
+    /// [`crate::board_world::BoardWorld::from_scene`] checks again against
+    /// the board it is given.
     pub fn from_toml_str(src: &str) -> Result<SceneSpec, SceneError> {
+        SceneSpec::from_toml_str_on(src, &BoardGeometry::default())
+    }
+
+    /// Parse and check a scene from TOML text against the walls of `board`.
+    pub fn from_toml_str_on(src: &str, board: &BoardGeometry) -> Result<SceneSpec, SceneError> {
         let spec: SceneSpec = toml::from_str(src).map_err(|e| {
             let (line, column) = e.span().map_or((1, 1), |s| line_column(src, s.start));
             let line_text = src.lines().nth(line.saturating_sub(1)).unwrap_or("");
@@ -219,17 +278,24 @@ impl SceneSpec {
                 message: e.message().trim().to_string(),
             }
         })?;
-        spec.validate_with_source(Some(src))?;
+        spec.validate_impl(board, Some(src))?;
         Ok(spec)
     }
 
-    /// Read and check a scene file.
+    /// Read and check a scene file against the default board (see
+    /// [`SceneSpec::from_file_on`]).
     pub fn from_file(path: &Path) -> Result<SceneSpec, SceneError> {
+        SceneSpec::from_file_on(path, &BoardGeometry::default())
+    }
+
+    /// Read and check a scene file against the walls of `board` (the work
+    /// cell's), so a wall error names the file's line.
+    pub fn from_file_on(path: &Path, board: &BoardGeometry) -> Result<SceneSpec, SceneError> {
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        SceneSpec::from_toml_str(&text).map_err(|e| SceneError::InFile {
+        SceneSpec::from_toml_str_on(&text, board).map_err(|e| SceneError::InFile {
             path: path.to_path_buf(),
             source: Box::new(e),
         })
@@ -246,14 +312,11 @@ impl SceneSpec {
         self.validate_on(&BoardGeometry::default())
     }
 
-    /// Check every object: a known fraction, finite numbers, sane sizes and
-    /// a footprint inside the walls of `geometry`.
+    /// Check every object: a known fraction, finite numbers in range, sane
+    /// sizes, a footprint inside the walls of `geometry`, and no two
+    /// footprints lying on each other.
     pub fn validate_on(&self, geometry: &BoardGeometry) -> Result<(), SceneError> {
         self.validate_impl(geometry, None)
-    }
-
-    fn validate_with_source(&self, src: Option<&str>) -> Result<(), SceneError> {
-        self.validate_impl(&BoardGeometry::default(), src)
     }
 
     fn validate_impl(&self, geometry: &BoardGeometry, src: Option<&str>) -> Result<(), SceneError> {
@@ -265,6 +328,33 @@ impl SceneSpec {
                     line: src.and_then(|s| line_of_field(s, i, field)),
                     message,
                 })?;
+        }
+        self.check_overlaps(src)
+    }
+
+    /// Refuse the first pair of objects (in file order) whose footprints
+    /// overlap by more than [`OVERLAP_TOLERANCE_M`]. Runs after the object
+    /// checks, so every footprint here is a valid piece.
+    fn check_overlaps(&self, src: Option<&str>) -> Result<(), SceneError> {
+        let footprints: Vec<Vec<[f64; 2]>> = self
+            .objects
+            .iter()
+            .map(|o| o.footprint_board().unwrap_or_default())
+            .collect();
+        for (j, b) in footprints.iter().enumerate() {
+            for (i, a) in footprints[..j].iter().enumerate() {
+                let overlap_m = overlap_depth_m(a, b);
+                if overlap_m > OVERLAP_TOLERANCE_M {
+                    return Err(SceneError::Overlap {
+                        first: i,
+                        first_food: self.objects[i].food,
+                        second: j,
+                        second_food: self.objects[j].food,
+                        overlap_m,
+                        line: src.and_then(|s| line_of_field(s, j, "x_m")),
+                    });
+                }
+            }
         }
         Ok(())
     }
@@ -402,7 +492,7 @@ impl ObjectSpec {
             object: 0,
             field: "fraction",
             line: None,
-            message: format!("{} is not one of 1.0, 0.5, 0.25, 0.125", self.fraction),
+            message: format!("{:?} is not one of 1.0, 0.5, 0.25, 0.125", self.fraction),
         })
     }
 
@@ -414,81 +504,163 @@ impl ObjectSpec {
         [self.x_m - c[0], self.y_m - c[1], yaw]
     }
 
-    /// Semantic checks; `Err((field, message))`.
+    /// The piece's footprint on the board (a convex polygon).
+    pub fn footprint_board(&self) -> Result<Vec<[f64; 2]>, SceneError> {
+        let shape = self.piece_shape()?;
+        Ok(transform_polygon(
+            &shape.footprint_local_m(),
+            self.pose_board(&shape),
+        ))
+    }
+
+    /// Semantic checks; `Err((field, message))`. Numbers first, so the
+    /// footprint is only computed from values that make sense.
     fn check(&self, geometry: &BoardGeometry) -> Result<(), (&'static str, String)> {
-        let finite = |field: &'static str, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err((field, format!("{v} is not a finite number")))
-            }
-        };
-        finite("fraction", self.fraction)?;
-        finite("x_m", self.x_m)?;
-        finite("y_m", self.y_m)?;
-        finite("yaw_deg", self.yaw_deg)?;
-        if !FRACTIONS.iter().any(|f| (f - self.fraction).abs() < 1e-6) {
-            return Err((
-                "fraction",
-                format!("{} is not one of 1.0, 0.5, 0.25, 0.125", self.fraction),
-            ));
+        self.check_fraction()?;
+        let [hx, hy] = geometry.half_extents_m();
+        check_in("x_m", self.x_m, (-hx, hx), "m", "inside the walls")?;
+        check_in("y_m", self.y_m, (-hy, hy), "m", "inside the walls")?;
+        let turn = (-YAW_LIMIT_DEG, YAW_LIMIT_DEG);
+        check_in("yaw_deg", self.yaw_deg, turn, "degrees", "within one turn")?;
+        self.check_sizes()?;
+        self.check_walls(hx, hy)
+    }
+
+    fn check_fraction(&self) -> Result<(), (&'static str, String)> {
+        if FRACTIONS.iter().any(|f| (f - self.fraction).abs() < 1e-6) {
+            return Ok(());
         }
-        for (field, v) in [
-            ("length_m", self.length_m),
-            ("thickness_m", self.thickness_m),
+        let why = if self.fraction.is_finite() {
+            ""
+        } else {
+            " (not a finite number)"
+        };
+        Err((
+            "fraction",
+            format!(
+                "{:?}{why} is not one of 1.0, 0.5, 0.25, 0.125",
+                self.fraction
+            ),
+        ))
+    }
+
+    fn check_sizes(&self) -> Result<(), (&'static str, String)> {
+        let d = FoodDimensions::of(self.food);
+        for (field, v, real) in [
+            ("length_m", self.length_m, d.length_m),
+            ("thickness_m", self.thickness_m, d.thickness_m),
         ] {
             if let Some(v) = v {
-                finite(field, v)?;
-                if !(SIZE_RANGE_M.0..=SIZE_RANGE_M.1).contains(&v) {
-                    return Err((
-                        field,
-                        format!("{v} m is outside {}..{} m", SIZE_RANGE_M.0, SIZE_RANGE_M.1),
-                    ));
-                }
+                let what = format!("for a whole {}", self.food);
+                check_in(field, v, plausible_size_m(real), "m", &what)?;
             }
         }
-        let [hx, hy] = geometry.half_extents_m();
-        if self.x_m.abs() > hx {
-            return Err((
-                "x_m",
-                format!("{} m is outside the walls (|x| <= {hx} m)", self.x_m),
-            ));
-        }
-        if self.y_m.abs() > hy {
-            return Err((
-                "y_m",
-                format!("{} m is outside the walls (|y| <= {hy} m)", self.y_m),
-            ));
-        }
-        let shape = self.piece_shape().map_err(|_| {
-            (
-                "fraction",
-                format!("{} is not a known fraction", self.fraction),
-            )
+        Ok(())
+    }
+
+    /// The whole footprint inside the walls; the message gives the range of
+    /// `x_m` (or `y_m`) that fits this piece, since the centroid alone can
+    /// be inside while an end is through the wall.
+    fn check_walls(&self, hx: f64, hy: f64) -> Result<(), (&'static str, String)> {
+        let fp = self.footprint_board().map_err(|_| {
+            let message = format!("{:?} is not a known fraction", self.fraction);
+            ("fraction", message)
         })?;
-        let fp = transform_polygon(&shape.footprint_local_m(), self.pose_board(&shape));
-        // A footprint through a wall cannot exist; say which coordinate to fix.
-        let tol = 1e-4;
-        if let Some(p) = fp.iter().find(|p| p[0].abs() > hx + tol) {
-            return Err((
-                "x_m",
+        let axes = [("x_m", "x", 0, self.x_m, hx), ("y_m", "y", 1, self.y_m, hy)];
+        for (field, name, axis, v, half) in axes {
+            let (lo, hi) = extent(&fp, axis);
+            // Rounding in the footprint polygon is not a wall crossing.
+            let tol = 1e-4;
+            if lo >= -half - tol && hi <= half + tol {
+                continue;
+            }
+            let reach = if hi > half + tol { hi } else { lo };
+            let (from, to) = (-half - (lo - v), half - (hi - v));
+            let allowed = if from <= to {
+                format!("allowed for this piece: {} to {} m", short(from), short(to))
+            } else {
                 format!(
-                    "the footprint reaches x = {:.4} m, beyond the wall at ±{hx} m",
-                    p[0]
-                ),
-            ));
-        }
-        if let Some(p) = fp.iter().find(|p| p[1].abs() > hy + tol) {
+                    "the piece is {} m across in {name}, wider than the board",
+                    short(hi - lo)
+                )
+            };
             return Err((
-                "y_m",
+                field,
                 format!(
-                    "the footprint reaches y = {:.4} m, beyond the wall at ±{hy} m",
-                    p[1]
+                    "{} m puts the footprint at {name} = {} m, beyond the wall at ±{} m; {allowed}",
+                    short(v),
+                    short(reach),
+                    short(half),
                 ),
             ));
         }
         Ok(())
     }
+}
+
+/// Smallest and largest coordinate `axis` (0: x, 1: y) of a polygon.
+fn extent(poly: &[[f64; 2]], axis: usize) -> (f64, f64) {
+    poly.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p[axis]), hi.max(p[axis]))
+        })
+}
+
+/// `value` finite and within `range`, else a message with the value and
+/// the allowed range (`what` says where it comes from: "inside the walls").
+fn check_in(
+    field: &'static str,
+    value: f64,
+    (lo, hi): (f64, f64),
+    unit: &str,
+    what: &str,
+) -> Result<(), (&'static str, String)> {
+    let allowed = format!("allowed {what}: {} to {} {unit}", short(lo), short(hi));
+    if !value.is_finite() {
+        return Err((
+            field,
+            format!("{value:?} is not a finite number; {allowed}"),
+        ));
+    }
+    if value < lo || value > hi {
+        // `{:?}` writes 1e100 as "1e100", not as 101 digits.
+        return Err((
+            field,
+            format!("{value:?} {unit} is out of range; {allowed}"),
+        ));
+    }
+    Ok(())
+}
+
+/// How deep two convex footprints overlap: the least distance one must
+/// move to clear the other (separating axes over both polygons' edges),
+/// 0 when they are apart or touch.
+fn overlap_depth_m(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    if a.len() < 3 || b.len() < 3 {
+        return 0.0;
+    }
+    let mut depth = f64::INFINITY;
+    for poly in [a, b] {
+        for (i, p) in poly.iter().enumerate() {
+            let q = poly[(i + 1) % poly.len()];
+            let e = [q[0] - p[0], q[1] - p[1]];
+            let len = e[0].hypot(e[1]);
+            if len < 1e-12 {
+                continue;
+            }
+            let axis = [e[1] / len, -e[0] / len];
+            let (alo, ahi) = extent_along(a, [0.0, 0.0], axis);
+            let (blo, bhi) = extent_along(b, [0.0, 0.0], axis);
+            // The shorter way out along this axis (one inside the other
+            // must still move past the far side).
+            let d = (ahi - blo).min(bhi - alo);
+            if d <= 0.0 {
+                return 0.0;
+            }
+            depth = depth.min(d);
+        }
+    }
+    if depth.is_finite() { depth } else { 0.0 }
 }
 
 #[cfg(test)]
@@ -513,6 +685,32 @@ mod tests {
         let msg = e.to_string();
         assert!(msg.contains("line 10"), "{msg}");
         assert!(msg.contains("x_m") && msg.contains("object[1]"), "{msg}");
+    }
+
+    fn square(cx: f64, cy: f64, half: f64) -> Vec<[f64; 2]> {
+        vec![
+            [cx - half, cy - half],
+            [cx + half, cy - half],
+            [cx + half, cy + half],
+            [cx - half, cy + half],
+        ]
+    }
+
+    #[test]
+    fn overlap_depth_is_the_shorter_way_out() {
+        let big = square(0.0, 0.0, 0.05);
+        let cases = [
+            ("apart", square(0.2, 0.0, 0.05), 0.0),
+            ("touching", square(0.1, 0.0, 0.05), 0.0),
+            ("2 cm in", square(0.08, 0.0, 0.05), 0.02),
+            // A small square at the centre must move 6 cm to clear, not its
+            // own 2 cm width.
+            ("inside", square(0.0, 0.0, 0.01), 0.06),
+        ];
+        for (what, other, want) in cases {
+            let got = overlap_depth_m(&big, &other);
+            assert!((got - want).abs() < 1e-9, "{what}: {got}");
+        }
     }
 
     #[test]

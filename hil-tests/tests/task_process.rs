@@ -25,6 +25,7 @@ use common::{Process, binary, unique_instance};
 use robochop_hil::board_world::{FailureModes, WorldConfig};
 use robochop_hil::plant::PlantConfig;
 use robochop_rt::planner::run_record::{RunEvent, read_record};
+use robochop_shared::instance_owner::{self, Role};
 use robochop_shared::ipc;
 use robochop_shared::messages::{ControllerHealth, RobotState, health_flags};
 
@@ -459,13 +460,23 @@ fn a_second_controller_on_an_instance_is_refused_naming_the_first() {
     let _plant = start_plant(&instance, &dir);
     std::thread::sleep(Duration::from_millis(300));
     let first = start_controller_on(&instance, &dir, None, &[], "controller-1.log");
-    std::thread::sleep(Duration::from_millis(800));
+    // The first must hold the role before the second asks for it.
+    let lock = instance_owner::lock_path(&instance, Role::Controller);
+    let holder = format!("rt-controller, pid {}", first.0.id());
+    let t0 = Instant::now();
+    while std::fs::read_to_string(&lock).map_or(true, |t| t != holder) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the first controller never claimed its role\n{}",
+            logs(&dir)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let second = start_controller_on(&instance, &dir, None, &[], "controller-2.log");
     let (code, text) = finish(second, &dir, "controller-2.log");
     assert_ne!(code, Some(0), "{text}");
     assert!(
-        text.contains("already has a controller")
-            && text.contains(&format!("rt-controller, pid {}", first.0.id())),
+        text.contains("already has a controller") && text.contains(&holder),
         "{text}"
     );
     drop(first);

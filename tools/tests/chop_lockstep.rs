@@ -275,3 +275,64 @@ fn a_prompt_it_cannot_understand_is_bad_input() {
     assert!(r.stderr.contains("banana"), "{}", r.stderr);
     assert!(r.record.is_empty(), "nothing ran");
 }
+
+#[test]
+fn a_record_that_cannot_be_written_is_refused_before_the_run() {
+    let t0 = std::time::Instant::now();
+    let out = std::process::Command::new(BIN)
+        .current_dir(repo())
+        .args(["run", "--lockstep", "--scene"])
+        .arg(scene("single_apple.toml"))
+        .args(["--prompt", "cut the apple in half", "--record"])
+        .arg(std::env::temp_dir().join("robochop-no-such-folder/deeper/record.jsonl"))
+        .output()
+        .expect("robochop runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("cannot create the record"), "{stderr}");
+    // Refused before the models load and the run starts.
+    assert!(t0.elapsed().as_secs_f64() < 10.0, "{:?}", t0.elapsed());
+}
+
+/// SIGINT in the middle of a run: the loop stops at the next action, the
+/// record written so far stays, and its last event says why.
+#[test]
+fn an_interrupted_run_keeps_its_record_and_says_why() {
+    let dir = std::env::temp_dir().join(format!("robochop-e2e-{}-sigint", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let record = dir.join("record.jsonl");
+    let mut child = std::process::Command::new(BIN)
+        .current_dir(repo())
+        .args(["run", "--lockstep", "--failures", "none", "--scene"])
+        .arg(scene("single_apple.toml"))
+        .args(["--prompt", "cut the apple into 4 even slices", "--record"])
+        .arg(&record)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("robochop runs");
+    // Interrupt once the first action is on record.
+    let t0 = std::time::Instant::now();
+    while !std::fs::read_to_string(&record).is_ok_and(|t| t.contains(r#""event":"action""#)) {
+        assert!(t0.elapsed().as_secs() < 120, "no action recorded in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SAFETY: kill(2) on our own child's pid with a valid signal number.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let out = child.wait_with_output().expect("robochop ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let events = read_record(&record);
+    let _ = std::fs::remove_dir_all(&dir);
+    let last = events.last().expect("a record");
+    assert_eq!(last["event"], "aborted", "{last}");
+    assert!(
+        last["error"]
+            .as_str()
+            .is_some_and(|e| e.contains("interrupted")),
+        "{last}"
+    );
+    assert!(stderr.contains("interrupted"), "{stderr}");
+}

@@ -35,6 +35,125 @@ pub struct PlantConfig {
     pub seed: u64,
 }
 
+/// A plant setting out of the range the simulation is meant for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} = {value} is not allowed (allowed: {allowed})")]
+pub struct PlantConfigError {
+    /// The field, as in the file (`arm.substeps`).
+    pub field: String,
+    /// Its value.
+    pub value: f64,
+    /// What is allowed.
+    pub allowed: &'static str,
+}
+
+impl PlantConfig {
+    /// Checks the arm's and the world's numbers: finite and in the range
+    /// the simulation is meant for (a NaN gravity or zero substeps used to
+    /// run without a word). The failure modes and cutting physics keep
+    /// their own types' ranges.
+    pub fn validate(&self) -> Result<(), PlantConfigError> {
+        let arm = &self.arm;
+        let w = &self.world;
+        let mut checks: Vec<(String, f64, f64, f64, &'static str)> = vec![
+            (
+                "arm.unmodelled_tool_mass_kg".into(),
+                arm.unmodelled_tool_mass_kg,
+                0.0,
+                robochop_shared::limits::PAYLOAD_MAX_KG,
+                "0 to 3 kg, the Panda's payload",
+            ),
+            (
+                "arm.substeps".into(),
+                f64::from(arm.substeps),
+                1.0,
+                100.0,
+                "1 to 100",
+            ),
+            (
+                "arm.wrench_filter_hz".into(),
+                arm.wrench_filter_hz,
+                1e-3,
+                1000.0,
+                "above 0, at most 1000 Hz",
+            ),
+            (
+                "arm.missed_commands_limit".into(),
+                f64::from(arm.missed_commands_limit),
+                1.0,
+                1e6,
+                "at least 1",
+            ),
+            (
+                "world.friction_mu".into(),
+                w.friction_mu,
+                0.0,
+                2.0,
+                "0 to 2",
+            ),
+            (
+                "world.contact_friction".into(),
+                w.contact_friction,
+                0.0,
+                2.0,
+                "0 to 2",
+            ),
+            (
+                "world.torsional_radius_fraction".into(),
+                w.torsional_radius_fraction,
+                0.0,
+                1.0,
+                "0 to 1",
+            ),
+            (
+                "world.gravity_m_s2".into(),
+                w.gravity_m_s2,
+                0.1,
+                30.0,
+                "0.1 to 30 m/s^2",
+            ),
+        ];
+        for i in 0..7 {
+            checks.push((
+                format!("arm.link_mass_scale[{i}]"),
+                arm.link_mass_scale[i],
+                0.1,
+                10.0,
+                "0.1 to 10",
+            ));
+            checks.push((
+                format!("arm.armature_kg_m2[{i}]"),
+                arm.armature_kg_m2[i],
+                0.0,
+                1.0,
+                "0 to 1 kg m^2",
+            ));
+            let (lo, hi) = (
+                robochop_shared::limits::Q_MIN_RAD[i],
+                robochop_shared::limits::Q_MAX_RAD[i],
+            );
+            checks.push((
+                format!("arm.q_initial_rad[{i}]"),
+                arm.q_initial_rad[i],
+                lo,
+                hi,
+                "inside the joint's limits",
+            ));
+        }
+        match checks
+            .into_iter()
+            .find(|(_, v, lo, hi, _)| !(v.is_finite() && (*lo..=*hi).contains(v)))
+        {
+            Some((field, value, _, _, allowed)) => Err(PlantConfigError {
+                field,
+                value,
+                allowed,
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
 /// One camera frame: its header and its pixels (RGB8).
 #[derive(Debug, Clone, Copy)]
 pub struct CameraFrame<'a> {

@@ -131,6 +131,26 @@ fn bad_files_are_refused_naming_the_file_once() {
         &["--config", &format!("{dir}/no_such_config.toml")],
         &["cannot read plant config"],
     );
+    for (name, text, needles) in [
+        (
+            "gravity.toml",
+            "[world]\ngravity_m_s2 = nan\n",
+            ["line 2", "world.gravity_m_s2"],
+        ),
+        (
+            "substeps.toml",
+            "[arm]\nsubsteps = 0\n",
+            ["line 2", "arm.substeps"],
+        ),
+        (
+            "friction.toml",
+            "[world]\nfriction_mu = -5.0\n",
+            ["line 2", "world.friction_mu"],
+        ),
+    ] {
+        let bad = scratch(name, text);
+        refused(&["--config", &bad.to_string_lossy()], &needles);
+    }
 
     let cell = scratch("cell.toml", "[board]\ninner_length_x_m = -1\n");
     refused(

@@ -157,6 +157,15 @@ pub fn run(
     supervisor.finish()
 }
 
+/// What a panic said, when it said it as text.
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> &str {
+    panic
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| panic.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("no message")
+}
+
 /// How long the robot has to send its first state.
 const ROBOT_WAIT: Duration = Duration::from_secs(3);
 /// How long the robot has to clear its errors once asked.
@@ -274,11 +283,18 @@ impl<'a> Supervisor<'a> {
             Ok(r) => r,
             Err(e) => {
                 remote.shutdown();
-                let summary = thread.join().ok();
-                if let Some(ControlThreadSummary { error: Some(e), .. }) = summary {
-                    return Err(SupervisorError::ControlThread(e));
-                }
-                return Err(e);
+                // The thread's own word beats "no robot state": a link that
+                // failed, or a panic (which no accepted config can cause).
+                return Err(match thread.join() {
+                    Ok(ControlThreadSummary { error: Some(e), .. }) => {
+                        SupervisorError::ControlThread(e)
+                    }
+                    Ok(_) => e,
+                    Err(panic) => SupervisorError::ControlThread(format!(
+                        "panicked: {}",
+                        panic_text(panic.as_ref())
+                    )),
+                });
             }
         };
         if let Err(e) = clear_robot_errors(&mut remote, first, config.recover_on_start) {

@@ -199,10 +199,17 @@ fn load_config(path: Option<&Path>) -> Result<PlantConfig, BadInput> {
     };
     let text = std::fs::read_to_string(path)
         .map_err(|e| BadInput(format!("cannot read plant config {}: {e}", path.display())))?;
-    toml::from_str(&text).map_err(|e| {
+    let config: PlantConfig = toml::from_str(&text).map_err(|e| {
         let place = robochop_shared::toml_text::parse_error(&text, &e);
         BadInput(format!("plant config {}: {place}", path.display()))
-    })
+    })?;
+    config.validate().map_err(|e| {
+        let line = robochop_shared::toml_text::line_of(&text, &e.field)
+            .map(|l| format!(", line {l}"))
+            .unwrap_or_default();
+        BadInput(format!("plant config {}{line}: {e}", path.display()))
+    })?;
+    Ok(config)
 }
 
 /// The scene file checked against the cell's board (so a wall error names

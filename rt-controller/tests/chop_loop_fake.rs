@@ -1111,7 +1111,10 @@ fn a_scene_fuller_than_the_message_is_reported_as_possibly_miscounted() {
     pieces.extend((0..23).map(|i| {
         crumb(
             FoodClass::Carrot,
-            [0.13 + f64::from(i % 2) * 0.02, -0.22 + f64::from(i / 2) * 0.04],
+            [
+                0.13 + f64::from(i % 2) * 0.02,
+                -0.22 + f64::from(i / 2) * 0.04,
+            ],
         )
     }));
     let mut board = FakeBoard::new(pieces, Script::default());

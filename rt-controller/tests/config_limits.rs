@@ -298,7 +298,10 @@ fn the_reported_configs_are_refused_naming_the_field() {
             Err(e) => e.to_string(),
         };
         assert!(e.contains(field), "{text}\n-> {e}");
-        assert!(e.starts_with("c.toml, line ") || e.starts_with("c.toml: "), "{e}");
+        assert!(
+            e.starts_with("c.toml, line ") || e.starts_with("c.toml: "),
+            "{e}"
+        );
     }
 }
 

@@ -14,8 +14,7 @@ pub fn exit_code_for(e: &anyhow::Error) -> u8 {
         c.is::<robochop_hil::scene::SceneError>()
             || c.is::<robochop_shared::cell::CellError>()
             || c.is::<robochop_rt::config::ConfigError>()
-            || c
-                .downcast_ref::<robochop_vision::error::VisionError>()
+            || c.downcast_ref::<robochop_vision::error::VisionError>()
                 .is_some_and(|v| v.is_bad_input())
     })
 }

@@ -301,7 +301,7 @@ fn an_interrupted_run_keeps_its_record_and_says_why() {
     let dir = std::env::temp_dir().join(format!("robochop-e2e-{}-sigint", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let record = dir.join("record.jsonl");
-    let mut child = std::process::Command::new(BIN)
+    let child = std::process::Command::new(BIN)
         .current_dir(repo())
         .args(["run", "--lockstep", "--failures", "none", "--scene"])
         .arg(scene("single_apple.toml"))

@@ -172,6 +172,7 @@ fn run_lockstep(
         vision,
         loop_config: LoopConfig::default(),
     };
+    let stop = run_task::stop_on_signals()?;
     let hook_pictures = Rc::clone(&pictures);
     let hook = Box::new(move |o: &Observation| {
         let frame = ObservedFrame {
@@ -187,7 +188,7 @@ fn run_lockstep(
         pictures: Rc::clone(&pictures),
         record: JsonLinesSink::new(std::io::BufWriter::new(file)),
     };
-    let (outcome, trace) = run_task::run_lockstep(&spec, Some(hook), &mut sink, None)?;
+    let (outcome, trace) = run_task::run_lockstep(&spec, Some(hook), &mut sink, Some(&stop))?;
     drop(sink);
     let pictures = Rc::try_unwrap(pictures)
         .map_err(|_| anyhow::anyhow!("the run's pictures are still shared after the run"))?

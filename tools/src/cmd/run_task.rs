@@ -374,6 +374,18 @@ pub fn summary_lines(o: &TaskOutcome) -> Vec<String> {
     lines
 }
 
+/// A flag SIGINT and SIGTERM set, for [`run_lockstep`]'s `stop`: the run
+/// ends at its next action and says so, instead of the process dying with
+/// its record half told.
+pub fn stop_on_signals() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("installing the signal handler")?;
+    }
+    Ok(stop)
+}
+
 /// The run record's sink: the file, created before the run so a bad path
 /// fails before anything runs, written and flushed event by event so an
 /// interrupted run keeps what happened; no file, no record.
@@ -432,11 +444,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         },
     };
     let mut sink = record_sink(args.record.as_deref())?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop))
-            .context("installing the signal handler")?;
-    }
+    let stop = stop_on_signals()?;
     let (outcome, _) = run_lockstep(&spec, None, sink.as_mut(), Some(&stop))?;
     eprintln!(
         "robochop run: {}",

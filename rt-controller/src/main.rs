@@ -119,22 +119,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> anyhow::Result<u8> {
-    let mut config = match &args.config {
-        Some(p) => ControllerConfig::from_file(p)?,
-        None => ControllerConfig::default(),
-    };
-    config.cell = WorkCell::from_optional_file(args.cell.as_deref())?;
-    if let Some(n) = args.state_timeout_cycles {
-        config.state_timeout_cycles = n;
-    }
-    config.recover_on_start |= args.recover;
-    // Again with the cell and the overrides: the board must lie inside the
-    // workspace box, and an override obeys the file's ranges.
-    let origin = match &args.config {
-        Some(p) => p.display().to_string(),
-        None => "the built-in configuration with --cell and --state-timeout-cycles".into(),
-    };
-    config.validate(&origin)?;
+    let config = load_config(args)?;
     if args.print_config {
         print!(
             "{}\n# The work cell (--cell)\n{}",
@@ -151,20 +136,7 @@ fn run(args: &Args) -> anyhow::Result<u8> {
         ),
         None => None,
     };
-    let instance = match (&args.instance, &config.backend) {
-        (Some(i), _) => i.clone(),
-        (None, BackendConfig::PlantSim { instance }) => instance.clone(),
-        (None, BackendConfig::Lockstep) => return Err(BadInput(
-            "backend \"lockstep\" runs the plant in-process and is for `robochop demo --lockstep` and the tests; the rt-controller process needs backend kind = \"plant-sim\"".into(),
-        )
-        .into()),
-    };
-    if !robochop_shared::services::valid_instance(&instance) {
-        return Err(BadInput(format!(
-            "instance {instance:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'"
-        ))
-        .into());
-    }
+    let instance = instance_of(args, &config)?;
     // One controller per instance: a second one would command the same arm.
     let _owner = instance_owner::claim(&instance, Role::Controller, "rt-controller")?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -177,54 +149,12 @@ fn run(args: &Args) -> anyhow::Result<u8> {
         report_controller(&summary, args.json)?;
         return Ok(0);
     };
-    let mut sink: Box<dyn RecordSink> = match &args.record {
-        Some(path) => {
-            let file = File::create(path).map_err(|e| {
-                BadInput(format!("cannot create the record {}: {e}", path.display()))
-            })?;
-            Box::new(JsonLinesSink::new(BufWriter::new(file)))
-        }
-        None => Box::new(JsonLinesSink::new(std::io::sink())),
-    };
-    // Created now, so a path that cannot be written fails before the arm moves.
-    let summary_file = match &args.summary {
-        Some(path) => Some((
-            path,
-            File::create(path).map_err(|e| {
-                BadInput(format!("cannot create the summary {}: {e}", path.display()))
-            })?,
-        )),
-        None => None,
-    };
-    let (summary, outcome) = run_task(&config, &instance, &stop, &goals, sink.as_mut())?;
+    let mut outputs = TaskOutputs::open(args)?;
+    let (summary, outcome) = run_task(&config, &instance, &stop, &goals, outputs.record.as_mut())?;
     report_controller(&summary, args.json)?;
     let code = task_exit_code(&outcome);
-    match &outcome.result {
-        Ok(r) => eprintln!(
-            "rt-controller: task {}: {} observe, {} cut, {} push, {} disturb in {:.1} s{}",
-            if code == 0 { "done" } else { "not done" },
-            r.actions.observe,
-            r.actions.cut,
-            r.actions.push,
-            r.actions.disturb,
-            outcome.wall_time_s,
-            if outcome.interrupted {
-                " (interrupted)"
-            } else {
-                ""
-            }
-        ),
-        Err(e) => eprintln!("rt-controller: task stopped: {e}"),
-    }
-    if let Ok(r) = &outcome.result {
-        for line in r.shortfalls() {
-            eprintln!("rt-controller:   {line}");
-        }
-        if outcome.interrupted {
-            eprintln!("rt-controller:   a stop signal ended the task early");
-        }
-    }
-    if let Some((path, file)) = summary_file {
+    report_task(&outcome, code);
+    if let Some((path, file)) = outputs.summary {
         let task = TaskSummary {
             prompt,
             goals: &goals,
@@ -245,6 +175,100 @@ fn run(args: &Args) -> anyhow::Result<u8> {
         write_json(path, file, &task)?;
     }
     Ok(code)
+}
+
+/// The configuration file (or the defaults) with the cell and the command
+/// line's overrides, checked again as a whole: the board must lie inside
+/// the workspace box, and an override obeys the file's ranges.
+fn load_config(args: &Args) -> anyhow::Result<ControllerConfig> {
+    let mut config = match &args.config {
+        Some(p) => ControllerConfig::from_file(p)?,
+        None => ControllerConfig::default(),
+    };
+    config.cell = WorkCell::from_optional_file(args.cell.as_deref())?;
+    if let Some(n) = args.state_timeout_cycles {
+        config.state_timeout_cycles = n;
+    }
+    config.recover_on_start |= args.recover;
+    let origin = match &args.config {
+        Some(p) => p.display().to_string(),
+        None => "the built-in configuration with --cell and --state-timeout-cycles".into(),
+    };
+    config.validate(&origin)?;
+    Ok(config)
+}
+
+/// The iceoryx2 instance: `--instance`, else the config's backend's.
+fn instance_of(args: &Args, config: &ControllerConfig) -> Result<String, BadInput> {
+    let instance = match (&args.instance, &config.backend) {
+        (Some(i), _) => i.clone(),
+        (None, BackendConfig::PlantSim { instance }) => instance.clone(),
+        (None, BackendConfig::Lockstep) => return Err(BadInput(
+            "backend \"lockstep\" runs the plant in-process and is for `robochop demo --lockstep` and the tests; the rt-controller process needs backend kind = \"plant-sim\"".into(),
+        )),
+    };
+    if !robochop_shared::services::valid_instance(&instance) {
+        return Err(BadInput(format!(
+            "instance {instance:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'"
+        )));
+    }
+    Ok(instance)
+}
+
+/// Where a task writes: both files are created before the task, so a path
+/// that cannot be written fails before the arm moves.
+struct TaskOutputs<'a> {
+    /// The run record, written event by event.
+    record: Box<dyn RecordSink>,
+    /// The summary, written at the end.
+    summary: Option<(&'a Path, File)>,
+}
+
+impl<'a> TaskOutputs<'a> {
+    fn open(args: &'a Args) -> Result<Self, BadInput> {
+        let create = |path: &Path, what: &str| {
+            File::create(path)
+                .map_err(|e| BadInput(format!("cannot create the {what} {}: {e}", path.display())))
+        };
+        let record: Box<dyn RecordSink> = match &args.record {
+            Some(path) => Box::new(JsonLinesSink::new(BufWriter::new(create(path, "record")?))),
+            None => Box::new(JsonLinesSink::new(std::io::sink())),
+        };
+        let summary = match &args.summary {
+            Some(path) => Some((path.as_path(), create(path, "summary")?)),
+            None => None,
+        };
+        Ok(Self { record, summary })
+    }
+}
+
+/// The task's last words on stderr: what it did, and why it fell short.
+fn report_task(outcome: &TaskOutcome, code: u8) {
+    match &outcome.result {
+        Ok(r) => {
+            eprintln!(
+                "rt-controller: task {}: {} observe, {} cut, {} push, {} disturb in {:.1} s{}",
+                if code == 0 { "done" } else { "not done" },
+                r.actions.observe,
+                r.actions.cut,
+                r.actions.push,
+                r.actions.disturb,
+                outcome.wall_time_s,
+                if outcome.interrupted {
+                    " (interrupted)"
+                } else {
+                    ""
+                }
+            );
+            for line in r.shortfalls() {
+                eprintln!("rt-controller:   {line}");
+            }
+            if outcome.interrupted {
+                eprintln!("rt-controller:   a stop signal ended the task early");
+            }
+        }
+        Err(e) => eprintln!("rt-controller: task stopped: {e}"),
+    }
 }
 
 /// 0 when every goal was reached as observed (and no stop signal cut the

@@ -54,6 +54,10 @@ pub enum OwnerError {
         /// Who holds it, as its lock file says (`plant-sim, pid 1234`).
         owner: String,
     },
+    /// The instance name is not one `services::valid_instance` accepts (it
+    /// becomes a folder name, so `..` or `/` must not get through).
+    #[error("instance {0:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'")]
+    BadInstance(String),
     /// The lock file could not be created or locked.
     #[error("cannot claim the {role} of instance '{instance}' ({path}): {source}")]
     Io {
@@ -93,6 +97,9 @@ pub fn lock_path(instance: &str, role: Role) -> PathBuf {
 /// Claims `role` on `instance` for this process, named `program` in the
 /// message another claimant gets.
 pub fn claim(instance: &str, role: Role, program: &str) -> Result<InstanceOwner, OwnerError> {
+    if !crate::services::valid_instance(instance) {
+        return Err(OwnerError::BadInstance(instance.into()));
+    }
     let path = lock_path(instance, role);
     let io = |source: std::io::Error| OwnerError::Io {
         instance: instance.into(),
@@ -169,6 +176,14 @@ mod tests {
         if let Some(dir) = lock_path(instance, Role::Robot).parent() {
             let _ = std::fs::remove_dir_all(dir);
         }
+    }
+
+    #[test]
+    fn an_instance_that_is_not_a_plain_name_is_refused() {
+        assert!(matches!(
+            claim("../etc", Role::Robot, "plant-sim"),
+            Err(OwnerError::BadInstance(_))
+        ));
     }
 
     #[test]

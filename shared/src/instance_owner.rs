@@ -72,7 +72,8 @@ pub enum OwnerError {
     },
 }
 
-/// The held role; dropping it (or the process ending) releases it.
+/// The held role; dropping it releases it and removes the lock file (a
+/// process that dies leaves the file, unlocked, for the next owner).
 #[derive(Debug)]
 pub struct InstanceOwner {
     _file: File,
@@ -86,6 +87,18 @@ impl InstanceOwner {
     }
 }
 
+impl Drop for InstanceOwner {
+    /// Removed while still locked; a claimant that opened the old file
+    /// meanwhile sees it is no longer at the path and starts again (see
+    /// [`claim`]). The instance's folder goes with its last lock file.
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+        if let Some(dir) = self.path.parent() {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+}
+
 /// The lock file of `role` on `instance`.
 pub fn lock_path(instance: &str, role: Role) -> PathBuf {
     std::env::temp_dir()
@@ -93,6 +106,9 @@ pub fn lock_path(instance: &str, role: Role) -> PathBuf {
         .join(instance)
         .join(std::format!("{}.lock", role.name()))
 }
+
+/// How often a claim starts again when an owner removed the file under it.
+const CLAIM_TRIES: usize = 20;
 
 /// Claims `role` on `instance` for this process, named `program` in the
 /// message another claimant gets.
@@ -107,42 +123,82 @@ pub fn claim(instance: &str, role: Role, program: &str) -> Result<InstanceOwner,
         path: path.display().to_string(),
         source,
     };
+    for _ in 0..CLAIM_TRIES {
+        match try_claim(&path) {
+            Ok(Some(mut file)) => {
+                let record = std::format!("{program}, pid {}", std::process::id());
+                file.set_len(0)
+                    .and_then(|()| file.seek(SeekFrom::Start(0)))
+                    .and_then(|_| file.write_all(record.as_bytes()))
+                    .and_then(|()| file.flush())
+                    .map_err(io)?;
+                return Ok(InstanceOwner { _file: file, path });
+            }
+            Ok(None) => continue,
+            Err(Claim::Taken(owner)) => {
+                return Err(OwnerError::Taken {
+                    instance: instance.into(),
+                    role: role.name(),
+                    owner,
+                });
+            }
+            Err(Claim::Io(e)) => return Err(io(e)),
+        }
+    }
+    Err(io(std::io::Error::other(
+        "the lock file kept being replaced while claiming it",
+    )))
+}
+
+/// Why one try at a claim failed.
+enum Claim {
+    Taken(String),
+    Io(std::io::Error),
+}
+
+/// One try: the locked file, or `None` when the file at `path` is no
+/// longer the one locked (its owner removed it meanwhile: try again).
+fn try_claim(path: &std::path::Path) -> Result<Option<File>, Claim> {
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(io)?;
+        std::fs::create_dir_all(dir).map_err(Claim::Io)?;
     }
     // Not truncated on open: the owner's record must survive a failed claim.
-    let mut file = OpenOptions::new()
+    let opened = OpenOptions::new()
         .read(true)
         .write(true)
         .create(true)
         .truncate(false)
-        .open(&path)
-        .map_err(io)?;
+        .open(path);
+    let mut file = match opened {
+        Ok(f) => f,
+        // The folder went with the last owner's file between the two calls.
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(Claim::Io(e)),
+    };
     match file.try_lock() {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
             let mut owner = String::new();
             let _ = file.read_to_string(&mut owner);
             let owner = owner.trim();
-            return Err(OwnerError::Taken {
-                instance: instance.into(),
-                role: role.name(),
-                owner: if owner.is_empty() {
-                    "a process that has not said who it is yet".into()
-                } else {
-                    owner.into()
-                },
-            });
+            return Err(Claim::Taken(if owner.is_empty() {
+                "a process that has not said who it is yet".into()
+            } else {
+                owner.into()
+            }));
         }
-        Err(TryLockError::Error(e)) => return Err(io(e)),
+        Err(TryLockError::Error(e)) => return Err(Claim::Io(e)),
     }
-    let record = std::format!("{program}, pid {}", std::process::id());
-    file.set_len(0)
-        .and_then(|()| file.seek(SeekFrom::Start(0)))
-        .and_then(|_| file.write_all(record.as_bytes()))
-        .and_then(|()| file.flush())
-        .map_err(io)?;
-    Ok(InstanceOwner { _file: file, path })
+    Ok(same_file(&file, path).then_some(file))
+}
+
+/// True when `path` still names the file `file` has open.
+fn same_file(file: &File, path: &std::path::Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
 }
 
 #[cfg(test)]
@@ -165,10 +221,33 @@ mod tests {
         );
         assert!(text.contains("already has a robot"), "{text}");
         // Other roles on the same instance are free.
-        let _controller = claim(&i, Role::Controller, "rt-controller").expect("controller");
+        let controller = claim(&i, Role::Controller, "rt-controller").expect("controller");
         drop(first);
         let again = claim(&i, Role::Robot, "plant-sim").expect("free again after the owner let go");
+        drop(controller);
+        let path = again.path().to_path_buf();
         drop(again);
+        assert!(!path.exists(), "the lock file is removed with its owner");
+        assert!(
+            path.parent().is_some_and(|d| !d.exists()),
+            "and the instance's folder with the last one"
+        );
+    }
+
+    #[test]
+    fn a_stale_file_of_a_dead_owner_is_taken_over() {
+        let i = instance("removed");
+        let path = lock_path(&i, Role::Vision);
+        std::fs::create_dir_all(path.parent().expect("folder")).expect("folder");
+        // A file nobody holds (a crashed owner's) is taken over.
+        std::fs::write(&path, "vision-host, pid 1").expect("stale file");
+        let owner = claim(&i, Role::Vision, "vision-host").expect("stale file taken over");
+        let text = std::fs::read_to_string(owner.path()).expect("record");
+        assert_eq!(
+            text,
+            std::format!("vision-host, pid {}", std::process::id())
+        );
+        drop(owner);
         remove(&i);
     }
 

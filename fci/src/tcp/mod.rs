@@ -16,6 +16,127 @@
 //! (AutomaticErrorRecovery), and [`StatusReply`] here, the plain status
 //! reply most commands are answered with.
 
+/// A request whose payload is nothing (the header alone) or one array of
+/// doubles: the struct, its `SIZE_BYTES` and its [`WireMessage`] impl,
+/// written once for the six requests of these two shapes.
+macro_rules! simple_request {
+    (
+        $(#[$doc:meta])*
+        $name:ident, $command:expr, $wire_name:literal
+    ) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub struct $name {
+            /// The request's number.
+            pub command_id: u32,
+        }
+
+        impl $name {
+            /// Size on the wire.
+            pub const SIZE_BYTES: usize = $crate::header::CommandHeader::SIZE_BYTES;
+        }
+
+        impl $crate::message::WireMessage for $name {
+            const NAME: &'static str = $wire_name;
+
+            fn size_bytes(_version: $crate::version::ProtocolVersion) -> usize {
+                Self::SIZE_BYTES
+            }
+
+            fn encode(
+                &self,
+                version: $crate::version::ProtocolVersion,
+                out: &mut [u8],
+            ) -> Result<usize, $crate::error::WireError> {
+                let w = $crate::tcp::begin_encode(
+                    version,
+                    out,
+                    Self::NAME,
+                    $command,
+                    self.command_id,
+                    Self::SIZE_BYTES,
+                )?;
+                Ok(w.finish())
+            }
+
+            fn decode(
+                version: $crate::version::ProtocolVersion,
+                bytes: &[u8],
+            ) -> Result<Self, $crate::error::WireError> {
+                let (command_id, _) = $crate::tcp::begin_decode_of(
+                    version,
+                    bytes,
+                    Self::NAME,
+                    $command,
+                    Self::SIZE_BYTES,
+                )?;
+                Ok(Self { command_id })
+            }
+        }
+    };
+    (
+        $(#[$doc:meta])*
+        $name:ident, $command:expr, $wire_name:literal,
+        $(#[$field_doc:meta])* $field:ident: [f64; $n:literal]
+    ) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct $name {
+            /// The request's number.
+            pub command_id: u32,
+            $(#[$field_doc])*
+            pub $field: [f64; $n],
+        }
+
+        impl $name {
+            /// Size on the wire.
+            pub const SIZE_BYTES: usize = $crate::header::CommandHeader::SIZE_BYTES + $n * 8;
+        }
+
+        impl $crate::message::WireMessage for $name {
+            const NAME: &'static str = $wire_name;
+
+            fn size_bytes(_version: $crate::version::ProtocolVersion) -> usize {
+                Self::SIZE_BYTES
+            }
+
+            fn encode(
+                &self,
+                version: $crate::version::ProtocolVersion,
+                out: &mut [u8],
+            ) -> Result<usize, $crate::error::WireError> {
+                let mut w = $crate::tcp::begin_encode(
+                    version,
+                    out,
+                    Self::NAME,
+                    $command,
+                    self.command_id,
+                    Self::SIZE_BYTES,
+                )?;
+                w.f64s(&self.$field)?;
+                Ok(w.finish())
+            }
+
+            fn decode(
+                version: $crate::version::ProtocolVersion,
+                bytes: &[u8],
+            ) -> Result<Self, $crate::error::WireError> {
+                let (command_id, mut r) = $crate::tcp::begin_decode_of(
+                    version,
+                    bytes,
+                    Self::NAME,
+                    $command,
+                    Self::SIZE_BYTES,
+                )?;
+                Ok(Self {
+                    command_id,
+                    $field: r.f64s()?,
+                })
+            }
+        }
+    };
+}
+
 pub mod connect;
 pub mod motion;
 pub mod recovery;

@@ -128,48 +128,12 @@ impl WireMessage for MoveRequest {
     }
 }
 
-/// The StopMove request: the header alone (12 bytes).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct StopMoveRequest {
-    /// The request's number.
-    pub command_id: u32,
-}
-
-impl StopMoveRequest {
-    /// Size on the wire.
-    pub const SIZE_BYTES: usize = CommandHeader::SIZE_BYTES;
-}
-
-impl WireMessage for StopMoveRequest {
-    const NAME: &'static str = "Stop Move request";
-
-    fn size_bytes(_version: ProtocolVersion) -> usize {
-        Self::SIZE_BYTES
-    }
-
-    fn encode(&self, version: ProtocolVersion, out: &mut [u8]) -> Result<usize, WireError> {
-        let w = begin_encode(
-            version,
-            out,
-            Self::NAME,
-            Command::StopMove,
-            self.command_id,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(w.finish())
-    }
-
-    fn decode(version: ProtocolVersion, bytes: &[u8]) -> Result<Self, WireError> {
-        let (command_id, _) = begin_decode_of(
-            version,
-            bytes,
-            Self::NAME,
-            Command::StopMove,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(Self { command_id })
-    }
-}
+simple_request!(
+    /// The StopMove request: the header alone (12 bytes).
+    StopMoveRequest,
+    Command::StopMove,
+    "Stop Move request"
+);
 
 #[cfg(test)]
 mod tests {

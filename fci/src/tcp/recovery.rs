@@ -7,60 +7,22 @@
 //!
 //! Layout: `service_types.h` (e6aa0fc) lines 322-332: no request fields.
 
-use crate::error::WireError;
-use crate::header::{Command, CommandHeader};
-use crate::message::WireMessage;
-use crate::tcp::{begin_decode_of, begin_encode};
-use crate::version::ProtocolVersion;
+use crate::header::Command;
 
-/// The AutomaticErrorRecovery request: the header alone (12 bytes).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct AutomaticErrorRecoveryRequest {
-    /// The request's number.
-    pub command_id: u32,
-}
-
-impl AutomaticErrorRecoveryRequest {
-    /// Size on the wire.
-    pub const SIZE_BYTES: usize = CommandHeader::SIZE_BYTES;
-}
-
-impl WireMessage for AutomaticErrorRecoveryRequest {
-    const NAME: &'static str = "Automatic Error Recovery request";
-
-    fn size_bytes(_version: ProtocolVersion) -> usize {
-        Self::SIZE_BYTES
-    }
-
-    fn encode(&self, version: ProtocolVersion, out: &mut [u8]) -> Result<usize, WireError> {
-        let w = begin_encode(
-            version,
-            out,
-            Self::NAME,
-            Command::AutomaticErrorRecovery,
-            self.command_id,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(w.finish())
-    }
-
-    fn decode(version: ProtocolVersion, bytes: &[u8]) -> Result<Self, WireError> {
-        let (command_id, _) = begin_decode_of(
-            version,
-            bytes,
-            Self::NAME,
-            Command::AutomaticErrorRecovery,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(Self { command_id })
-    }
-}
+simple_request!(
+    /// The AutomaticErrorRecovery request: the header alone (12 bytes).
+    AutomaticErrorRecoveryRequest,
+    Command::AutomaticErrorRecovery,
+    "Automatic Error Recovery request"
+);
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::message::WireMessage;
     use crate::status::AutomaticErrorRecoveryStatus;
     use crate::tcp::AutomaticErrorRecoveryReply;
+    use crate::version::ProtocolVersion;
 
     #[test]
     fn code_is_12_in_version_5_and_10_later() {

@@ -97,105 +97,25 @@ impl WireMessage for SetCollisionBehaviorRequest {
     }
 }
 
-/// SetJointImpedance: stiffness of the robot's joint impedance controller,
-/// `K_theta` in Nm/rad (68 bytes).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SetJointImpedanceRequest {
-    /// The request's number.
-    pub command_id: u32,
+simple_request!(
+    /// SetJointImpedance: stiffness of the robot's joint impedance controller,
+    /// `K_theta` in Nm/rad (68 bytes).
+    SetJointImpedanceRequest,
+    Command::SetJointImpedance,
+    "Set Joint Impedance request",
     /// Joint stiffnesses (`K_theta`).
-    pub k_theta: [f64; 7],
-}
+    k_theta: [f64; 7]
+);
 
-impl SetJointImpedanceRequest {
-    /// Size on the wire.
-    pub const SIZE_BYTES: usize = HEADER + 7 * 8;
-}
-
-impl WireMessage for SetJointImpedanceRequest {
-    const NAME: &'static str = "Set Joint Impedance request";
-
-    fn size_bytes(_version: ProtocolVersion) -> usize {
-        Self::SIZE_BYTES
-    }
-
-    fn encode(&self, version: ProtocolVersion, out: &mut [u8]) -> Result<usize, WireError> {
-        let mut w = begin_encode(
-            version,
-            out,
-            Self::NAME,
-            Command::SetJointImpedance,
-            self.command_id,
-            Self::SIZE_BYTES,
-        )?;
-        w.f64s(&self.k_theta)?;
-        Ok(w.finish())
-    }
-
-    fn decode(version: ProtocolVersion, bytes: &[u8]) -> Result<Self, WireError> {
-        let (command_id, mut r) = begin_decode_of(
-            version,
-            bytes,
-            Self::NAME,
-            Command::SetJointImpedance,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(Self {
-            command_id,
-            k_theta: r.f64s()?,
-        })
-    }
-}
-
-/// SetCartesianImpedance: stiffness of the robot's Cartesian impedance
-/// controller, `K_x` (x, y, z in N/m; R, P, Y in Nm/rad) (60 bytes).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SetCartesianImpedanceRequest {
-    /// The request's number.
-    pub command_id: u32,
+simple_request!(
+    /// SetCartesianImpedance: stiffness of the robot's Cartesian impedance
+    /// controller, `K_x` (x, y, z in N/m; R, P, Y in Nm/rad) (60 bytes).
+    SetCartesianImpedanceRequest,
+    Command::SetCartesianImpedance,
+    "Set Cartesian Impedance request",
     /// Cartesian stiffnesses (`K_x`).
-    pub k_x: [f64; 6],
-}
-
-impl SetCartesianImpedanceRequest {
-    /// Size on the wire.
-    pub const SIZE_BYTES: usize = HEADER + 6 * 8;
-}
-
-impl WireMessage for SetCartesianImpedanceRequest {
-    const NAME: &'static str = "Set Cartesian Impedance request";
-
-    fn size_bytes(_version: ProtocolVersion) -> usize {
-        Self::SIZE_BYTES
-    }
-
-    fn encode(&self, version: ProtocolVersion, out: &mut [u8]) -> Result<usize, WireError> {
-        let mut w = begin_encode(
-            version,
-            out,
-            Self::NAME,
-            Command::SetCartesianImpedance,
-            self.command_id,
-            Self::SIZE_BYTES,
-        )?;
-        w.f64s(&self.k_x)?;
-        Ok(w.finish())
-    }
-
-    fn decode(version: ProtocolVersion, bytes: &[u8]) -> Result<Self, WireError> {
-        let (command_id, mut r) = begin_decode_of(
-            version,
-            bytes,
-            Self::NAME,
-            Command::SetCartesianImpedance,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(Self {
-            command_id,
-            k_x: r.f64s()?,
-        })
-    }
-}
+    k_x: [f64; 6]
+);
 
 /// SetGuidingMode: which Cartesian axes are free when guided by hand, and
 /// whether the null space is (19 bytes).
@@ -251,105 +171,25 @@ impl WireMessage for SetGuidingModeRequest {
     }
 }
 
-/// SetEEToK: the stiffness frame K relative to the end effector,
-/// `EE_T_K`, column-major 4x4 (140 bytes).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SetEeToKRequest {
-    /// The request's number.
-    pub command_id: u32,
+simple_request!(
+    /// SetEEToK: the stiffness frame K relative to the end effector,
+    /// `EE_T_K`, column-major 4x4 (140 bytes).
+    SetEeToKRequest,
+    Command::SetEeToK,
+    "Set EE to K request",
     /// `EE_T_K`, column-major.
-    pub ee_t_k: [f64; 16],
-}
+    ee_t_k: [f64; 16]
+);
 
-impl SetEeToKRequest {
-    /// Size on the wire.
-    pub const SIZE_BYTES: usize = HEADER + 16 * 8;
-}
-
-impl WireMessage for SetEeToKRequest {
-    const NAME: &'static str = "Set EE to K request";
-
-    fn size_bytes(_version: ProtocolVersion) -> usize {
-        Self::SIZE_BYTES
-    }
-
-    fn encode(&self, version: ProtocolVersion, out: &mut [u8]) -> Result<usize, WireError> {
-        let mut w = begin_encode(
-            version,
-            out,
-            Self::NAME,
-            Command::SetEeToK,
-            self.command_id,
-            Self::SIZE_BYTES,
-        )?;
-        w.f64s(&self.ee_t_k)?;
-        Ok(w.finish())
-    }
-
-    fn decode(version: ProtocolVersion, bytes: &[u8]) -> Result<Self, WireError> {
-        let (command_id, mut r) = begin_decode_of(
-            version,
-            bytes,
-            Self::NAME,
-            Command::SetEeToK,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(Self {
-            command_id,
-            ee_t_k: r.f64s()?,
-        })
-    }
-}
-
-/// SetNEToEE: the end effector relative to the nominal end effector,
-/// `NE_T_EE`, column-major 4x4 (140 bytes).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SetNeToEeRequest {
-    /// The request's number.
-    pub command_id: u32,
+simple_request!(
+    /// SetNEToEE: the end effector relative to the nominal end effector,
+    /// `NE_T_EE`, column-major 4x4 (140 bytes).
+    SetNeToEeRequest,
+    Command::SetNeToEe,
+    "Set NE to EE request",
     /// `NE_T_EE`, column-major.
-    pub ne_t_ee: [f64; 16],
-}
-
-impl SetNeToEeRequest {
-    /// Size on the wire.
-    pub const SIZE_BYTES: usize = HEADER + 16 * 8;
-}
-
-impl WireMessage for SetNeToEeRequest {
-    const NAME: &'static str = "Set NE to EE request";
-
-    fn size_bytes(_version: ProtocolVersion) -> usize {
-        Self::SIZE_BYTES
-    }
-
-    fn encode(&self, version: ProtocolVersion, out: &mut [u8]) -> Result<usize, WireError> {
-        let mut w = begin_encode(
-            version,
-            out,
-            Self::NAME,
-            Command::SetNeToEe,
-            self.command_id,
-            Self::SIZE_BYTES,
-        )?;
-        w.f64s(&self.ne_t_ee)?;
-        Ok(w.finish())
-    }
-
-    fn decode(version: ProtocolVersion, bytes: &[u8]) -> Result<Self, WireError> {
-        let (command_id, mut r) = begin_decode_of(
-            version,
-            bytes,
-            Self::NAME,
-            Command::SetNeToEe,
-            Self::SIZE_BYTES,
-        )?;
-        Ok(Self {
-            command_id,
-            ne_t_ee: r.f64s()?,
-        })
-    }
-}
+    ne_t_ee: [f64; 16]
+);
 
 /// SetLoad: the payload beyond the configured hand (for the chopper: the
 /// knife), as mass, centre of mass and inertia (116 bytes).

@@ -188,6 +188,7 @@ struct LoopStats {
     max_compute_ns: u64,
     tcp_z_m: f64,
     robot_error_flags: u32,
+    recover_requested: bool,
     shutdown: bool,
     error: Option<String>,
 }
@@ -229,6 +230,13 @@ impl<B: RobotBackend> ControlLoop<B> {
             }
             outcome
         });
+        if std::mem::take(&mut self.stats.recover_requested)
+            && let Err(e) = self.backend.recover()
+        {
+            // The supervisor sees the flags stay and reports the failed
+            // recovery; why the request failed goes into the summary.
+            self.stats.error = Some(e.to_string());
+        }
         let event = match outcome {
             Ok(cycle) => cycle.event,
             Err(e) => {
@@ -265,11 +273,9 @@ impl<B: RobotBackend> ControlLoop<B> {
                 CoreCommand::Stop => self.core.request_stop(),
                 CoreCommand::Reset => self.core.reset(),
                 CoreCommand::Recover => {
-                    // A request the robot side takes; the states that
-                    // follow show whether the errors cleared.
-                    if let Err(e) = self.backend.recover() {
-                        self.stats.error = Some(e.to_string());
-                    }
+                    // Asked after the cycle, outside the allocation guard:
+                    // a failed request's message allocates.
+                    self.stats.recover_requested = true;
                     self.core.reset();
                 }
                 CoreCommand::Shutdown => {

@@ -56,8 +56,13 @@ pub enum OwnerError {
     },
     /// The instance name is not one `services::valid_instance` accepts (it
     /// becomes a folder name, so `..` or `/` must not get through).
-    #[error("instance {0:?}: use 1-64 characters of A-Z, a-z, 0-9, '_' or '-'")]
-    BadInstance(String),
+    #[error("instance {instance:?}: {source}")]
+    BadInstance {
+        /// The name given.
+        instance: String,
+        /// The rule it breaks.
+        source: crate::services::ServiceNameError,
+    },
     /// The lock file could not be created or locked.
     #[error("cannot claim the {role} of instance '{instance}' ({path}): {source}")]
     Io {
@@ -114,7 +119,10 @@ const CLAIM_TRIES: usize = 20;
 /// message another claimant gets.
 pub fn claim(instance: &str, role: Role, program: &str) -> Result<InstanceOwner, OwnerError> {
     if !crate::services::valid_instance(instance) {
-        return Err(OwnerError::BadInstance(instance.into()));
+        return Err(OwnerError::BadInstance {
+            instance: instance.into(),
+            source: crate::services::ServiceNameError::BadInstance,
+        });
     }
     let path = lock_path(instance, role);
     let io = |source: std::io::Error| OwnerError::Io {
@@ -261,7 +269,7 @@ mod tests {
     fn an_instance_that_is_not_a_plain_name_is_refused() {
         assert!(matches!(
             claim("../etc", Role::Robot, "plant-sim"),
-            Err(OwnerError::BadInstance(_))
+            Err(OwnerError::BadInstance { .. })
         ));
     }
 

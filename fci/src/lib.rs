@@ -18,6 +18,8 @@
 //!   statuses.
 //! - [`robot_state`] and [`robot_command`]: the UDP messages; [`modes`] and
 //!   [`error_flags`]: what the state reports.
+//! - [`stream`] (`std` feature): whole TCP messages in and out of a byte
+//!   stream, for both sides.
 //! - [`WireMessage`]: the one `encode`/`decode` interface all messages
 //!   share; [`WireError`]: everything that can go wrong.
 //!
@@ -59,6 +61,8 @@ pub mod modes;
 pub mod robot_command;
 pub mod robot_state;
 pub mod status;
+#[cfg(feature = "std")]
+pub mod stream;
 pub mod tcp;
 pub mod version;
 mod wire;

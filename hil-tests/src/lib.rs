@@ -10,6 +10,7 @@ pub mod arm;
 pub mod board_world;
 pub mod camera;
 pub mod dataset;
+pub mod fci_robot;
 pub mod lockstep;
 pub mod loop_bench;
 pub mod observation_render;

@@ -1,11 +1,15 @@
 //! `plant-sim`: the plant as its own process, where a real robot would sit.
 //!
 //! At 1 kHz wall clock it reads the newest torque command, steps the plant
-//! and publishes the robot state over iceoryx2; a camera thread renders and
-//! publishes frames (30 fps or on request) so rendering never stalls the
-//! 1 kHz loop. Fault injection arrives on the plant-control service.
+//! and publishes the robot state, over iceoryx2 or, with
+//! [`PlantSimOptions::fci`], as a Franka robot over FCI
+//! ([`crate::fci_robot`]); a camera thread renders and publishes frames
+//! (30 fps or on request) over iceoryx2 so rendering never stalls the 1 kHz
+//! loop. Fault injection arrives on the plant-control service, for either
+//! link.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -26,6 +30,7 @@ use robochop_shared::messages::{
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Renderer;
+use crate::fci_robot::FciRobot;
 use crate::plant::{FrameRequest, Plant};
 use crate::wall_clock::{PeriodicTimer, monotonic_ns};
 use robochop_shared::cell::PinholeIntrinsics;
@@ -41,6 +46,9 @@ pub struct PlantSimOptions {
     pub frame_rate_hz: f64,
     /// SCHED_FIFO priority of the 1 kHz loop (tried, not required).
     pub fifo_priority: i32,
+    /// Be a Franka robot over FCI at this address, speaking this protocol
+    /// version, instead of publishing the robot state over iceoryx2.
+    pub fci: Option<(SocketAddr, robochop_fci::ProtocolVersion)>,
 }
 
 impl Default for PlantSimOptions {
@@ -50,6 +58,7 @@ impl Default for PlantSimOptions {
             duration_s: None,
             frame_rate_hz: 30.0,
             fifo_priority: 90,
+            fci: None,
         }
     }
 }
@@ -91,6 +100,14 @@ pub enum PlantSimError {
     /// The camera thread could not start.
     #[error("camera thread: {0}")]
     Camera(String),
+    /// The FCI address could not be served.
+    #[error("cannot serve FCI at {address}: {source}")]
+    Fci {
+        /// The address.
+        address: SocketAddr,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 /// Run the plant until `stop` is set, a shutdown request arrives, or the
@@ -100,7 +117,7 @@ pub fn run(
     options: &PlantSimOptions,
     stop: &AtomicBool,
 ) -> Result<PlantSimReport, PlantSimError> {
-    let ports = Ports::open(&options.instance)?;
+    let ports = Ports::open(&options.instance, options.fci)?;
     let frames_published = Arc::new(AtomicU64::new(0));
     let camera = CameraThread::start(
         options.instance.clone(),
@@ -129,32 +146,39 @@ pub fn run(
     Ok(cycles.finish(timer.overruns(), &frames_published))
 }
 
-/// The plant process's iceoryx2 ports (dropped in this order, the node last).
+/// Where the robot state goes and the commands come from.
+enum RobotLink {
+    /// The iceoryx2 robot services.
+    Iceoryx {
+        command_sub: Subscriber<ipc::Service, TorqueCommand, ()>,
+        state_pub: Publisher<ipc::Service, RobotState, ()>,
+    },
+    /// A Franka robot over FCI.
+    Fci(Box<FciRobot>),
+}
+
+/// The plant process's ports (dropped in this order, the node last).
 struct Ports {
     control_sub: Subscriber<ipc::Service, PlantControl, ()>,
-    command_sub: Subscriber<ipc::Service, TorqueCommand, ()>,
-    state_pub: Publisher<ipc::Service, RobotState, ()>,
+    link: RobotLink,
     _node: Node<ipc::Service>,
 }
 
 impl Ports {
-    /// The node and its ports on the services of `instance`.
-    fn open(instance: &str) -> Result<Ports, IpcError> {
+    /// The node and its ports on the services of `instance`; the robot
+    /// link over FCI instead when `fci` says where.
+    fn open(
+        instance: &str,
+        fci: Option<(SocketAddr, robochop_fci::ProtocolVersion)>,
+    ) -> Result<Ports, PlantSimError> {
         let node = ipc::node("plant-sim")?;
-        let state_pub = ipc::robot_state(&node, instance)?
-            .publisher_builder()
-            .create()
-            .map_err(|e| IpcError {
-                what: "robot state publisher".into(),
-                detail: format!("{e:?}"),
-            })?;
-        let command_sub = ipc::torque_command(&node, instance)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| IpcError {
-                what: "torque command subscriber".into(),
-                detail: format!("{e:?}"),
-            })?;
+        let link = match fci {
+            Some((address, version)) => RobotLink::Fci(Box::new(
+                FciRobot::bind(address, version)
+                    .map_err(|source| PlantSimError::Fci { address, source })?,
+            )),
+            None => Self::iceoryx_link(&node, instance)?,
+        };
         let control_sub = ipc::plant_control(&node, instance)?
             .subscriber_builder()
             .create()
@@ -164,9 +188,29 @@ impl Ports {
             })?;
         Ok(Ports {
             control_sub,
+            link,
+            _node: node,
+        })
+    }
+
+    fn iceoryx_link(node: &Node<ipc::Service>, instance: &str) -> Result<RobotLink, IpcError> {
+        let state_pub = ipc::robot_state(node, instance)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| IpcError {
+                what: "robot state publisher".into(),
+                detail: format!("{e:?}"),
+            })?;
+        let command_sub = ipc::torque_command(node, instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError {
+                what: "torque command subscriber".into(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok(RobotLink::Iceoryx {
             command_sub,
             state_pub,
-            _node: node,
         })
     }
 }
@@ -178,10 +222,32 @@ struct Faults {
     drop_states: u64,
     /// Cycles still to run as if no command had come.
     ignore_commands: u64,
+    /// Cycles each command is held back before it is applied.
+    delay_commands: u64,
+    /// The commands held back, oldest first.
+    delayed: VecDeque<Option<TorqueCommand>>,
     /// Delay of each camera frame, seconds.
     frame_delay_s: f64,
     /// Standard deviation of the noise on the published joint angles, radians.
     noise_rad: f64,
+}
+
+impl Faults {
+    /// `command` after the delay in force: held back `delay_commands`
+    /// cycles; when the delay shrinks, the newest of those due goes out.
+    fn delay(&mut self, command: Option<TorqueCommand>) -> Option<TorqueCommand> {
+        if self.delay_commands == 0 && self.delayed.is_empty() {
+            return command;
+        }
+        self.delayed.push_back(command);
+        let mut due = None;
+        while self.delayed.len() as u64 > self.delay_commands {
+            if let Some(Some(c)) = self.delayed.pop_front() {
+                due = Some(c);
+            }
+        }
+        due
+    }
 }
 
 /// The 1 kHz loop between cycles: the plant, its ports and camera, the
@@ -200,7 +266,19 @@ struct PlantLoop {
 }
 
 impl PlantLoop {
-    fn new(plant: Plant, ports: Ports, camera: CameraThread, options: &PlantSimOptions) -> Self {
+    fn new(
+        mut plant: Plant,
+        ports: Ports,
+        camera: CameraThread,
+        options: &PlantSimOptions,
+    ) -> Self {
+        if matches!(ports.link, RobotLink::Fci(_)) {
+            // A Franka compensates only the load it is told of (SetLoad),
+            // beyond the end effector configured in Desk (none here).
+            plant
+                .arm_mut()
+                .set_load(0.0, nalgebra::Vector3::zeros(), nalgebra::Matrix3::zeros());
+        }
         let rng = ChaCha8Rng::seed_from_u64(plant.config().seed ^ 0x5eed);
         let frame_every = if options.frame_rate_hz > 0.0 {
             (1000.0 / options.frame_rate_hz).round().max(1.0) as u64
@@ -234,10 +312,21 @@ impl PlantLoop {
                 *q += normal.sample(&mut self.rng);
             }
         }
-        if self.faults.drop_states > 0 {
+        let drop = self.faults.drop_states > 0;
+        if drop {
             self.faults.drop_states -= 1;
-        } else if self.ports.state_pub.send_copy(state).is_ok() {
-            report.states_published += 1;
+        }
+        match &mut self.ports.link {
+            RobotLink::Iceoryx { state_pub, .. } => {
+                if !drop && state_pub.send_copy(state).is_ok() {
+                    report.states_published += 1;
+                }
+            }
+            RobotLink::Fci(robot) => {
+                let before = robot.counts().states_sent;
+                robot.publish(self.plant.arm_mut(), &state, drop);
+                report.states_published += robot.counts().states_sent - before;
+            }
         }
         if frame_requested
             || (self.frame_every > 0 && report.cycles.is_multiple_of(self.frame_every))
@@ -264,6 +353,11 @@ impl PlantLoop {
                 Some(PlantControlKind::DelayFrames) => faults.frame_delay_s = c.value.max(0.0),
                 Some(PlantControlKind::SensorNoise) => faults.noise_rad = c.value.max(0.0),
                 Some(PlantControlKind::IgnoreCommands) => faults.ignore_commands = c.count,
+                Some(PlantControlKind::DelayCommands) => faults.delay_commands = c.count,
+                Some(PlantControlKind::TriggerReflex) => self
+                    .plant
+                    .arm_mut()
+                    .reflex(robochop_shared::messages::robot_errors::CARTESIAN_REFLEX),
                 Some(PlantControlKind::Recover) => self.plant.arm_mut().recover(),
                 Some(PlantControlKind::Shutdown) => self.shutdown = true,
                 None => self.report.invalid_messages += 1,
@@ -273,21 +367,36 @@ impl PlantLoop {
     }
 
     /// The newest valid command of this cycle (older ones are stale), or
-    /// none while commands are being ignored; counted in the report.
+    /// none while commands are being ignored, held back by the delay in
+    /// force; counted in the report.
     fn read_command(&mut self) -> Option<TorqueCommand> {
-        let mut command: Option<TorqueCommand> = None;
-        while let Ok(Some(sample)) = self.ports.command_sub.receive() {
-            let c = *sample;
-            if c.validate().is_ok() {
-                command = Some(c);
-            } else {
-                self.report.invalid_messages += 1;
+        let mut command = match &mut self.ports.link {
+            RobotLink::Iceoryx { command_sub, .. } => {
+                let mut command: Option<TorqueCommand> = None;
+                while let Ok(Some(sample)) = command_sub.receive() {
+                    let c = *sample;
+                    if c.validate().is_ok() {
+                        command = Some(c);
+                    } else {
+                        self.report.invalid_messages += 1;
+                    }
+                }
+                command
             }
-        }
+            RobotLink::Fci(robot) => {
+                // Datagrams first: a client's last command (the one that
+                // finishes its motion) and its closing connection can
+                // arrive in the same millisecond.
+                let command = robot.command();
+                robot.serve(self.plant.arm_mut());
+                command
+            }
+        };
         if self.faults.ignore_commands > 0 {
             self.faults.ignore_commands -= 1;
             command = None;
         }
+        command = self.faults.delay(command);
         match command {
             Some(_) => self.report.commands_received += 1,
             None => self.report.cycles_without_command += 1,
@@ -301,8 +410,12 @@ impl PlantLoop {
             plant,
             camera,
             mut report,
+            ports,
             ..
         } = self;
+        if let RobotLink::Fci(robot) = &ports.link {
+            report.invalid_messages += robot.counts().malformed;
+        }
         report.overruns = overruns;
         report.final_mode = format!(
             "{:?}",

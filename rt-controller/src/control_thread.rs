@@ -13,6 +13,7 @@
 
 use rtrb::{Consumer, Producer, RingBuffer};
 
+use crate::backend::franka::{FrankaBackend, FrankaSettings};
 use crate::backend::iceoryx::IceoryxBackend;
 use crate::backend::{BackendError, RobotBackend};
 use crate::control_core::{ControlCore, CycleEvent, PressParams, StopReason};
@@ -117,6 +118,23 @@ pub fn start_iceoryx(
         core,
         realtime,
     )
+}
+
+/// Start the control thread against a Franka robot over FCI (or
+/// `plant-sim --fci`).
+pub fn start_franka(
+    settings: FrankaSettings,
+    core: ControlCore,
+    realtime: &RealtimeConfig,
+) -> Result<
+    (
+        RemoteCore,
+        IntervalCollector,
+        RtThread<ControlThreadSummary>,
+    ),
+    RealtimeError,
+> {
+    start(move || FrankaBackend::connect(&settings), core, realtime)
 }
 
 /// Start the control thread on the robot that `connect` opens. The backend

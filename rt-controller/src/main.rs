@@ -17,7 +17,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 use clap::Parser;
-use robochop_rt::config::{BackendConfig, ControllerConfig};
+use robochop_rt::config::ControllerConfig;
 use robochop_rt::planner::chop_loop::{LoopError, LoopReport};
 use robochop_rt::planner::goals::{Goal, parse_goals};
 use robochop_rt::planner::run_record::{JsonLinesSink, RecordSink};
@@ -200,11 +200,11 @@ fn load_config(args: &Args) -> anyhow::Result<ControllerConfig> {
 
 /// The iceoryx2 instance: `--instance`, else the config's backend's.
 fn instance_of(args: &Args, config: &ControllerConfig) -> Result<String, BadInput> {
-    let instance = match (&args.instance, &config.backend) {
+    let instance = match (&args.instance, config.backend.instance()) {
         (Some(i), _) => i.clone(),
-        (None, BackendConfig::PlantSim { instance }) => instance.clone(),
-        (None, BackendConfig::Lockstep) => return Err(BadInput(
-            "backend \"lockstep\" runs the plant in-process and is for `robochop demo --lockstep` and the tests; the rt-controller process needs backend kind = \"plant-sim\"".into(),
+        (None, Some(instance)) => instance.to_string(),
+        (None, None) => return Err(BadInput(
+            "backend \"lockstep\" runs the plant in-process and is for `robochop demo --lockstep` and the tests; the rt-controller process needs backend kind = \"plant-sim\" or \"franka\"".into(),
         )),
     };
     if !robochop_shared::services::valid_instance(&instance) {

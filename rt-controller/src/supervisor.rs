@@ -20,7 +20,8 @@ use robochop_shared::services;
 
 use robochop_shared::model::PandaModel;
 
-use crate::config::ControllerConfig;
+use crate::backend::franka::FrankaSettings;
+use crate::config::{BackendConfig, ControllerConfig};
 use crate::control_core::{ControlCore, CycleEvent, StopReason};
 use crate::control_thread::{self, ControlThreadSummary, CoreReport, RemoteCore};
 use crate::executor::{SkillExecutor, SkillResult};
@@ -37,14 +38,12 @@ pub enum SupervisorError {
     #[error(transparent)]
     Realtime(#[from] crate::rt::RealtimeError),
     /// No robot answered.
-    #[error(
-        "no robot state on {service} within {waited_s:.0} s: start the robot side first (`plant-sim --instance {instance}`, or the robot bridge)"
-    )]
+    #[error("no robot state from {origin} within {waited_s:.0} s: {hint}")]
     NoRobot {
-        /// The service waited on.
-        service: String,
-        /// The instance.
-        instance: String,
+        /// Where the state was awaited (a service, an address).
+        origin: String,
+        /// What to start or check.
+        hint: String,
         /// Seconds waited.
         waited_s: f64,
     },
@@ -166,8 +165,9 @@ fn panic_text(panic: &(dyn std::any::Any + Send)) -> &str {
         .unwrap_or("no message")
 }
 
-/// How long the robot has to send its first state.
-const ROBOT_WAIT: Duration = Duration::from_secs(3);
+/// How long the robot has to send its first state: past the Franka
+/// backend's own connection timeouts, whose errors say more.
+const ROBOT_WAIT: Duration = Duration::from_secs(5);
 /// How long the robot has to clear its errors once asked.
 const RECOVERY_WAIT: Duration = Duration::from_secs(2);
 
@@ -175,6 +175,7 @@ const RECOVERY_WAIT: Duration = Duration::from_secs(2);
 fn wait_for_robot(
     remote: &mut RemoteCore,
     thread: &RtThread<ControlThreadSummary>,
+    backend: &BackendConfig,
     instance: &str,
 ) -> Result<CoreReport, SupervisorError> {
     let t0 = Instant::now();
@@ -186,11 +187,23 @@ fn wait_for_robot(
             return Ok(*r);
         }
         if t0.elapsed() > ROBOT_WAIT || thread.is_finished() {
+            let (origin, hint) = match backend {
+                BackendConfig::Franka { address, .. } => (
+                    format!("the robot at {address}"),
+                    "check that FCI is active in Desk (or that `plant-sim --fci` runs)".to_string(),
+                ),
+                _ => (
+                    services::service_name(instance, services::ROBOT_STATE)
+                        .map(|s| s.as_str().to_string())
+                        .unwrap_or_default(),
+                    format!(
+                        "start the robot side first (`plant-sim --instance {instance}`, or the robot bridge)"
+                    ),
+                ),
+            };
             return Err(SupervisorError::NoRobot {
-                service: services::service_name(instance, services::ROBOT_STATE)
-                    .map(|s| s.as_str().to_string())
-                    .unwrap_or_default(),
-                instance: instance.to_string(),
+                origin,
+                hint,
                 waited_s: ROBOT_WAIT.as_secs_f64(),
             });
         }
@@ -242,6 +255,26 @@ fn clear_robot_errors(
     })
 }
 
+/// The Franka backend's settings from a checked configuration.
+fn franka_settings(
+    config: &ControllerConfig,
+    address: &str,
+    protocol_version: u16,
+) -> Result<FrankaSettings, SupervisorError> {
+    let bad = |what: String| SupervisorError::ControlThread(what);
+    let address = crate::backend::franka::parse_address(address)
+        .ok_or_else(|| bad(format!("backend.address {address:?} is not an IP address")))?;
+    let version = robochop_fci::ProtocolVersion::from_number(protocol_version)
+        .map_err(|e| bad(format!("backend.protocol_version: {e}")))?;
+    Ok(FrankaSettings::new(
+        address,
+        version,
+        config.state_timeout_cycles,
+        &config.control.guards,
+        &config.cell.tool(),
+    ))
+}
+
 fn ipc_error(what: &str, e: impl std::fmt::Debug) -> IpcError {
     IpcError {
         what: what.into(),
@@ -272,14 +305,25 @@ impl<'a> Supervisor<'a> {
             .map_err(|e| ipc_error("controller health publisher", e))?;
 
         let core = ControlCore::new(config.model(), &config.control, config.posture());
-        let (mut remote, collector, thread) = control_thread::start_iceoryx(
-            instance.to_string(),
-            config.state_timeout_cycles,
-            core,
-            &config.realtime,
-        )?;
+        let (mut remote, collector, thread) = match &config.backend {
+            BackendConfig::Franka {
+                address,
+                protocol_version,
+                ..
+            } => control_thread::start_franka(
+                franka_settings(config, address, *protocol_version)?,
+                core,
+                &config.realtime,
+            )?,
+            _ => control_thread::start_iceoryx(
+                instance.to_string(),
+                config.state_timeout_cycles,
+                core,
+                &config.realtime,
+            )?,
+        };
 
-        let first = match wait_for_robot(&mut remote, &thread, instance) {
+        let first = match wait_for_robot(&mut remote, &thread, &config.backend, instance) {
             Ok(r) => r,
             Err(e) => {
                 remote.shutdown();

@@ -219,6 +219,32 @@ impl ArmPlant {
         self.holding = true;
     }
 
+    /// A reflex stops the arm (the brakes close) with `flags` raised: the
+    /// robot's collision reflex, or one injected by a test.
+    pub fn reflex(&mut self, flags: u32) {
+        self.mode = RobotMode::Reflex;
+        self.error_flags |= flags;
+        self.tau_applied = JointVector::zeros();
+    }
+
+    /// The load the robot compensates the weight of (SetLoad): mass,
+    /// centre of mass and inertia on the flange. The physics keep the true
+    /// tool; only the robot's own model changes.
+    pub fn set_load(
+        &mut self,
+        mass_kg: f64,
+        com_flange_m: Vector3<f64>,
+        inertia: nalgebra::Matrix3<f64>,
+    ) {
+        let tool = Tool {
+            mass_kg,
+            com_flange_m,
+            inertia_com_kg_m2: inertia,
+            ..*self.robot_model.tool()
+        };
+        self.robot_model = PandaModel::with_tool(tool);
+    }
+
     /// The controller ended its motion: back to idle, holding the arm, so
     /// commands may stop without a communication error (as libfranka's
     /// `motion_finished` does).

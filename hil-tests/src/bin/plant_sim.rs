@@ -62,9 +62,29 @@ struct Args {
     #[arg(long, default_value_t = robochop_shared::limits::MAX_MISSED_COMMANDS,
           value_parser = parse_missed_commands_limit, allow_negative_numbers = true)]
     missed_commands_limit: u32,
+    /// Be a Franka robot over FCI at this address (`IP:port`, for example
+    /// `127.0.0.2:1337`) instead of publishing the robot state over
+    /// iceoryx2; the camera and plant control stay on iceoryx2.
+    #[arg(long, value_name = "ADDR", value_parser = parse_fci_address)]
+    fci: Option<std::net::SocketAddr>,
+    /// With --fci: the FCI protocol version to speak, 5 (Panda) to 8.
+    #[arg(long, default_value_t = 5, value_parser = parse_fci_version, requires = "fci")]
+    fci_version: u16,
     /// Print the run report as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
+}
+
+fn parse_fci_address(text: &str) -> Result<std::net::SocketAddr, String> {
+    text.parse()
+        .map_err(|_| "allowed: IP:port, for example 127.0.0.2:1337".to_string())
+}
+
+fn parse_fci_version(text: &str) -> Result<u16, String> {
+    match text.parse::<u16>() {
+        Ok(v) if robochop_fci::ProtocolVersion::from_number(v).is_ok() => Ok(v),
+        _ => Err("allowed: 5 (Panda), 6, 7 or 8 (FR3)".into()),
+    }
 }
 
 fn parse_instance(text: &str) -> Result<String, String> {
@@ -162,10 +182,19 @@ fn run(args: &Args) -> Result<()> {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .context("installing the signal handler")?;
     }
+    let fci = match args.fci {
+        Some(address) => Some((
+            address,
+            robochop_fci::ProtocolVersion::from_number(args.fci_version)
+                .map_err(|e| BadInput(e.to_string()))?,
+        )),
+        None => None,
+    };
     let options = PlantSimOptions {
         instance: args.instance.clone(),
         duration_s: args.seconds,
         frame_rate_hz: args.fps,
+        fci,
         ..PlantSimOptions::default()
     };
     eprintln!(
@@ -173,6 +202,12 @@ fn run(args: &Args) -> Result<()> {
         scene.objects.len(),
         robochop_shared::ipc::describe(&args.instance)
     );
+    if let Some(address) = args.fci {
+        eprintln!(
+            "plant-sim: the arm is a Franka robot at {address} (FCI protocol version {})",
+            args.fci_version
+        );
+    }
     let report = plant_sim::run(plant, &options, &stop)?;
     eprintln!(
         "plant-sim: {} cycles, {} overruns, {} commands, {} frames, mode {}",

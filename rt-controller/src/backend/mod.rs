@@ -5,11 +5,12 @@
 //! Backends: `plant-sim` (or any process publishing robot state) over
 //! iceoryx2 at wall clock ([`iceoryx`]); the plant in-process in lockstep
 //! lives in the plant crate (`robochop_hil::lockstep`), which depends on
-//! this one. A real arm (Franka's FCI protocol) would be another backend; the
-//! control code does not change for it. It is not built yet (see
-//! `docs/controller.md`). Every backend must pass [`conformance`].
+//! this one; a Franka Panda or FR3 over FCI ([`franka`]), whose tests run
+//! it against `plant-sim --fci`. The control code is the same for all.
+//! Every backend must pass [`conformance`].
 
 pub mod conformance;
+pub mod franka;
 pub mod iceoryx;
 
 use robochop_shared::messages::{RobotState, TorqueCommand};

@@ -19,7 +19,7 @@ use robochop_shared::limits::{
     CART_W_MAX_RAD_S, DTAU_MAX_NM_S, Q_MAX_RAD, Q_MIN_RAD,
 };
 
-use super::ControllerConfig;
+use super::{BackendConfig, ControllerConfig};
 use crate::control::guards::{GuardConfig, WorkspaceBox};
 use crate::control::impedance::ImpedanceGains;
 use crate::control::torque_limits::TorqueLimitsConfig;
@@ -125,6 +125,7 @@ pub fn check(config: &ControllerConfig) -> Check {
     loop_forces(config)?;
     board_in_workspace(config)?;
     posture(config)?;
+    backend(&config.backend)?;
     let n = config.state_timeout_cycles;
     if !(1..=MAX_STATE_TIMEOUT_CYCLES).contains(&n) {
         return Err(invalid(
@@ -132,6 +133,35 @@ pub fn check(config: &ControllerConfig) -> Check {
             format!(
                 "{n} is outside the allowed 1 to {MAX_STATE_TIMEOUT_CYCLES} cycles (1 ms each)"
             ),
+        ));
+    }
+    Ok(())
+}
+
+/// A Franka backend's address is an IP address (a robot PC has static
+/// addresses; no name lookup at start) and its version one the client
+/// speaks.
+fn backend(b: &BackendConfig) -> Check {
+    let BackendConfig::Franka {
+        address,
+        protocol_version,
+        ..
+    } = b
+    else {
+        return Ok(());
+    };
+    if crate::backend::franka::parse_address(address).is_none() {
+        return Err(invalid(
+            "backend.address",
+            format!(
+                "{address:?} is not an IP address or IP:port (for example \"172.16.0.2\", port 1337 by default)"
+            ),
+        ));
+    }
+    if robochop_fci::ProtocolVersion::from_number(*protocol_version).is_err() {
+        return Err(invalid(
+            "backend.protocol_version",
+            format!("{protocol_version} is not a supported FCI version: 5 (Panda) or 6 to 8 (FR3)"),
         ));
     }
     Ok(())

@@ -27,6 +27,40 @@ pub enum BackendConfig {
         /// iceoryx2 instance name.
         instance: String,
     },
+    /// A Franka Panda or FR3 over FCI (or `plant-sim --fci`), wall clock.
+    Franka {
+        /// The robot's address: an IP address (port 1337) or `IP:port`.
+        address: String,
+        /// The FCI protocol version the robot speaks: 5 for a Panda
+        /// (system 4.2.1 on, libfranka 0.9), 6 to 8 for an FR3.
+        #[serde(default = "default_protocol_version")]
+        protocol_version: u16,
+        /// iceoryx2 instance of the controller's other services (skills,
+        /// health, camera and detections).
+        #[serde(default = "default_instance")]
+        instance: String,
+    },
+}
+
+fn default_protocol_version() -> u16 {
+    robochop_fci::ProtocolVersion::default().number()
+}
+
+fn default_instance() -> String {
+    robochop_shared::services::DEFAULT_INSTANCE.into()
+}
+
+impl BackendConfig {
+    /// The iceoryx2 instance of the controller's services (none in
+    /// lockstep, where everything is in-process).
+    pub fn instance(&self) -> Option<&str> {
+        match self {
+            BackendConfig::Lockstep => None,
+            BackendConfig::PlantSim { instance } | BackendConfig::Franka { instance, .. } => {
+                Some(instance)
+            }
+        }
+    }
 }
 
 impl Default for BackendConfig {

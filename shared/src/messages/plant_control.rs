@@ -27,6 +27,12 @@ wire_enum! {
         Recover = 5,
         /// Stop the plant process cleanly.
         Shutdown = 6,
+        /// Apply each torque command `count` cycles after it came (a
+        /// delayed link; 0 ends the delay).
+        DelayCommands = 7,
+        /// A reflex now: the arm stops with `cartesian_reflex`, as a
+        /// collision would stop it.
+        TriggerReflex = 8,
     }
 }
 

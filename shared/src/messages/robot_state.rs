@@ -53,8 +53,11 @@ pub mod robot_errors {
     pub const SELF_COLLISION: u32 = 1 << 6;
     /// The robot's power limit was exceeded.
     pub const POWER_LIMIT: u32 = 1 << 7;
+    /// Any other of the robot's errors (a real arm has 41; the robot's own
+    /// log and Desk name it).
+    pub const OTHER: u32 = 1 << 8;
     /// Each bit with libfranka's name for it, for messages.
-    pub const NAMES: [(u32, &str); 8] = [
+    pub const NAMES: [(u32, &str); 9] = [
         (JOINT_LIMIT, "joint_position_limits_violation"),
         (JOINT_VELOCITY_LIMIT, "joint_velocity_violation"),
         (TORQUE_LIMIT, "tau_j_range_violation"),
@@ -63,6 +66,7 @@ pub mod robot_errors {
         (CARTESIAN_REFLEX, "cartesian_reflex"),
         (SELF_COLLISION, "self_collision_avoidance_violation"),
         (POWER_LIMIT, "power_limit_violation"),
+        (OTHER, "another robot error"),
     ];
 
     /// The names of the bits set in `flags`.
@@ -81,7 +85,8 @@ pub mod robot_errors {
         | JOINT_REFLEX
         | CARTESIAN_REFLEX
         | SELF_COLLISION
-        | POWER_LIMIT;
+        | POWER_LIMIT
+        | OTHER;
 }
 
 /// Measured robot state for one control cycle, robot to controller.

@@ -1,0 +1,302 @@
+//! The robot's side of the TCP command connection: one client at a time,
+//! polled every cycle without blocking. Each request is answered as a
+//! Franka answers it; what a request asks of the arm (recover, end the
+//! motion) is handed to the 1 kHz loop as [`Requests`].
+
+use std::io::ErrorKind;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+
+use robochop_fci::stream::{MessageReader, StreamError, write_message};
+use robochop_fci::{
+    AutomaticErrorRecoveryReply, AutomaticErrorRecoveryRequest, AutomaticErrorRecoveryStatus,
+    Command, CommandHeader, ConnectReply, ConnectRequest, ConnectStatus, MoveControllerMode,
+    MoveMotionGeneratorMode, MoveReply, MoveRequest, MoveStatus, ProtocolVersion,
+    SetCollisionBehaviorRequest, SetLoadRequest, SetterReply, SetterStatus, StopMoveReply,
+    StopMoveRequest, StopMoveStatus, WireMessage,
+};
+
+/// What the arm is doing, as far as accepting a request goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ArmCondition {
+    /// Ready, no error.
+    Ready,
+    /// In a reflex (needs recovery).
+    Reflex,
+    /// The user stop is pressed.
+    UserStopped,
+}
+
+/// What the requests of one cycle ask of the arm.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Requests {
+    /// Clear the arm's errors.
+    pub recover: bool,
+    /// End the running motion now (StopMove).
+    pub stop_motion: bool,
+    /// A new load to compensate.
+    pub load: Option<SetLoadRequest>,
+}
+
+/// A connected client.
+#[derive(Debug)]
+struct Client {
+    stream: TcpStream,
+    reader: MessageReader,
+    /// Where its UDP states go (set by Connect).
+    udp: Option<SocketAddr>,
+}
+
+/// The command port and the session on it.
+#[derive(Debug)]
+pub struct CommandPort {
+    listener: TcpListener,
+    version: ProtocolVersion,
+    client: Option<Client>,
+    /// The running Move's `command_id`.
+    motion: Option<u32>,
+    /// The collision thresholds set, if any.
+    collision: Option<SetCollisionBehaviorRequest>,
+    /// Messages that were not a request this robot understands.
+    pub malformed: u64,
+    /// Clients refused because one was connected.
+    pub refused_clients: u64,
+}
+
+impl CommandPort {
+    /// Listens on `address` for clients of protocol `version`.
+    pub fn bind(address: SocketAddr, version: ProtocolVersion) -> std::io::Result<Self> {
+        let listener = TcpListener::bind(address)?;
+        listener.set_nonblocking(true)?;
+        Ok(Self {
+            listener,
+            version,
+            client: None,
+            motion: None,
+            collision: None,
+            malformed: 0,
+            refused_clients: 0,
+        })
+    }
+
+    /// The address listened on.
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.listener.local_addr()
+    }
+
+    /// Where states go: the connected client's UDP port, after Connect.
+    pub fn state_destination(&self) -> Option<SocketAddr> {
+        self.client.as_ref().and_then(|c| c.udp)
+    }
+
+    /// Whether a Move runs.
+    pub fn motion_running(&self) -> bool {
+        self.motion.is_some()
+    }
+
+    /// The collision thresholds the client set.
+    pub fn collision(&self) -> Option<&SetCollisionBehaviorRequest> {
+        self.collision.as_ref()
+    }
+
+    /// Accepts a client, and answers every request that has arrived;
+    /// `arm` is the arm's condition this cycle.
+    pub fn poll(&mut self, arm: ArmCondition) -> Requests {
+        self.accept();
+        let mut requests = Requests::default();
+        while let Some(client) = self.client.as_mut() {
+            let mut bytes = [0u8; robochop_fci::stream::MAX_MESSAGE_BYTES];
+            let len = match client.reader.next_message(&mut client.stream) {
+                Ok(m) => {
+                    bytes[..m.len()].copy_from_slice(m);
+                    m.len()
+                }
+                Err(e) if e.is_would_block() => break,
+                Err(StreamError::TooLong(_) | StreamError::Wire(_)) => {
+                    self.malformed += 1;
+                    continue;
+                }
+                Err(_) => {
+                    self.disconnect();
+                    break;
+                }
+            };
+            if let Err(e) = self.answer(&bytes[..len], arm, &mut requests) {
+                if matches!(e, StreamError::Wire(_)) {
+                    self.malformed += 1;
+                } else {
+                    self.disconnect();
+                    break;
+                }
+            }
+        }
+        requests
+    }
+
+    /// Ends the running motion with `status` (the Move's final reply).
+    pub fn end_motion(&mut self, status: MoveStatus) {
+        if let Some(id) = self.motion.take() {
+            let reply = MoveReply {
+                command: Command::Move,
+                command_id: id,
+                status,
+            };
+            if self.reply(&reply).is_err() {
+                self.disconnect();
+            }
+        }
+    }
+
+    /// The client went away: its motion ends without a reply (the arm
+    /// runs on without commands, into the communication reflex).
+    fn disconnect(&mut self) {
+        self.client = None;
+        self.motion = None;
+    }
+
+    fn accept(&mut self) {
+        loop {
+            match self.listener.accept() {
+                Ok((stream, _)) => {
+                    if self.client.is_some() {
+                        // One controller at a time; the stream closes.
+                        self.refused_clients += 1;
+                        continue;
+                    }
+                    if stream.set_nonblocking(true).is_err() || stream.set_nodelay(true).is_err() {
+                        continue;
+                    }
+                    self.client = Some(Client {
+                        stream,
+                        reader: MessageReader::new(),
+                        udp: None,
+                    });
+                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => return,
+                Err(_) => return,
+            }
+        }
+    }
+
+    fn reply<M: WireMessage>(&mut self, message: &M) -> Result<(), StreamError> {
+        match self.client.as_mut() {
+            Some(c) => write_message(&mut c.stream, self.version, message),
+            None => Ok(()),
+        }
+    }
+
+    /// Answers one request.
+    fn answer(
+        &mut self,
+        bytes: &[u8],
+        arm: ArmCondition,
+        requests: &mut Requests,
+    ) -> Result<(), StreamError> {
+        let v = self.version;
+        let header = CommandHeader::peek(v, bytes)?;
+        let connected = self.state_destination().is_some();
+        match header.command {
+            Command::Connect => self.connect(&ConnectRequest::decode(v, bytes)?),
+            // Nothing but Connect before the handshake.
+            _ if !connected => Err(StreamError::Closed),
+            Command::Move => {
+                let request = MoveRequest::decode(v, bytes)?;
+                let status = self.start_motion(&request, arm);
+                self.reply(&MoveReply::answering(&header, status))
+            }
+            Command::StopMove => {
+                StopMoveRequest::decode(v, bytes)?;
+                if self.motion.is_some() {
+                    requests.stop_motion = true;
+                    self.end_motion(MoveStatus::Preempted);
+                }
+                self.reply(&StopMoveReply::answering(&header, StopMoveStatus::Success))
+            }
+            Command::AutomaticErrorRecovery => {
+                AutomaticErrorRecoveryRequest::decode(v, bytes)?;
+                let status = match (self.motion.is_some(), arm) {
+                    (true, _) => AutomaticErrorRecoveryStatus::CommandNotPossibleRejected,
+                    (false, ArmCondition::UserStopped) => {
+                        AutomaticErrorRecoveryStatus::EmergencyAborted
+                    }
+                    (false, _) => {
+                        requests.recover = true;
+                        AutomaticErrorRecoveryStatus::Success
+                    }
+                };
+                self.reply(&AutomaticErrorRecoveryReply::answering(&header, status))
+            }
+            Command::SetCollisionBehavior => {
+                let request = SetCollisionBehaviorRequest::decode(v, bytes)?;
+                let status = self.setting(|port| port.collision = Some(request));
+                self.reply(&SetterReply::answering(&header, status))
+            }
+            Command::SetLoad => {
+                let request = SetLoadRequest::decode(v, bytes)?;
+                let status = self.setting(|_| requests.load = Some(request));
+                self.reply(&SetterReply::answering(&header, status))
+            }
+            Command::SetJointImpedance
+            | Command::SetCartesianImpedance
+            | Command::SetGuidingMode
+            | Command::SetEeToK
+            | Command::SetNeToEe
+            | Command::SetFilters => {
+                // Accepted and not modelled: the plant's arm has no
+                // internal controller for them to tune.
+                let status = self.setting(|_| {});
+                self.reply(&SetterReply::answering(&header, status))
+            }
+            // Commands this robot does not serve: no reply, as an older
+            // firmware would not know them.
+            _ => {
+                self.malformed += 1;
+                Ok(())
+            }
+        }
+    }
+
+    /// The Connect handshake: the version must be this robot's.
+    fn connect(&mut self, request: &ConnectRequest) -> Result<(), StreamError> {
+        let reply = ConnectReply::answering(request, self.version);
+        self.reply(&reply)?;
+        if reply.status != ConnectStatus::Success {
+            return Err(StreamError::Closed);
+        }
+        if let Some(client) = self.client.as_mut() {
+            let ip = client.stream.peer_addr()?.ip();
+            client.udp = Some(SocketAddr::new(ip, request.udp_port));
+        }
+        Ok(())
+    }
+
+    /// A setter is taken only while no motion runs.
+    fn setting(&mut self, apply: impl FnOnce(&mut Self)) -> SetterStatus {
+        if self.motion.is_some() {
+            SetterStatus::CommandNotPossibleRejected
+        } else {
+            apply(self);
+            SetterStatus::Success
+        }
+    }
+
+    /// A Move for torque control starts if the arm is ready and idle.
+    fn start_motion(&mut self, request: &MoveRequest, arm: ArmCondition) -> MoveStatus {
+        let torque_control = request.controller_mode == MoveControllerMode::ExternalController
+            && matches!(
+                request.motion_generator_mode,
+                MoveMotionGeneratorMode::JointVelocity | MoveMotionGeneratorMode::None
+            );
+        if !torque_control {
+            // Only torque control is simulated.
+            return MoveStatus::InvalidArgumentRejected;
+        }
+        match arm {
+            ArmCondition::Ready if self.motion.is_none() => {
+                self.motion = Some(request.command_id);
+                MoveStatus::MotionStarted
+            }
+            ArmCondition::UserStopped => MoveStatus::EmergencyAborted,
+            _ => MoveStatus::CommandNotPossibleRejected,
+        }
+    }
+}

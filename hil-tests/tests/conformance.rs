@@ -1,17 +1,24 @@
 //! The backend conformance suite (`robochop_rt::backend::conformance`) run
-//! against every robot backend the project has: the plant in lockstep, and
-//! `plant-sim` over iceoryx2 in its own process. A real-arm backend joins
-//! here with the plant as its robot.
+//! against every robot backend the project has: the plant in lockstep,
+//! `plant-sim` over iceoryx2 in its own process, and the Franka backend
+//! over FCI against `plant-sim --fci` (the plant as a Franka robot on
+//! loopback, the robot's bytes on the wire).
 
+mod common;
+
+use std::net::SocketAddr;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use robochop_fci::ProtocolVersion;
 use robochop_hil::lockstep::LockstepBackend;
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::SceneSpec;
 use robochop_rt::backend::BackendError;
 use robochop_rt::backend::conformance::{self, RobotUnderTest};
+use robochop_rt::backend::franka::{FrankaBackend, FrankaSettings};
 use robochop_rt::backend::iceoryx::{IceoryxBackend, STATE_TIMEOUT_CYCLES};
+use robochop_rt::config::ControllerConfig;
 use robochop_shared::ipc;
 use robochop_shared::messages::{PlantControl, PlantControlKind};
 
@@ -79,10 +86,16 @@ struct PlantSim {
 }
 
 impl PlantSim {
-    fn start() -> Self {
-        let instance = format!("t{}-conformance", std::process::id());
+    /// plant-sim publishing the robot over iceoryx2, or as a Franka robot
+    /// at `fci`.
+    fn start(tag: &str, fci: Option<SocketAddr>) -> Self {
+        let instance = format!("t{}-{tag}", std::process::id());
+        let fci_args: Vec<String> = fci
+            .map(|a| vec!["--fci".into(), a.to_string()])
+            .unwrap_or_default();
         let child = Command::new(env!("CARGO_BIN_EXE_plant-sim"))
             .args(["--instance", &instance, "--seconds", "60", "--fps", "0"])
+            .args(&fci_args)
             .args([
                 "--scene",
                 concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/single_apple.toml"),
@@ -166,5 +179,69 @@ impl RobotUnderTest for PlantSim {
 
 #[test]
 fn plant_sim_over_iceoryx2_conforms() {
-    conformance::run_all(&mut PlantSim::start());
+    conformance::run_all(&mut PlantSim::start("conformance", None));
+}
+
+/// The Franka backend against `plant-sim --fci` on loopback.
+struct FciPlantSim {
+    sim: PlantSim,
+    settings: FrankaSettings,
+}
+
+impl FciPlantSim {
+    fn start() -> Self {
+        let address = common::free_fci_address();
+        let sim = PlantSim::start("conformance-fci", Some(address));
+        let config = ControllerConfig::default();
+        let settings = FrankaSettings::new(
+            address,
+            ProtocolVersion::V5,
+            PLANT_SIM_STATE_TIMEOUT,
+            &config.control.guards,
+            &config.cell.tool(),
+        );
+        Self { sim, settings }
+    }
+}
+
+impl RobotUnderTest for FciPlantSim {
+    type Backend = FrankaBackend;
+
+    /// Retries while plant-sim is still starting (connection refused).
+    fn connect(&mut self) -> Result<FrankaBackend, BackendError> {
+        let t = Instant::now();
+        loop {
+            match FrankaBackend::connect(&self.settings) {
+                Ok(b) => return Ok(b),
+                Err(e) if t.elapsed() > Duration::from_secs(10) => return Err(e),
+                Err(_) => std::thread::sleep(Duration::from_millis(50)),
+            }
+        }
+    }
+
+    fn drop_states(&mut self, _backend: &mut FrankaBackend, cycles: u64) {
+        self.sim.send(PlantControlKind::DropStateMessages, cycles);
+    }
+
+    fn disconnect(&mut self, backend: FrankaBackend, cycles: u64) {
+        drop(backend);
+        std::thread::sleep(Duration::from_millis(cycles));
+    }
+
+    fn patience(&self, cycles: u64) -> u64 {
+        self.sim.patience(cycles)
+    }
+
+    fn state_timeout_cycles(&self) -> u64 {
+        PLANT_SIM_STATE_TIMEOUT
+    }
+
+    fn missed_commands_limit(&self) -> u64 {
+        PLANT_SIM_MISSED_COMMANDS
+    }
+}
+
+#[test]
+fn the_franka_backend_over_fci_conforms() {
+    conformance::run_all(&mut FciPlantSim::start());
 }

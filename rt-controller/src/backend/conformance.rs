@@ -298,7 +298,9 @@ pub fn shutdown_leaves_the_robot_safe<R: RobotUnderTest>(robot: &mut R) {
 
 /// A controller that ends its motion (`motion_finished`, as rt-controller
 /// does on every exit) leaves the robot idle and free of errors however
-/// long no command comes, so the next controller starts without recovery.
+/// long no command comes, so the next controller starts without recovery:
+/// its first state shows no error, and the robot idle or, where connecting
+/// starts the motion (FCI), moving.
 pub fn a_finished_motion_leaves_the_robot_ready<R: RobotUnderTest>(robot: &mut R) {
     let mut backend = fresh(robot);
     let (_, mut core) = controller();
@@ -309,9 +311,8 @@ pub fn a_finished_motion_leaves_the_robot_ready<R: RobotUnderTest>(robot: &mut R
     robot.disconnect(backend, 3 * robot.missed_commands_limit());
     let mut backend = connect(robot);
     let s = first_state(robot, &mut backend);
-    assert_eq!(
-        (s.robot_mode(), s.error_flags),
-        (Some(RobotMode::Idle), 0),
+    assert!(
+        matches!(s.robot_mode(), Some(RobotMode::Idle | RobotMode::Move)) && s.error_flags == 0,
         "after a finished motion and no commands, the robot is in {:?} with errors {:#x}",
         s.robot_mode(),
         s.error_flags

@@ -86,6 +86,9 @@ pub struct PlantSimReport {
     pub final_mode: String,
     /// Simulated time at the end, seconds.
     pub sim_time_s: f64,
+    /// Height of the blade's tip above the base at the end, metres.
+    #[serde(default)]
+    pub final_tcp_z_m: f64,
     /// Pieces on the board at the end per food name, every food (the
     /// plant's ground truth: for judging a run, never for steering it).
     pub truth_counts: BTreeMap<String, u32>,
@@ -172,13 +175,6 @@ impl Ports {
         fci: Option<(SocketAddr, robochop_fci::ProtocolVersion)>,
     ) -> Result<Ports, PlantSimError> {
         let node = ipc::node("plant-sim")?;
-        let link = match fci {
-            Some((address, version)) => RobotLink::Fci(Box::new(
-                FciRobot::bind(address, version)
-                    .map_err(|source| PlantSimError::Fci { address, source })?,
-            )),
-            None => Self::iceoryx_link(&node, instance)?,
-        };
         let control_sub = ipc::plant_control(&node, instance)?
             .subscriber_builder()
             .create()
@@ -186,6 +182,15 @@ impl Ports {
                 what: "plant control subscriber".into(),
                 detail: format!("{e:?}"),
             })?;
+        // The robot link last: once it answers, fault injection is already
+        // listened for.
+        let link = match fci {
+            Some((address, version)) => RobotLink::Fci(Box::new(
+                FciRobot::bind(address, version)
+                    .map_err(|source| PlantSimError::Fci { address, source })?,
+            )),
+            None => Self::iceoryx_link(&node, instance)?,
+        };
         Ok(Ports {
             control_sub,
             link,
@@ -226,6 +231,8 @@ struct Faults {
     delay_commands: u64,
     /// The commands held back, oldest first.
     delayed: VecDeque<Option<TorqueCommand>>,
+    /// A reflex is due once the external force passes this, newtons.
+    reflex_above_n: Option<f64>,
     /// Delay of each camera frame, seconds.
     frame_delay_s: f64,
     /// Standard deviation of the noise on the published joint angles, radians.
@@ -303,6 +310,7 @@ impl PlantLoop {
         let frame_requested = self.read_control();
         let command = self.read_command();
         let mut state = self.plant.step(command.as_ref());
+        self.injected_reflex(&mut state);
         let report = &mut self.report;
         report.cycles += 1;
         if self.faults.noise_rad > 0.0
@@ -336,6 +344,21 @@ impl PlantLoop {
         }
     }
 
+    /// The reflex a test asked for, once its force is reached; it shows in
+    /// this cycle's state.
+    fn injected_reflex(&mut self, state: &mut RobotState) {
+        let Some(above_n) = self.faults.reflex_above_n else {
+            return;
+        };
+        let f = &state.o_f_ext_hat_k;
+        if (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt() >= above_n {
+            self.faults.reflex_above_n = None;
+            let arm = self.plant.arm_mut();
+            arm.reflex(robochop_shared::messages::robot_errors::CARTESIAN_REFLEX);
+            *state = self.plant.state();
+        }
+    }
+
     /// Applies the plant-control messages that arrived; returns whether a
     /// frame was requested.
     fn read_control(&mut self) -> bool {
@@ -354,10 +377,7 @@ impl PlantLoop {
                 Some(PlantControlKind::SensorNoise) => faults.noise_rad = c.value.max(0.0),
                 Some(PlantControlKind::IgnoreCommands) => faults.ignore_commands = c.count,
                 Some(PlantControlKind::DelayCommands) => faults.delay_commands = c.count,
-                Some(PlantControlKind::TriggerReflex) => self
-                    .plant
-                    .arm_mut()
-                    .reflex(robochop_shared::messages::robot_errors::CARTESIAN_REFLEX),
+                Some(PlantControlKind::TriggerReflex) => faults.reflex_above_n = Some(c.value),
                 Some(PlantControlKind::Recover) => self.plant.arm_mut().recover(),
                 Some(PlantControlKind::Shutdown) => self.shutdown = true,
                 None => self.report.invalid_messages += 1,
@@ -422,6 +442,7 @@ impl PlantLoop {
             plant.state().robot_mode().unwrap_or(RobotMode::Idle)
         );
         report.sim_time_s = plant.time_s();
+        report.final_tcp_z_m = plant.arm().o_t_ee().translation.vector.z;
         let truth = plant.truth();
         report.truth_counts = FoodClass::ALL
             .iter()

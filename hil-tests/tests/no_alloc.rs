@@ -16,18 +16,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use assert_no_alloc::{AllocDisabler, violation_count};
+use robochop_fci::ProtocolVersion;
 use robochop_hil::lockstep::LockstepBackend;
 use robochop_hil::plant::{Plant, PlantConfig};
+use robochop_hil::plant_sim::{self, PlantSimOptions};
 use robochop_hil::scene::SceneSpec;
+use robochop_rt::backend::franka::FrankaSettings;
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::control_core::ControlCore;
-use robochop_fci::ProtocolVersion;
-use robochop_hil::plant_sim::{self, PlantSimOptions};
-use robochop_rt::backend::franka::FrankaSettings;
 use robochop_rt::control_thread::{self, ControlThreadSummary, RemoteCore};
-use robochop_rt::rt::{IntervalCollector, RtThread};
 use robochop_rt::executor::CoreLink;
 use robochop_rt::rt::RealtimeConfig;
+use robochop_rt::rt::{IntervalCollector, RtThread};
 use robochop_rt::trajectory::{CartesianPlanner, SetpointBuffer};
 
 #[global_allocator]
@@ -169,7 +169,10 @@ fn the_control_thread_body_over_fci_does_not_allocate() {
             // plant_sim binds its port on its own thread: retry until it listens.
             let t = Instant::now();
             while std::net::TcpStream::connect(address).is_err() {
-                assert!(t.elapsed() < Duration::from_secs(10), "the fake robot listens");
+                assert!(
+                    t.elapsed() < Duration::from_secs(10),
+                    "the fake robot listens"
+                );
                 std::thread::sleep(Duration::from_millis(20));
             }
             control_thread::start_franka(settings, core, realtime)
@@ -177,7 +180,10 @@ fn the_control_thread_body_over_fci_does_not_allocate() {
         }),
     );
     stop.store(true, Ordering::Relaxed);
-    let report = robot.join().expect("the robot thread").expect("the robot ran");
+    let report = robot
+        .join()
+        .expect("the robot thread")
+        .expect("the robot ran");
     assert!(report.commands_received >= 6000, "{report:?}");
 }
 

@@ -27,7 +27,9 @@ use robochop_hil::plant::PlantConfig;
 use robochop_rt::planner::run_record::{RunEvent, read_record};
 use robochop_shared::instance_owner::{self, Role};
 use robochop_shared::ipc;
-use robochop_shared::messages::{ControllerHealth, RobotState, health_flags};
+use robochop_shared::messages::{
+    ControllerHealth, PlantControl, PlantControlKind, RobotState, health_flags,
+};
 
 const CUCUMBER: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -49,6 +51,11 @@ fn log(dir: &Path, name: &str) -> String {
 
 /// plant-sim with failure modes off, frames on request only.
 fn start_plant(instance: &str, dir: &Path) -> Process {
+    start_plant_with(instance, dir, &[])
+}
+
+/// [`start_plant`] with `extra` arguments.
+fn start_plant_with(instance: &str, dir: &Path, extra: &[&str]) -> Process {
     let config = PlantConfig {
         world: WorldConfig {
             failure_modes: FailureModes::none(),
@@ -58,23 +65,26 @@ fn start_plant(instance: &str, dir: &Path) -> Process {
     };
     let path = dir.join("plant.toml");
     std::fs::write(&path, toml::to_string(&config).expect("plant config")).expect("write");
+    let path = path.to_string_lossy().into_owned();
+    let mut args = vec![
+        "--instance",
+        instance,
+        "--scene",
+        CUCUMBER,
+        "--config",
+        &path,
+        "--fps",
+        "0",
+        "--seconds",
+        "90",
+        // No real-time guarantees on this machine (see multi_process.rs).
+        "--missed-commands-limit",
+        "500",
+    ];
+    args.extend(extra);
     Process::start(
         &binary("robochop-hil", "plant-sim"),
-        &[
-            "--instance",
-            instance,
-            "--scene",
-            CUCUMBER,
-            "--config",
-            &path.to_string_lossy(),
-            "--fps",
-            "0",
-            "--seconds",
-            "90",
-            // No real-time guarantees on this machine (see multi_process.rs).
-            "--missed-commands-limit",
-            "500",
-        ],
+        &args,
         &log(dir, "plant.log"),
     )
 }
@@ -480,4 +490,60 @@ fn a_second_controller_on_an_instance_is_refused_naming_the_first() {
         "{text}"
     );
     drop(first);
+}
+
+/// The task over FCI, the controller's Franka backend against plant-sim as
+/// a Franka robot, with a reflex when the blade first pushes into the
+/// cucumber: the cut fails, the loop has the robot recover, lifts and cuts
+/// again, and the task ends reached.
+#[test]
+fn a_reflex_mid_cut_over_fci_fails_the_cut_and_the_task_recovers() {
+    let instance = unique_instance("fcireflex");
+    let dir = work_dir(&instance);
+    let address = common::free_fci_address();
+    let address_text = address.to_string();
+    let _plant = start_plant_with(&instance, &dir, &["--fci", &address_text]);
+    let t = Instant::now();
+    while std::net::TcpStream::connect(address).is_err() {
+        assert!(t.elapsed() < Duration::from_secs(20), "{}", logs(&dir));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let node = ipc::node("task-process-test-reflex").expect("node");
+    let control = ipc::plant_control(&node, &instance)
+        .expect("service")
+        .publisher_builder()
+        .create()
+        .expect("publisher");
+    control
+        .send_copy(PlantControl::new(PlantControlKind::TriggerReflex, 0, 15.0))
+        .expect("the reflex is armed");
+    let _vision = start_vision(&instance, &dir, "vision-1.log");
+    let config = dir.join("franka.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[backend]\nkind = \"franka\"\naddress = \"{address}\"\ninstance = \"{instance}\"\n"
+        ),
+    )
+    .expect("controller config");
+    let record_path = dir.join("record.jsonl").to_string_lossy().into_owned();
+    let config = config.to_string_lossy().into_owned();
+    let ctl = start_controller_on(
+        &instance,
+        &dir,
+        Some(TASK),
+        &["--config", &config, "--record", &record_path],
+        "controller.log",
+    );
+    let (code, text) = finish(ctl, &dir, "controller.log");
+    assert_eq!(code, Some(0), "{text}\n{}", logs(&dir));
+    assert!(
+        text.contains("cartesian_reflex") && text.contains("recovered it"),
+        "{text}"
+    );
+    let cuts = cut_actions(&record(&dir));
+    assert!(
+        cuts.len() >= 2 && !cuts[0] && cuts.last() == Some(&true),
+        "the reflex failed the first cut, a later one reached the board: {cuts:?}"
+    );
 }

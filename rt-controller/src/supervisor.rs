@@ -232,6 +232,17 @@ fn clear_robot_errors(
         return Err(SupervisorError::RobotInError { flags, names });
     }
     eprintln!("rt-controller: the robot reports {names} (0x{flags:x}); recovering (--recover)");
+    recover_robot(remote).map_err(|left| SupervisorError::RecoveryFailed {
+        flags: left,
+        names: crate::executor::robot_error_names(left),
+        waited_s: RECOVERY_WAIT.as_secs_f64(),
+    })
+}
+
+/// Asks the robot to clear its errors and waits (2 s at most) until its
+/// states show none, then holds where the arm is. `Err` carries the error
+/// bits left.
+fn recover_robot(remote: &mut RemoteCore) -> Result<(), u32> {
     remote.recover();
     let t0 = Instant::now();
     while t0.elapsed() < RECOVERY_WAIT {
@@ -247,12 +258,7 @@ fn clear_robot_errors(
             return Ok(());
         }
     }
-    let left = remote.last_report().map_or(flags, |r| r.robot_error_flags);
-    Err(SupervisorError::RecoveryFailed {
-        flags: left,
-        names: crate::executor::robot_error_names(left),
-        waited_s: RECOVERY_WAIT.as_secs_f64(),
-    })
+    Err(remote.last_report().map_or(0, |r| r.robot_error_flags))
 }
 
 /// The Franka backend's settings from a checked configuration.
@@ -392,6 +398,18 @@ impl<'a> Supervisor<'a> {
     /// Clear a stop: the arm holds where it is.
     pub fn reset(&mut self) {
         self.remote.reset();
+    }
+
+    /// The robot's error bits in the newest state (0: none).
+    pub fn robot_error_flags(&mut self) -> u32 {
+        while self.remote.next_report().is_some() {}
+        self.remote.last_report().map_or(0, |r| r.robot_error_flags)
+    }
+
+    /// Clears the robot's errors (automatic error recovery) and holds
+    /// where the arm is; `Err` carries the error bits left after 2 s.
+    pub fn recover_robot(&mut self) -> Result<(), u32> {
+        recover_robot(&mut self.remote)
     }
 
     /// The pose the arm holds now, from the control thread's newest report.

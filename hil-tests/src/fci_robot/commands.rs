@@ -101,8 +101,21 @@ impl CommandPort {
     /// Accepts a client, and answers every request that has arrived;
     /// `arm` is the arm's condition this cycle.
     pub fn poll(&mut self, arm: ArmCondition) -> Requests {
-        self.accept();
         let mut requests = Requests::default();
+        // The connected client's requests (and its closing) first, so a
+        // client that just left does not turn the next one away.
+        self.serve_client(arm, &mut requests);
+        if self.client.is_none() {
+            self.accept();
+            self.serve_client(arm, &mut requests);
+        } else {
+            self.accept();
+        }
+        requests
+    }
+
+    /// Answers every request the client has sent.
+    fn serve_client(&mut self, arm: ArmCondition, requests: &mut Requests) {
         while let Some(client) = self.client.as_mut() {
             let mut bytes = [0u8; robochop_fci::stream::MAX_MESSAGE_BYTES];
             let len = match client.reader.next_message(&mut client.stream) {
@@ -120,7 +133,7 @@ impl CommandPort {
                     break;
                 }
             };
-            if let Err(e) = self.answer(&bytes[..len], arm, &mut requests) {
+            if let Err(e) = self.answer(&bytes[..len], arm, requests) {
                 if matches!(e, StreamError::Wire(_)) {
                     self.malformed += 1;
                 } else {
@@ -129,7 +142,6 @@ impl CommandPort {
                 }
             }
         }
-        requests
     }
 
     /// Ends the running motion with `status` (the Move's final reply).

@@ -55,7 +55,14 @@ pub struct IceoryxIo<'s, 'a> {
     detections: Subscriber<ipc::Service, Detections, ()>,
     plant_control: Option<Publisher<ipc::Service, PlantControl, ()>>,
     newest_capture_time_s: Option<f64>,
+    /// Robot error recoveries so far this task.
+    recoveries: u32,
 }
+
+/// How many times a task clears a robot error (a reflex, lost commands)
+/// and goes on; past it a robot error ends the skills that meet it, for a
+/// person to look at the arm.
+pub const MAX_ROBOT_RECOVERIES: u32 = 3;
 
 impl<'s, 'a> IceoryxIo<'s, 'a> {
     /// Opens the detections subscriber (and, with
@@ -92,6 +99,7 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
             detections,
             plant_control,
             newest_capture_time_s: None,
+            recoveries: 0,
         })
     }
 
@@ -105,6 +113,7 @@ impl<'s, 'a> IceoryxIo<'s, 'a> {
             supervisor: self.supervisor,
             id: Some(id),
             timeout: Duration::from_secs_f64(self.config.skill_timeout_s),
+            recoveries: &mut self.recoveries,
         };
         match session::run_skill(&mut runner, &ctx, plan) {
             PlanEnd::Finished(r) => Ok(r),
@@ -287,6 +296,8 @@ struct SupervisorRunner<'s, 'n> {
     supervisor: &'s mut Supervisor<'n>,
     id: Option<u64>,
     timeout: Duration,
+    /// The task's count of robot error recoveries.
+    recoveries: &'s mut u32,
 }
 
 impl SkillRunner for SupervisorRunner<'_, '_> {
@@ -308,8 +319,28 @@ impl SkillRunner for SupervisorRunner<'_, '_> {
         self.supervisor.stopped()
     }
 
+    /// A stop by a robot error (a reflex mid-cut, lost commands) is
+    /// cleared by the robot's automatic error recovery, so the loop lifts
+    /// and goes on as after any failed skill, at most
+    /// [`MAX_ROBOT_RECOVERIES`] times a task; any other stop is reset.
     fn reset(&mut self) {
-        self.supervisor.reset();
+        let flags = self.supervisor.robot_error_flags();
+        if flags == 0 || *self.recoveries >= MAX_ROBOT_RECOVERIES {
+            self.supervisor.reset();
+            return;
+        }
+        *self.recoveries += 1;
+        let names = crate::executor::robot_error_names(flags);
+        match self.supervisor.recover_robot() {
+            Ok(()) => eprintln!(
+                "rt-controller: the robot stopped with {names} (0x{flags:x}); recovered it ({} of {MAX_ROBOT_RECOVERIES} this task)",
+                self.recoveries
+            ),
+            Err(left) => eprintln!(
+                "rt-controller: the robot stopped with {names} (0x{flags:x}); error recovery left {} (0x{left:x})",
+                crate::executor::robot_error_names(left)
+            ),
+        }
     }
 
     fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {

@@ -30,8 +30,9 @@ wire_enum! {
         /// Apply each torque command `count` cycles after it came (a
         /// delayed link; 0 ends the delay).
         DelayCommands = 7,
-        /// A reflex now: the arm stops with `cartesian_reflex`, as a
-        /// collision would stop it.
+        /// A reflex: the arm stops with `cartesian_reflex`, as a collision
+        /// would stop it; at once for `value` 0, else the first time the
+        /// external force passes `value` newtons (mid-cut).
         TriggerReflex = 8,
     }
 }

@@ -233,6 +233,8 @@ struct Faults {
     delayed: VecDeque<Option<TorqueCommand>>,
     /// A reflex is due once the external force passes this, newtons.
     reflex_above_n: Option<f64>,
+    /// Cycles still to send a malformed state datagram in.
+    corrupt_states: u64,
     /// Delay of each camera frame, seconds.
     frame_delay_s: f64,
     /// Standard deviation of the noise on the published joint angles, radians.
@@ -331,6 +333,10 @@ impl PlantLoop {
                 }
             }
             RobotLink::Fci(robot) => {
+                if self.faults.corrupt_states > 0 {
+                    self.faults.corrupt_states -= 1;
+                    robot.send_malformed(&state, self.faults.corrupt_states);
+                }
                 let before = robot.counts().states_sent;
                 robot.publish(self.plant.arm_mut(), &state, drop);
                 report.states_published += robot.counts().states_sent - before;
@@ -378,6 +384,7 @@ impl PlantLoop {
                 Some(PlantControlKind::IgnoreCommands) => faults.ignore_commands = c.count,
                 Some(PlantControlKind::DelayCommands) => faults.delay_commands = c.count,
                 Some(PlantControlKind::TriggerReflex) => faults.reflex_above_n = Some(c.value),
+                Some(PlantControlKind::CorruptStates) => faults.corrupt_states = c.count,
                 Some(PlantControlKind::Recover) => self.plant.arm_mut().recover(),
                 Some(PlantControlKind::Shutdown) => self.shutdown = true,
                 None => self.report.invalid_messages += 1,

@@ -14,10 +14,10 @@ use robochop_fci::ProtocolVersion;
 use robochop_hil::lockstep::LockstepBackend;
 use robochop_hil::plant::{Plant, PlantConfig};
 use robochop_hil::scene::SceneSpec;
-use robochop_rt::backend::BackendError;
 use robochop_rt::backend::conformance::{self, RobotUnderTest};
 use robochop_rt::backend::franka::{FrankaBackend, FrankaSettings};
 use robochop_rt::backend::iceoryx::{IceoryxBackend, STATE_TIMEOUT_CYCLES};
+use robochop_rt::backend::{BackendError, RobotBackend};
 use robochop_rt::config::ControllerConfig;
 use robochop_shared::ipc;
 use robochop_shared::messages::{PlantControl, PlantControlKind};
@@ -244,4 +244,33 @@ impl RobotUnderTest for FciPlantSim {
 #[test]
 fn the_franka_backend_over_fci_conforms() {
     conformance::run_all(&mut FciPlantSim::start());
+}
+
+/// Malformed state datagrams from the robot (truncated, over-long, an
+/// unknown mode byte) are counted and dropped; the loop runs on, answering
+/// the valid states between them.
+#[test]
+fn malformed_fci_datagrams_are_counted_and_dropped() {
+    let mut robot = FciPlantSim::start();
+    let mut backend = robot.connect().expect("connects");
+    let config = ControllerConfig::default();
+    let mut core = robochop_rt::control_core::ControlCore::new(
+        config.model(),
+        &config.control,
+        config.posture(),
+    );
+    robot.sim.send(PlantControlKind::CorruptStates, 300);
+    let mut answered = 0;
+    let t = Instant::now();
+    while backend.malformed_datagrams() < 300 && t.elapsed() < Duration::from_secs(10) {
+        backend.wait_next_cycle().expect("the link stays up");
+        let cycle = robochop_rt::control_cycle::control_cycle(&mut backend, &mut core)
+            .expect("the cycle runs");
+        answered += u64::from(cycle.command.is_some());
+    }
+    assert_eq!(backend.malformed_datagrams(), 300);
+    assert!(answered >= 250, "{answered} states answered meanwhile");
+    let state = backend.read_state().expect("a state");
+    assert_eq!(state.error_flags, 0, "{state:?}");
+    assert!(core.stopped().is_none(), "{:?}", core.stopped());
 }

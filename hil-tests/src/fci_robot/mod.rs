@@ -164,6 +164,30 @@ impl FciRobot {
         Some(command)
     }
 
+    /// Sends a malformed state datagram (a fault for tests): the `kind`
+    /// picks a truncated one, an over-long one or one whose robot mode
+    /// byte no version defines.
+    pub fn send_malformed(&mut self, state: &RobotState, kind: u64) {
+        let Some(to) = self.port.state_destination() else {
+            return;
+        };
+        let Ok(n) = self.wire_state(state).encode(self.version, &mut self.tx) else {
+            return;
+        };
+        let mut bytes = [0u8; fci::RobotState::SIZE_BYTES + 8];
+        bytes[..n].copy_from_slice(&self.tx[..n]);
+        let len = match kind % 3 {
+            0 => (kind as usize * 37) % n,
+            1 => n + 8,
+            _ => {
+                // robot_mode, offset 2364.
+                bytes[2364] = 0xEE;
+                n
+            }
+        };
+        let _ = self.udp.send_to(&bytes[..len], to);
+    }
+
     /// After the arm's step: ends the motion on a reflex (enforcing the
     /// collision thresholds first), then sends `state` unless `drop` (a
     /// lost or stalled state, injected by a test).

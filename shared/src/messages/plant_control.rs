@@ -34,6 +34,10 @@ wire_enum! {
         /// would stop it; at once for `value` 0, else the first time the
         /// external force passes `value` newtons (mid-cut).
         TriggerReflex = 8,
+        /// For `count` cycles, also send a malformed robot-state datagram
+        /// each cycle (truncated, over-long or with an unknown mode byte;
+        /// the FCI link only).
+        CorruptStates = 9,
     }
 }
 

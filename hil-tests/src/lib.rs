@@ -11,6 +11,7 @@ pub mod board_world;
 pub mod camera;
 pub mod dataset;
 pub mod fci_robot;
+pub mod link_bench;
 pub mod lockstep;
 pub mod loop_bench;
 pub mod observation_render;

@@ -74,6 +74,11 @@ impl PeriodicTimer {
         }
     }
 
+    /// The next deadline, in [`monotonic_ns`] nanoseconds.
+    pub fn next_deadline_ns(&self) -> i64 {
+        self.next_ns
+    }
+
     /// Cycles whose deadline had already passed when the timer was waited on.
     pub fn overruns(&self) -> u64 {
         self.overruns

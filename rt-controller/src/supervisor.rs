@@ -315,9 +315,13 @@ impl<'a> Supervisor<'a> {
             BackendConfig::Franka {
                 address,
                 protocol_version,
+                busy_poll,
                 ..
             } => control_thread::start_franka(
-                franka_settings(config, address, *protocol_version)?,
+                FrankaSettings {
+                    busy_poll: *busy_poll,
+                    ..franka_settings(config, address, *protocol_version)?
+                },
                 core,
                 &config.realtime,
             )?,

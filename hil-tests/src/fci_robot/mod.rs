@@ -21,7 +21,7 @@
 
 pub mod commands;
 
-use std::io::{self, ErrorKind};
+use std::io;
 use std::net::{SocketAddr, UdpSocket};
 
 use nalgebra::{Matrix3, Vector3};
@@ -134,18 +134,9 @@ impl FciRobot {
     /// then). The command that finishes the motion, or a StopMove, ends it.
     pub fn command(&mut self) -> Option<TorqueCommand> {
         let mut newest: Option<RobotCommand> = None;
-        loop {
-            let n = match self.udp.recv(&mut self.rx) {
-                Ok(n) => n,
-                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
-                Err(_) => break,
-            };
-            match RobotCommand::decode(self.version, &self.rx[..n]) {
-                Ok(c) if newest.is_none_or(|old| c.message_id > old.message_id) => {
-                    newest = Some(c);
-                }
-                Ok(_) => {}
-                Err(_) => self.counts.malformed += 1,
+        while let Some(c) = self.receive() {
+            if newest.is_none_or(|old| c.message_id > old.message_id) {
+                newest = Some(c);
             }
         }
         if std::mem::take(&mut self.finishing) {
@@ -154,7 +145,21 @@ impl FciRobot {
             stop.set_motion_finished(true);
             return Some(stop);
         }
-        let c = newest.filter(|_| self.port.motion_running())?;
+        newest.and_then(|c| self.apply(&c))
+    }
+
+    /// The next command datagram, if one is there, raw (for the link
+    /// benchmark, which times each as it lands); `apply` it to use it.
+    pub fn next_command(&mut self) -> Option<RobotCommand> {
+        self.receive()
+    }
+
+    /// `command` as the arm's command while a motion runs; the one that
+    /// finishes the motion ends it (the Move's final reply, Success).
+    pub fn apply(&mut self, c: &RobotCommand) -> Option<TorqueCommand> {
+        if !self.port.motion_running() {
+            return None;
+        }
         self.counts.commands += 1;
         let mut command = TorqueCommand::new(c.control.tau_j_d, c.message_id);
         if c.motion.motion_generation_finished || c.control.torque_command_finished {
@@ -162,6 +167,18 @@ impl FciRobot {
             self.port.end_motion(MoveStatus::Success);
         }
         Some(command)
+    }
+
+    /// One command datagram from the socket, if one is there (malformed
+    /// ones are counted and skipped).
+    fn receive(&mut self) -> Option<RobotCommand> {
+        loop {
+            let n = self.udp.recv(&mut self.rx).ok()?;
+            match RobotCommand::decode(self.version, &self.rx[..n]) {
+                Ok(c) => return Some(c),
+                Err(_) => self.counts.malformed += 1,
+            }
+        }
     }
 
     /// Sends a malformed state datagram (a fault for tests): the `kind`

@@ -39,6 +39,12 @@ pub enum BackendConfig {
         /// health, camera and detections).
         #[serde(default = "default_instance")]
         instance: String,
+        /// Wait for the robot's states by spinning instead of sleeping in
+        /// the kernel: no wake-up latency, one core kept busy (for a
+        /// control thread pinned to an isolated core; `robochop bench fci`
+        /// shows the difference).
+        #[serde(default)]
+        busy_poll: bool,
     },
 }
 

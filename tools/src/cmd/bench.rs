@@ -13,7 +13,7 @@ use robochop_rt::rt::RealtimeConfig;
 
 use robochop_vision::SegmentMode;
 
-use super::{bench_ipc, bench_plant, bench_soak, bench_vision};
+use super::{bench_fci, bench_ipc, bench_plant, bench_soak, bench_vision};
 use crate::output::{BadInput, bench_dir, print_json, write_json};
 use crate::plots::{self, Panel};
 
@@ -76,6 +76,17 @@ enum BenchKind {
         /// Folder for the runs and the report (default: target/bench/soak).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
+        /// Print the report as JSON on the last line of stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The robot link's round trip, state to command, over FCI (UDP on
+    /// loopback, the Franka backend against the plant as a Franka robot)
+    /// beside iceoryx2: with the control thread, and the link alone.
+    Fci {
+        /// Wall-clock seconds per phase (six phases).
+        #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+        seconds: f64,
         /// Print the report as JSON on the last line of stdout.
         #[arg(long)]
         json: bool,
@@ -232,6 +243,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
             )
         }
         BenchKind::Model { calls, json } => run_model(*calls, *json),
+        BenchKind::Fci { seconds, json } => {
+            check_seconds(*seconds)?;
+            bench_fci::run(*seconds, *json)
+        }
         BenchKind::Vision(v) => run_vision(v),
         BenchKind::VisionAccuracy(v) => run_vision_accuracy(v),
         BenchKind::Plant { seconds, json } => {

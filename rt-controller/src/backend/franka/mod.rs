@@ -57,6 +57,11 @@ pub struct FrankaSettings {
     pub state_timeout_cycles: u64,
     /// The collision thresholds and the load set on connecting.
     pub setup: SessionSetup,
+    /// Wait for states by spinning on the socket instead of sleeping in
+    /// the kernel: saves the wake-up latency of a kernel without
+    /// PREEMPT_RT, at the cost of one core kept busy (pin the control
+    /// thread to an isolated core).
+    pub busy_poll: bool,
 }
 
 impl FrankaSettings {
@@ -77,6 +82,7 @@ impl FrankaSettings {
                 collision: collision_behavior(guards),
                 load: load(tool),
             },
+            busy_poll: false,
         }
     }
 }
@@ -170,6 +176,8 @@ pub struct FrankaBackend {
     skipped: u64,
     /// The robot is in a state that needs error recovery.
     in_error: bool,
+    /// Spin for states instead of blocking.
+    busy_poll: bool,
 }
 
 impl FrankaBackend {
@@ -224,6 +232,7 @@ impl FrankaBackend {
             },
             skipped: 0,
             in_error: readiness == Readiness::InReflex,
+            busy_poll: settings.busy_poll,
         })
     }
 
@@ -339,7 +348,12 @@ impl RobotBackend for FrankaBackend {
     }
 
     fn wait_next_cycle(&mut self) -> Result<(), BackendError> {
-        match self.link.receive() {
+        let received = if self.busy_poll {
+            self.link.receive_polling(RECEIVE_TIMEOUT)
+        } else {
+            self.link.receive()
+        };
+        match received {
             Ok(Some(Received { state, skipped })) => {
                 self.take(state, skipped);
                 Ok(())

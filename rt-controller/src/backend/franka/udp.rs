@@ -84,14 +84,42 @@ impl StateLink {
     /// nothing came within the timeout). A datagram that does not decode is
     /// counted ([`malformed`](Self::malformed)) and dropped.
     pub fn receive(&mut self) -> io::Result<Option<Received>> {
+        self.receive_until(None)
+    }
+
+    /// [`receive`](Self::receive), but spinning on non-blocking receives
+    /// until `timeout` instead of sleeping in the kernel: no wake-up
+    /// latency, one core kept busy.
+    pub fn receive_polling(&mut self, timeout: Duration) -> io::Result<Option<Received>> {
+        self.receive_until(Some(std::time::Instant::now() + timeout))
+    }
+
+    /// Blocks (`spin_until` `None`) or spins until the first valid state,
+    /// then drains the queue.
+    fn receive_until(
+        &mut self,
+        spin_until: Option<std::time::Instant>,
+    ) -> io::Result<Option<Received>> {
         let mut newest: Option<fci::RobotState> = None;
         let mut skipped = 0;
         let mut blocking = true;
         loop {
-            let n = if blocking {
+            let n = if blocking && spin_until.is_none() {
                 match self.socket.recv(&mut self.rx) {
                     Ok(n) => n,
                     Err(e) if is_timeout(&e) => break,
+                    Err(e) => return Err(e),
+                }
+            } else if let (true, Some(until)) = (blocking, spin_until) {
+                match recv_dontwait(&self.socket, &mut self.rx) {
+                    Ok(n) => n,
+                    Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                        if std::time::Instant::now() >= until {
+                            break;
+                        }
+                        std::hint::spin_loop();
+                        continue;
+                    }
                     Err(e) => return Err(e),
                 }
             } else {

@@ -156,8 +156,13 @@ enum RobotLink {
         command_sub: Subscriber<ipc::Service, TorqueCommand, ()>,
         state_pub: Publisher<ipc::Service, RobotState, ()>,
     },
-    /// A Franka robot over FCI.
-    Fci(Box<FciRobot>),
+    /// A Franka robot over FCI. The state is also published on the
+    /// iceoryx2 robot-state service, for watching (the demo's traces, the
+    /// tests); torque commands there are not read.
+    Fci {
+        robot: Box<FciRobot>,
+        monitor: Publisher<ipc::Service, RobotState, ()>,
+    },
 }
 
 /// The plant process's ports (dropped in this order, the node last).
@@ -184,12 +189,15 @@ impl Ports {
             })?;
         // The robot link last: once it answers, fault injection is already
         // listened for.
-        let link = match fci {
-            Some((address, version)) => RobotLink::Fci(Box::new(
-                FciRobot::bind(address, version)
-                    .map_err(|source| PlantSimError::Fci { address, source })?,
-            )),
-            None => Self::iceoryx_link(&node, instance)?,
+        let link = match (fci, Self::iceoryx_link(&node, instance)?) {
+            (Some((address, version)), RobotLink::Iceoryx { state_pub, .. }) => RobotLink::Fci {
+                robot: Box::new(
+                    FciRobot::bind(address, version)
+                        .map_err(|source| PlantSimError::Fci { address, source })?,
+                ),
+                monitor: state_pub,
+            },
+            (_, link) => link,
         };
         Ok(Ports {
             control_sub,
@@ -281,7 +289,7 @@ impl PlantLoop {
         camera: CameraThread,
         options: &PlantSimOptions,
     ) -> Self {
-        if matches!(ports.link, RobotLink::Fci(_)) {
+        if matches!(ports.link, RobotLink::Fci { .. }) {
             // A Franka compensates only the load it is told of (SetLoad),
             // beyond the end effector configured in Desk (none here).
             plant
@@ -332,7 +340,8 @@ impl PlantLoop {
                     report.states_published += 1;
                 }
             }
-            RobotLink::Fci(robot) => {
+            RobotLink::Fci { robot, monitor } => {
+                let _ = monitor.send_copy(state);
                 if self.faults.corrupt_states > 0 {
                     self.faults.corrupt_states -= 1;
                     robot.send_malformed(&state, self.faults.corrupt_states);
@@ -410,7 +419,7 @@ impl PlantLoop {
                 }
                 command
             }
-            RobotLink::Fci(robot) => {
+            RobotLink::Fci { robot, .. } => {
                 // Datagrams first: a client's last command (the one that
                 // finishes its motion) and its closing connection can
                 // arrive in the same millisecond.
@@ -440,7 +449,7 @@ impl PlantLoop {
             ports,
             ..
         } = self;
-        if let RobotLink::Fci(robot) = &ports.link {
+        if let RobotLink::Fci { robot, .. } = &ports.link {
             report.invalid_messages += robot.counts().malformed;
         }
         report.overruns = overruns;

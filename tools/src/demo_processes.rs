@@ -114,6 +114,9 @@ pub struct DemoRun<'a> {
     pub vision_config: Option<&'a Path>,
     /// The work cell file all three processes read, if not the built-in one.
     pub cell: Option<&'a Path>,
+    /// plant-sim is a Franka robot at this address and the controller
+    /// talks FCI to it (else both use the iceoryx2 robot services).
+    pub fci: Option<std::net::SocketAddr>,
     /// The calibration vision-host projects with, for the pictures.
     pub projector: BoardProjector,
     /// The run folder (exists).
@@ -571,6 +574,10 @@ impl<'r, 'a> Demo<'r, 'a> {
         if let Some(c) = &cell {
             plant_args.extend(["--cell", c]);
         }
+        let fci = self.run.fci.map(|a| a.to_string());
+        if let Some(a) = &fci {
+            plant_args.extend(["--fci", a]);
+        }
         let mut plant = Child::start(
             "plant-sim",
             &binaries.plant_sim,
@@ -660,6 +667,13 @@ impl<'r, 'a> Demo<'r, 'a> {
         if let Some(c) = &cell {
             args.extend(["--cell", c]);
         }
+        let config = match self.run.fci {
+            Some(address) => Some(self.franka_config(address)?),
+            None => None,
+        };
+        if let Some(c) = &config {
+            args.extend(["--config", c]);
+        }
         Child::start(
             "rt-controller",
             &binaries.rt_controller,
@@ -667,6 +681,19 @@ impl<'r, 'a> Demo<'r, 'a> {
             self.run.dir,
             Stdio::null(),
         )
+    }
+
+    /// Writes the controller configuration for the Franka backend at
+    /// `address` into the run folder; returns its path.
+    fn franka_config(&self, address: std::net::SocketAddr) -> Result<String> {
+        let path = self.run.dir.join("controller.toml");
+        let text = format!(
+            "# robochop demo --fci: the controller's Franka backend, talking FCI to plant-sim.\n\
+             [backend]\nkind = \"franka\"\naddress = \"{address}\"\nprotocol_version = 5\ninstance = \"{}\"\n",
+            self.instance
+        );
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+        Ok(path.to_string_lossy().into_owned())
     }
 
     /// Watches until the controller ends (or a stop signal stops it);
@@ -867,7 +894,7 @@ impl Finished<'_, '_> {
             processes: processes.clone(),
             plant: plant_report,
         };
-        let extra = processes_html(&self.instance, &processes);
+        let extra = processes_html(&self.instance, self.run.fci, &processes);
         let trace = std::mem::take(&mut self.watch.trace);
         self.watch
             .pictures
@@ -918,9 +945,19 @@ struct DemoSummary<'a> {
     plant: Option<&'a PlantSimReport>,
 }
 
-fn processes_html(instance: &str, processes: &[ProcessEnd]) -> String {
+fn processes_html(
+    instance: &str,
+    fci: Option<std::net::SocketAddr>,
+    processes: &[ProcessEnd],
+) -> String {
+    let robot = match fci {
+        Some(a) => format!(
+            "; the controller talks FCI to plant-sim as a Franka robot at <code>{a}</code> (<a href=\"controller.toml\">controller.toml</a>)"
+        ),
+        None => String::new(),
+    };
     let mut h = format!(
-        "<h2>Processes</h2><p>plant-sim, vision-host and rt-controller over iceoryx2 (instance <code>{}</code>), in real time. \
+        "<h2>Processes</h2><p>plant-sim, vision-host and rt-controller over iceoryx2 (instance <code>{}</code>){robot}, in real time. \
          <a href=\"controller_summary.json\">controller_summary.json</a>, <a href=\"plant-sim.json\">plant-sim.json</a>.</p>\
          <table><tr><th>process</th><th>ended</th><th>by</th><th>log</th></tr>",
         run_folder::escape(instance)

@@ -255,6 +255,7 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
                 seed: n as u64,
                 vision_config: None,
                 cell: None,
+                fci: None,
                 projector: vision.projector(),
                 dir: &run_dir,
             },

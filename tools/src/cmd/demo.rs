@@ -52,6 +52,11 @@ pub struct DemoArgs {
     /// vision-host and rt-controller as three processes, in real time).
     #[arg(long)]
     lockstep: bool,
+    /// The controller talks FCI (its Franka backend, UDP on loopback) to
+    /// plant-sim as a Franka robot at this address, instead of iceoryx2.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1,
+          default_missing_value = "127.0.0.2:1337", conflicts_with = "lockstep")]
+    fci: Option<std::net::SocketAddr>,
     /// Run folder (default: runs/demo-<time>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -107,8 +112,12 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
     let dir = args.out.clone().unwrap_or_else(default_out);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let outcome = if let Some(binaries) = binaries {
+        let link = match args.fci {
+            Some(a) => format!("rt-controller over FCI to plant-sim at {a}"),
+            None => "rt-controller over iceoryx2".into(),
+        };
         eprintln!(
-            "robochop demo (plant-sim, vision-host, rt-controller over iceoryx2, real time): \"{}\" on {}",
+            "robochop demo (plant-sim, vision-host, {link}, real time): \"{}\" on {}",
             args.prompt,
             scene_path.display()
         );
@@ -121,6 +130,7 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
                 seed: args.seed,
                 vision_config: args.vision_config.as_deref(),
                 cell: args.cell.as_deref(),
+                fci: args.fci,
                 projector: vision.projector(),
                 dir: &dir,
             },

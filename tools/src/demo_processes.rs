@@ -887,7 +887,11 @@ impl Finished<'_, '_> {
     ) -> Result<()> {
         let summary = DemoSummary {
             outcome,
-            mode: "three processes over iceoryx2",
+            mode: if self.run.fci.is_some() {
+                "three processes, the robot over FCI"
+            } else {
+                "three processes over iceoryx2"
+            },
             instance: &self.instance,
             seed: self.run.seed,
             interrupted: end.interrupted,

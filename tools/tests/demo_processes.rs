@@ -192,6 +192,31 @@ fn the_three_process_demo_cuts_a_cucumber_and_writes_the_run_folder() {
     let _ = std::fs::remove_dir_all(&d.out);
 }
 
+/// The same demo with the controller's Franka backend talking FCI to
+/// plant-sim as a Franka robot on loopback.
+#[test]
+fn the_three_process_demo_over_fci_cuts_a_cucumber() {
+    build_programs();
+    let address = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .to_string();
+    let d = demo("fci", &["--fci", &address]);
+    assert!(
+        d.log
+            .contains(&format!("over FCI to plant-sim at {address}")),
+        "{}",
+        d.log
+    );
+    let (summary, success) = check_run_folder(&d);
+    assert_eq!(summary["mode"], "three processes, the robot over FCI");
+    eprintln!("three-process demo over FCI: success {success}");
+    let config = std::fs::read_to_string(d.out.join("controller.toml")).expect("controller.toml");
+    assert!(config.contains("kind = \"franka\""), "{config}");
+    assert_eq!(summary["plant"]["final_mode"], "Idle", "{summary}");
+    let _ = std::fs::remove_dir_all(&d.out);
+}
+
 #[test]
 fn the_lockstep_demo_writes_the_same_run_folder() {
     let t0 = Instant::now();

@@ -82,6 +82,7 @@ fn doctor_json_lists_every_check_with_a_known_status() {
         "onnx-runtime",
         "models",
         "config-files",
+        "robot-address",
     ] {
         assert!(names.contains(&want), "no {want} check in {names:?}");
     }
@@ -134,6 +135,84 @@ fn doctor_fails_on_an_invalid_config_file() {
         config["detail"].as_str().unwrap_or("").contains("bad.toml"),
         "{config}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A Franka backend whose address nothing answers at: the robot check
+/// fails naming the address (nothing listens on the port taken here).
+#[test]
+fn doctor_fails_when_the_configured_robot_does_not_answer() {
+    let dir = temp_dir("doctor-robot");
+    let address = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port");
+    let config = dir.join("franka.toml");
+    std::fs::write(
+        &config,
+        format!("[backend]\nkind = \"franka\"\naddress = \"{address}\"\n"),
+    )
+    .expect("write");
+    let config = config.to_string_lossy().into_owned();
+    let out = robochop(&["doctor", "--json", "--config", &config], &dir);
+    assert_eq!(out.status.code(), Some(1));
+    let checks = last_json(&out);
+    let robot = checks
+        .as_array()
+        .and_then(|a| a.iter().find(|c| c["name"] == "robot-address"))
+        .expect("robot check")
+        .clone();
+    assert_eq!(robot["status"], "fail", "{robot}");
+    assert!(
+        robot["detail"]
+            .as_str()
+            .unwrap_or("")
+            .contains(&address.to_string()),
+        "{robot}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `bench fci`: the round trip of every phase, in the JSON shape
+/// (`fci.round_trip_us.p50`, ...), written to `bench/fci.json` too.
+#[test]
+fn bench_fci_reports_the_round_trip_of_both_links() {
+    let dir = temp_dir("fci");
+    let out = robochop(&["bench", "fci", "--seconds", "0.5", "--json"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = last_json(&out);
+    for phase in [
+        "fci",
+        "fci_busy_poll",
+        "iceoryx2",
+        "fci_link_only",
+        "fci_link_only_busy_poll",
+        "iceoryx2_link_only",
+    ] {
+        let rt = &report[phase]["round_trip_us"];
+        let p: Vec<f64> = ["p50", "p99", "p999", "max"]
+            .iter()
+            .map(|k| {
+                rt[k]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("{phase}.{k} in {report}"))
+            })
+            .collect();
+        assert!(
+            p[0] > 0.0 && p.windows(2).all(|w| w[0] <= w[1]),
+            "{phase}: {rt}"
+        );
+        assert!(
+            report[phase]["states"].as_u64() > Some(100),
+            "{phase}: {report}"
+        );
+    }
+    assert!(report["fci"]["controller_compute_us"]["p50"].as_f64() > Some(0.0));
+    assert!(dir.join("bench/fci.json").is_file());
+    assert!(dir.join("bench/fci.png").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -135,6 +135,7 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode> {
         models(&args.models),
         config_files(&configs, &args.scenes, &cell_files_to_check(&args.cells)),
         cell_files(&cell_files_to_check(&args.cells)),
+        robot_address(&controller),
     ];
     for c in &checks {
         eprintln!("{:<5} {:<18} {}", c.status.word(), c.name, c.detail);
@@ -903,6 +904,80 @@ fn cell_files(cells: &[PathBuf]) -> Check {
             .filter_map(|r| r.err().map(|e| e.to_string()))
             .collect();
         check("cell-file", Status::Fail, bad.join("; "))
+    }
+}
+
+/// The configured Franka robot answers: the command connection, the
+/// handshake in the configured protocol version and a first state over
+/// UDP (what a firewall would block), then the connection is closed. The
+/// robot's mode is reported (a reflex needs `--recover`). Nothing moves.
+fn robot_address(controller: &ControllerConfig) -> Check {
+    use robochop_rt::backend::franka::session::Session;
+    use robochop_rt::backend::franka::udp::StateLink;
+    use robochop_rt::config::BackendConfig;
+    let BackendConfig::Franka {
+        address,
+        protocol_version,
+        ..
+    } = &controller.backend
+    else {
+        return check(
+            "robot-address",
+            Status::Pass,
+            "the backend is not a Franka robot (backend kind = \"franka\"): nothing to reach",
+        );
+    };
+    let fail = |why: String| check("robot-address", Status::Fail, why);
+    let Some(addr) = robochop_rt::backend::franka::parse_address(address) else {
+        return fail(format!(
+            "backend.address {address:?} is not an IP address or IP:port"
+        ));
+    };
+    let Ok(version) = robochop_fci::ProtocolVersion::from_number(*protocol_version) else {
+        return fail(format!(
+            "backend.protocol_version {protocol_version} is not 5 to 8"
+        ));
+    };
+    let probe = || -> Result<robochop_fci::RobotState, String> {
+        let mut link = StateLink::bind(version).map_err(|e| format!("a UDP socket: {e}"))?;
+        let port = link.port().map_err(|e| format!("a UDP socket: {e}"))?;
+        let _session = Session::connect(
+            addr,
+            version,
+            port,
+            robochop_rt::backend::franka::CONNECT_TIMEOUT,
+        )
+        .map_err(|e| e.to_string())?;
+        link.first_state(std::time::Duration::from_secs(1))
+            .map_err(|e| format!("receiving its state: {e}"))?
+            .ok_or_else(|| {
+                format!("the robot at {addr} took the connection but sent no state within 1 s over UDP: a firewall on this PC?")
+            })
+    };
+    match probe() {
+        Ok(state) => {
+            let mode = state.robot_mode;
+            let status = match mode {
+                robochop_fci::RobotMode::Idle => Status::Pass,
+                _ => Status::Warn,
+            };
+            let advice = match mode {
+                robochop_fci::RobotMode::Idle => "",
+                robochop_fci::RobotMode::Reflex => {
+                    "; it is in a reflex: start rt-controller with --recover once the arm is clear"
+                }
+                _ => "; release the user stop, open the brakes and activate FCI in Desk",
+            };
+            check(
+                "robot-address",
+                status,
+                format!(
+                    "the robot at {addr} answers in FCI protocol version {} and streams its state (mode {mode:?}){advice}",
+                    version.number()
+                ),
+            )
+        }
+        Err(why) => fail(why),
     }
 }
 

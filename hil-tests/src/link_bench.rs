@@ -26,6 +26,10 @@
 //!   translation, the rate limit and encoding: what the FCI path adds to a
 //!   cycle.
 //!
+//! - `udp_floor`: bare datagrams of a state's and a command's size, both
+//!   ends spinning, nothing encoded: what loopback UDP itself costs on the
+//!   machine, below which no UDP link can go.
+//!
 //! Both sides are on one machine, so the stamps share one clock. The arm
 //! holds; its missed-command limit is raised so a scheduler stall of the
 //! machine running the bench is measured, not turned into a reflex.
@@ -60,7 +64,7 @@ use crate::wall_clock::{PeriodicTimer, monotonic_ns};
 /// How long each phase runs.
 #[derive(Debug, Clone, Copy)]
 pub struct LinkBenchOptions {
-    /// Wall-clock seconds per phase (six phases).
+    /// Wall-clock seconds per phase (seven phases).
     pub seconds_per_phase: f64,
 }
 
@@ -98,6 +102,9 @@ pub struct LinkBenchReport {
     pub fci_link_only_busy_poll: LinkFigures,
     /// An iceoryx2 client answering at once: the shared-memory path alone.
     pub iceoryx2_link_only: LinkFigures,
+    /// Bare UDP datagrams of the same sizes, both ends spinning, nothing
+    /// encoded or decoded: this machine's floor for any UDP link.
+    pub udp_floor: LinkFigures,
     /// The goal: the FCI path adds under this to a cycle, p99.
     pub goal_fci_added_p99_us: f64,
     /// What the FCI path adds, p99: `fci_link_only`'s round trip.
@@ -141,6 +148,8 @@ pub fn run(
     let fci_link_only_busy_poll = fci_phase(seconds, Client::Echo, true)?;
     progress("iceoryx2_link_only");
     let iceoryx2_link_only = iceoryx_phase(seconds, Client::Echo)?;
+    progress("udp_floor");
+    let udp_floor = udp_floor_phase(seconds)?;
     Ok(LinkBenchReport {
         seconds_per_phase: seconds,
         fci_added_p99_us: fci_link_only.round_trip_us.p99,
@@ -152,6 +161,7 @@ pub fn run(
         fci_link_only,
         fci_link_only_busy_poll,
         iceoryx2_link_only,
+        udp_floor,
     })
 }
 
@@ -512,5 +522,68 @@ fn iceoryx_phase(seconds: f64, client: Client) -> Result<LinkFigures, LinkBenchE
             }
             Ok(None)
         }
+    })
+}
+
+/// The robot side of the UDP floor: datagrams of a state's size carrying
+/// only the sequence.
+struct RawUdpRobot {
+    socket: std::net::UdpSocket,
+    peer: SocketAddr,
+    buf: [u8; robochop_fci::RobotState::SIZE_BYTES],
+}
+
+impl BenchRobot for RawUdpRobot {
+    fn serve(&mut self, _plant: &mut Plant) {}
+
+    fn send(&mut self, _plant: &mut Plant, state: &RobotState) -> bool {
+        self.buf[..8].copy_from_slice(&state.sequence.to_le_bytes());
+        self.socket.send_to(&self.buf, self.peer).is_ok()
+    }
+
+    fn receive(&mut self, deadline_ns: i64) -> Option<TorqueCommand> {
+        let mut reply = [0u8; robochop_fci::RobotCommand::MAX_SIZE_BYTES];
+        while monotonic_ns() < deadline_ns {
+            if let Ok(n) = self.socket.recv(&mut reply)
+                && n >= 8
+            {
+                let mut id = [0u8; 8];
+                id.copy_from_slice(&reply[..8]);
+                return Some(TorqueCommand::new([0.0; 7], u64::from_le_bytes(id)));
+            }
+            std::hint::spin_loop();
+        }
+        None
+    }
+}
+
+/// The UDP floor phase: an echo thread answers each datagram with a
+/// command-sized one carrying the same sequence.
+fn udp_floor_phase(seconds: f64) -> Result<LinkFigures, LinkBenchError> {
+    let client = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    client.set_nonblocking(true)?;
+    let client_addr = client.local_addr()?;
+    let robot_socket = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    robot_socket.set_nonblocking(true)?;
+    let make_robot = move || {
+        Ok(RawUdpRobot {
+            socket: robot_socket,
+            peer: client_addr,
+            buf: [0; robochop_fci::RobotState::SIZE_BYTES],
+        })
+    };
+    run_phase(seconds, make_robot, move |stop| {
+        let mut buf = [0u8; robochop_fci::RobotState::SIZE_BYTES + 1];
+        let mut reply = [0u8; robochop_fci::RobotCommand::MAX_SIZE_BYTES - 1];
+        while !stop.load(Ordering::Relaxed) {
+            match client.recv_from(&mut buf) {
+                Ok((n, from)) if n >= 8 => {
+                    reply[..8].copy_from_slice(&buf[..8]);
+                    let _ = client.send_to(&reply, from);
+                }
+                _ => std::hint::spin_loop(),
+            }
+        }
+        Ok(None)
     })
 }

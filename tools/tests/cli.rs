@@ -191,6 +191,7 @@ fn bench_fci_reports_the_round_trip_of_both_links() {
         "fci_link_only",
         "fci_link_only_busy_poll",
         "iceoryx2_link_only",
+        "udp_floor",
     ] {
         let rt = &report[phase]["round_trip_us"];
         let p: Vec<f64> = ["p50", "p99", "p999", "max"]

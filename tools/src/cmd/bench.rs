@@ -84,7 +84,7 @@ enum BenchKind {
     /// loopback, the Franka backend against the plant as a Franka robot)
     /// beside iceoryx2: with the control thread, and the link alone.
     Fci {
-        /// Wall-clock seconds per phase (six phases).
+        /// Wall-clock seconds per phase (seven phases).
         #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
         seconds: f64,
         /// Print the report as JSON on the last line of stdout.

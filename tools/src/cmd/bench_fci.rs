@@ -12,11 +12,11 @@ use robochop_hil::loop_bench::Percentiles;
 use crate::output::{bench_dir, print_json, write_json};
 use crate::plots::{self, Panel};
 
-/// Runs the six phases of `seconds` each and writes `fci.json` and
+/// Runs the seven phases of `seconds` each and writes `fci.json` and
 /// `fci.png` under the bench folder.
 pub fn run(seconds: f64, json: bool) -> Result<ExitCode> {
     eprintln!(
-        "bench fci: six phases of {seconds} s at 1 kHz (FCI and iceoryx2, with the control thread and link only)"
+        "bench fci: seven phases of {seconds} s at 1 kHz (FCI and iceoryx2, with the control thread and the link alone; bare UDP)"
     );
     let report = link_bench::run(
         &LinkBenchOptions {
@@ -59,7 +59,7 @@ pub fn run(seconds: f64, json: bool) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn phases(r: &LinkBenchReport) -> [(&'static str, &LinkFigures); 6] {
+fn phases(r: &LinkBenchReport) -> [(&'static str, &LinkFigures); 7] {
     [
         ("fci", &r.fci),
         ("fci_busy_poll", &r.fci_busy_poll),
@@ -67,6 +67,7 @@ fn phases(r: &LinkBenchReport) -> [(&'static str, &LinkFigures); 6] {
         ("fci_link_only", &r.fci_link_only),
         ("fci_link_only_busy_poll", &r.fci_link_only_busy_poll),
         ("iceoryx2_link_only", &r.iceoryx2_link_only),
+        ("udp_floor", &r.udp_floor),
     ]
 }
 

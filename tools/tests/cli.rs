@@ -177,7 +177,7 @@ fn doctor_fails_when_the_configured_robot_does_not_answer() {
 #[test]
 fn bench_fci_reports_the_round_trip_of_both_links() {
     let dir = temp_dir("fci");
-    let out = robochop(&["bench", "fci", "--seconds", "0.5", "--json"], &dir);
+    let out = robochop(&["bench", "fci", "--seconds", "1", "--json"], &dir);
     assert!(
         out.status.success(),
         "{}",

@@ -178,6 +178,9 @@ pub struct FrankaBackend {
     in_error: bool,
     /// Spin for states instead of blocking.
     busy_poll: bool,
+    /// The collision thresholds and load, until they are set (after the
+    /// recovery of a robot found in a reflex).
+    pending_setup: Option<SessionSetup>,
 }
 
 impl FrankaBackend {
@@ -204,8 +207,11 @@ impl FrankaBackend {
                 mode,
             });
         }
-        session.set_up(&settings.setup)?;
+        // A robot in a reflex is set up after its recovery: a Franka may
+        // refuse settings until then, and refusing here would leave no way
+        // to start the controller that recovers it.
         let motion = if readiness == Readiness::Ready {
+            session.set_up(&settings.setup)?;
             session.start_motion()?;
             Motion::Started
         } else {
@@ -233,6 +239,7 @@ impl FrankaBackend {
             skipped: 0,
             in_error: readiness == Readiness::InReflex,
             busy_poll: settings.busy_poll,
+            pending_setup: (readiness == Readiness::InReflex).then_some(settings.setup),
         })
     }
 
@@ -383,6 +390,10 @@ impl RobotBackend for FrankaBackend {
         }
         if self.in_error {
             self.session.recover().map_err(fail)?;
+        }
+        if let Some(setup) = self.pending_setup {
+            self.session.set_up(&setup).map_err(fail)?;
+            self.pending_setup = None;
         }
         if !self.session.motion_running() {
             self.session.start_motion().map_err(fail)?;

@@ -123,14 +123,15 @@ pub struct Session {
 }
 
 impl Session {
-    /// Connects to the robot's command port within `timeout` and shakes
-    /// hands: this side's `version` and the UDP port it listens on.
+    /// Connects to the robot's command port and shakes hands (this side's
+    /// `version` and the UDP port it listens on), both within `timeout`.
     pub fn connect(
         address: SocketAddr,
         version: ProtocolVersion,
         udp_port: u16,
         timeout: Duration,
     ) -> Result<Self, SessionError> {
+        let started = Instant::now();
         let stream = TcpStream::connect_timeout(&address, timeout).map_err(|source| {
             if source.kind() == io::ErrorKind::ConnectionRefused {
                 SessionError::Refused { address }
@@ -158,8 +159,11 @@ impl Session {
         // The reply's version field is where a mismatch shows; a robot of
         // another version answers in its own header codes, which for
         // Connect (code 0) are the same in every version.
+        let left = timeout
+            .saturating_sub(started.elapsed())
+            .max(Duration::from_millis(100));
         let reply: ConnectReply = session
-            .wait_for(Command::Connect, id, "Connect", timeout)
+            .wait_for(Command::Connect, id, "Connect", left)
             .map_err(|e| match e {
                 SessionError::Stream(StreamError::Wire(_) | StreamError::TooLong(_))
                 | SessionError::Stream(StreamError::Closed) => SessionError::NotFci {

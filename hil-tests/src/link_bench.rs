@@ -49,7 +49,7 @@ use robochop_rt::backend::RobotBackend;
 use robochop_rt::backend::franka::{FrankaBackend, FrankaSettings};
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::control_core::ControlCore;
-use robochop_rt::control_thread::{self, ControlThreadSummary};
+use robochop_rt::control_thread;
 use robochop_rt::rt::{LatencySummary, RealtimeConfig};
 use robochop_shared::ipc::{self, IpcError};
 use robochop_shared::messages::{RobotState, TorqueCommand};
@@ -336,14 +336,7 @@ where
     S: FnOnce(
         ControlCore,
         &RealtimeConfig,
-    ) -> Result<
-        (
-            control_thread::RemoteCore,
-            robochop_rt::rt::IntervalCollector,
-            robochop_rt::rt::RtThread<ControlThreadSummary>,
-        ),
-        robochop_rt::rt::RealtimeError,
-    >,
+    ) -> Result<control_thread::Started, robochop_rt::rt::RealtimeError>,
 {
     let config = ControllerConfig::default();
     let core = ControlCore::new(config.model(), &config.control, config.posture());

@@ -214,17 +214,19 @@ fn without_a_robot_the_controller_says_what_to_start() {
     );
 }
 
-#[test]
-fn sigterm_mid_cut_lifts_the_blade_and_exits_cleanly() {
-    let instance = unique_instance("sigterm");
-    let (_sim, mut ctl) = start_pair(&instance, "sigterm");
-    let node = ipc::node("multi-process-test-sigterm").expect("node");
-    let req_pub = ipc::skill_request(&node, &instance)
+/// A cut on `link`, SIGTERM once the blade is in the apple: the
+/// controller lifts the blade on its braking trajectory and exits 0.
+/// Returns plant-sim, still running.
+fn sigterm_mid_cut(instance: &str, tag: &str, link: Link) -> Process {
+    let (sim, mut ctl) = start_pair_on(instance, tag, link, &[]);
+    let node = ipc::node(&format!("multi-process-test-{tag}")).expect("node");
+    let req_pub = ipc::skill_request(&node, instance)
         .expect("service")
         .publisher_builder()
         .create()
         .expect("pub");
-    let state_sub = ipc::robot_state(&node, &instance)
+    // Over FCI too: plant-sim publishes the arm's state for watching.
+    let state_sub = ipc::robot_state(&node, instance)
         .expect("service")
         .subscriber_builder()
         .create()
@@ -249,7 +251,12 @@ fn sigterm_mid_cut_lifts_the_blade_and_exits_cleanly() {
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    assert!(low, "the blade went down into the apple");
+    let log = format!("{tag}-ctl.log");
+    assert!(
+        low,
+        "the blade went down into the apple\n{}",
+        read_log(instance, &log)
+    );
     ctl.signal(libc::SIGTERM);
     let status = ctl
         .wait_timeout(Duration::from_secs(10))
@@ -269,6 +276,25 @@ fn sigterm_mid_cut_lifts_the_blade_and_exits_cleanly() {
     }
     let z = last.expect("state").o_t_ee[14];
     assert!(z > 0.12, "blade height after shutdown {z}");
+    sim
+}
+
+#[test]
+fn sigterm_mid_cut_lifts_the_blade_and_exits_cleanly() {
+    let instance = unique_instance("sigterm");
+    sigterm_mid_cut(&instance, "sigterm", Link::Iceoryx);
+}
+
+#[test]
+fn sigterm_mid_cut_over_fci_lifts_the_blade_and_ends_the_robots_motion() {
+    let instance = unique_instance("fcisigterm");
+    let link = Link::Fci(common::free_fci_address());
+    let sim = sigterm_mid_cut(&instance, "fcisigterm", link);
+    // Well past the robot's missed-command limit: had the motion not been
+    // ended, the robot would be in its communication reflex.
+    std::thread::sleep(Duration::from_millis(700));
+    let report = plant_report(sim);
+    assert_eq!(report["final_mode"], "Idle", "{report}");
 }
 
 #[test]
@@ -302,62 +328,6 @@ fn a_cut_over_fci_reaches_the_board() {
         report["commands_received"].as_u64() > Some(1000),
         "{report}"
     );
-}
-
-#[test]
-fn sigterm_mid_cut_over_fci_lifts_the_blade_and_ends_the_robots_motion() {
-    let instance = unique_instance("fcisigterm");
-    let link = Link::Fci(common::free_fci_address());
-    // Frames carry the blade pose at capture: the test's view of the arm,
-    // which over FCI has no robot-state service.
-    let (sim, mut ctl) = start_pair_on(&instance, "fcisigterm", link, &["--fps", "20"]);
-    let node = ipc::node("multi-process-test-fci-sigterm").expect("node");
-    let req_pub = ipc::skill_request(&node, &instance)
-        .expect("service")
-        .publisher_builder()
-        .create()
-        .expect("pub");
-    let frames = ipc::camera_frame(&node, &instance)
-        .expect("service")
-        .subscriber_builder()
-        .create()
-        .expect("sub");
-    std::thread::sleep(Duration::from_millis(500));
-    req_pub
-        .send_copy(SkillRequest::cut(7, [0.0, 0.0], 0.0, 0.0))
-        .expect("send");
-    let t = Instant::now();
-    let mut low = false;
-    while t.elapsed() < Duration::from_secs(15) && !low {
-        while let Ok(Some(frame)) = frames.receive() {
-            low |= frame.user_header().o_t_ee_at_capture[14] < 0.06;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    assert!(
-        low,
-        "the blade went down into the apple\n{}",
-        read_log(&instance, "fcisigterm-ctl.log")
-    );
-    ctl.signal(libc::SIGTERM);
-    let status = ctl
-        .wait_timeout(Duration::from_secs(10))
-        .expect("rt-controller exits after SIGTERM");
-    assert!(status.success(), "{status:?}");
-    let mut out = String::new();
-    if let Some(stdout) = ctl.0.stdout.as_mut() {
-        let _ = stdout.read_to_string(&mut out);
-    }
-    let summary: serde_json::Value =
-        serde_json::from_str(out.lines().last().unwrap_or("{}")).expect("JSON summary");
-    assert_eq!(summary["lifted_at_shutdown"], true, "{out}");
-    // Well past the robot's missed-command limit: had the motion not been
-    // ended, the robot would be in its communication reflex.
-    std::thread::sleep(Duration::from_millis(700));
-    let report = plant_report(sim);
-    assert_eq!(report["final_mode"], "Idle", "{report}");
-    let z = report["final_tcp_z_m"].as_f64().expect("final height");
-    assert!(z > 0.12, "blade height after shutdown {z}");
 }
 
 #[test]

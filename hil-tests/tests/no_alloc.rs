@@ -24,10 +24,9 @@ use robochop_hil::scene::SceneSpec;
 use robochop_rt::backend::franka::FrankaSettings;
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::control_core::ControlCore;
-use robochop_rt::control_thread::{self, ControlThreadSummary, RemoteCore};
+use robochop_rt::control_thread;
 use robochop_rt::executor::CoreLink;
 use robochop_rt::rt::RealtimeConfig;
-use robochop_rt::rt::{IntervalCollector, RtThread};
 use robochop_rt::trajectory::{CartesianPlanner, SetpointBuffer};
 
 #[global_allocator]
@@ -48,16 +47,7 @@ fn plan(
 
 /// Starts the control thread on a robot, given the core and the
 /// real-time settings.
-type StartThread = Box<
-    dyn FnOnce(
-        ControlCore,
-        &RealtimeConfig,
-    ) -> (
-        RemoteCore,
-        IntervalCollector,
-        RtThread<ControlThreadSummary>,
-    ),
->;
+type StartThread = Box<dyn FnOnce(ControlCore, &RealtimeConfig) -> control_thread::Started>;
 
 /// Drives the control thread that `start` opens through a move, a press
 /// and a move (6000 cycles at least) from `start_pose`, and checks that no

@@ -91,6 +91,14 @@ pub struct ControlThreadSummary {
     pub error: Option<String>,
 }
 
+/// A started control thread: the supervisor's end of it, the latency
+/// collector and the thread.
+pub type Started = (
+    RemoteCore,
+    IntervalCollector,
+    RtThread<ControlThreadSummary>,
+);
+
 /// Capacity of each ring: far more than the supervisor ever has in flight.
 const RING: usize = 64;
 /// Cycles between periodic reports (10 ms).
@@ -105,14 +113,7 @@ pub fn start_iceoryx(
     state_timeout_cycles: u64,
     core: ControlCore,
     realtime: &RealtimeConfig,
-) -> Result<
-    (
-        RemoteCore,
-        IntervalCollector,
-        RtThread<ControlThreadSummary>,
-    ),
-    RealtimeError,
-> {
+) -> Result<Started, RealtimeError> {
     start(
         move || IceoryxBackend::connect(&instance, state_timeout_cycles),
         core,
@@ -126,14 +127,7 @@ pub fn start_franka(
     settings: FrankaSettings,
     core: ControlCore,
     realtime: &RealtimeConfig,
-) -> Result<
-    (
-        RemoteCore,
-        IntervalCollector,
-        RtThread<ControlThreadSummary>,
-    ),
-    RealtimeError,
-> {
+) -> Result<Started, RealtimeError> {
     start(move || FrankaBackend::connect(&settings), core, realtime)
 }
 
@@ -144,14 +138,7 @@ pub fn start<B, F>(
     connect: F,
     core: ControlCore,
     realtime: &RealtimeConfig,
-) -> Result<
-    (
-        RemoteCore,
-        IntervalCollector,
-        RtThread<ControlThreadSummary>,
-    ),
-    RealtimeError,
->
+) -> Result<Started, RealtimeError>
 where
     B: RobotBackend,
     F: FnOnce() -> Result<B, BackendError> + Send + 'static,

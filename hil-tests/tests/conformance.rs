@@ -109,11 +109,7 @@ impl PlantSim {
             .spawn()
             .expect("plant-sim starts");
         let node = ipc::node("conformance-test").expect("node");
-        let control = ipc::plant_control(&node, &instance)
-            .expect("plant control service")
-            .publisher_builder()
-            .create()
-            .expect("plant control publisher");
+        let control = common::plant_control(&node, &instance);
         Self {
             child,
             instance,

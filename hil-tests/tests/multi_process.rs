@@ -343,11 +343,7 @@ fn lost_commands_over_fci_stop_the_arm_until_recovered() {
     );
     std::thread::sleep(Duration::from_millis(800));
     let node = ipc::node("multi-process-test-fci-lost").expect("node");
-    let control = ipc::plant_control(&node, &instance)
-        .expect("service")
-        .publisher_builder()
-        .create()
-        .expect("pub");
+    let control = common::plant_control(&node, &instance);
     control
         .send_copy(PlantControl::new(PlantControlKind::IgnoreCommands, 40, 0.0))
         .expect("send");

@@ -5,6 +5,8 @@
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 use robochop_shared::ipc;
 use robochop_shared::messages::{
     PlantControl, PlantControlKind, RobotMode, TorqueCommand, Validate,
@@ -158,11 +160,7 @@ fn frames_come_on_request_and_ignored_commands_count_as_missed() {
         .subscriber_builder()
         .create()
         .expect("sub");
-    let control = ipc::plant_control(&node, &instance)
-        .expect("service")
-        .publisher_builder()
-        .create()
-        .expect("pub");
+    let control = common::plant_control(&node, &instance);
     control
         .send_copy(PlantControl::new(PlantControlKind::RequestFrame, 0, 0.0))
         .expect("send");

@@ -509,11 +509,7 @@ fn a_reflex_mid_cut_over_fci_fails_the_cut_and_the_task_recovers() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let node = ipc::node("task-process-test-reflex").expect("node");
-    let control = ipc::plant_control(&node, &instance)
-        .expect("service")
-        .publisher_builder()
-        .create()
-        .expect("publisher");
+    let control = common::plant_control(&node, &instance);
     control
         .send_copy(PlantControl::new(PlantControlKind::TriggerReflex, 0, 15.0))
         .expect("the reflex is armed");

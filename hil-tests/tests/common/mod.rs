@@ -100,3 +100,20 @@ pub fn free_fci_address() -> std::net::SocketAddr {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
     listener.local_addr().expect("its address")
 }
+
+/// A publisher on the plant-control service of `instance` (fault
+/// injection, frame requests).
+pub fn plant_control(
+    node: &iceoryx2::prelude::Node<robochop_shared::ipc::Service>,
+    instance: &str,
+) -> iceoryx2::port::publisher::Publisher<
+    robochop_shared::ipc::Service,
+    robochop_shared::messages::PlantControl,
+    (),
+> {
+    robochop_shared::ipc::plant_control(node, instance)
+        .expect("plant control service")
+        .publisher_builder()
+        .create()
+        .expect("plant control publisher")
+}

@@ -1,6 +1,7 @@
-//! `robochop experiments --suite single-chop`, kept small (one food, one
-//! trial per style): the JSON's shape, the files it writes, and that every
-//! cell's success counts follow from its trials' ground-truth fields.
+//! `robochop experiments --suite single-chop` and `--suite single-piece`,
+//! kept small (one food, a trial or two): the JSON's shape, the files it
+//! writes, that every cell's success counts follow from its trials'
+//! ground-truth fields, and that every failed trial has a class.
 
 use std::path::PathBuf;
 
@@ -12,15 +13,22 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn run(out: &std::path::Path, seed: u64) -> Value {
+/// Runs `suite` on apples with `trials` and `seed`, writing to `out`; the
+/// printed JSON, and stdout and stderr.
+fn experiments(
+    suite: &str,
+    trials: u32,
+    out: &std::path::Path,
+    seed: u64,
+) -> (Value, String, String) {
     let o = std::process::Command::new(BIN)
         .current_dir(repo())
         .args([
             "experiments",
             "--suite",
-            "single-chop",
+            suite,
             "--trials",
-            "1",
+            &trials.to_string(),
             "--foods",
             "apple",
             "--json",
@@ -31,19 +39,50 @@ fn run(out: &std::path::Path, seed: u64) -> Value {
         .arg(out)
         .output()
         .expect("robochop runs");
-    let stderr = String::from_utf8_lossy(&o.stderr);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(o.status.success(), "exit {:?}: {stderr}", o.status.code());
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    let last = stdout.lines().last().expect("a JSON line");
+    let json = serde_json::from_str(last).expect("the last line is JSON");
+    (json, stdout, stderr)
+}
+
+fn run(out: &std::path::Path, seed: u64) -> Value {
+    let (json, stdout, stderr) = experiments("single-chop", 1, out, seed);
     assert!(
         stderr.contains("single-chop apple"),
         "per-trial lines on stderr: {stderr}"
     );
-    let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("| apple | even |"),
         "markdown table: {stdout}"
     );
-    let last = stdout.lines().last().expect("a JSON line");
-    serde_json::from_str(last).expect("the last line is JSON")
+    json
+}
+
+/// Every failed trial has a class, every success none, and the tally adds
+/// them up.
+fn check_failure_classes(j: &Value, stdout: &str) {
+    let trials = j["trials"].as_array().expect("trials");
+    let mut failed = 0;
+    for t in trials {
+        if t["success"] == true {
+            assert!(t["failure"].is_null(), "{t}");
+        } else {
+            failed += 1;
+            assert!(t["failure"].is_string(), "{t}");
+        }
+    }
+    let tally = &j["failure_classes"];
+    assert_eq!(u(&tally["trials"]), trials.len() as u64);
+    let classed: u64 = tally["by_class"]
+        .as_object()
+        .expect("by class")
+        .values()
+        .map(u)
+        .sum();
+    assert_eq!(classed, failed);
+    assert!(stdout.contains("### Failures by class"), "{stdout}");
 }
 
 fn u(v: &Value) -> u64 {
@@ -54,6 +93,8 @@ fn u(v: &Value) -> u64 {
 fn single_chop_json_matches_its_trials() {
     let out = std::env::temp_dir().join(format!("robochop-experiments-{}", std::process::id()));
     let j = run(&out, 3);
+    let stdout = std::fs::read_to_string(out.join("single-chop.md")).expect("markdown file");
+    check_failure_classes(&j, &stdout);
     assert_eq!(j["suite"], "single-chop");
     assert_eq!(j["seed"], 3);
     assert_eq!(j["failures"], "all");
@@ -101,5 +142,30 @@ fn single_chop_json_matches_its_trials() {
         file["cells"], j["cells"],
         "the file holds the printed result"
     );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn single_piece_draws_a_target_of_two_to_four_and_classes_its_failures() {
+    let out =
+        std::env::temp_dir().join(format!("robochop-experiments-piece-{}", std::process::id()));
+    let (j, stdout, stderr) = experiments("single-piece", 2, &out, 5);
+    assert!(stderr.contains("single-piece #1"), "{stderr}");
+    assert_eq!(j["suite"], "single-piece");
+    assert!((j["goal_rate"].as_f64().expect("goal") - 0.98).abs() < 1e-12);
+    let trials = j["trials"].as_array().expect("trials");
+    assert_eq!(trials.len(), 2);
+    for t in trials {
+        assert_eq!(t["food"], "apple");
+        assert!((2..=4).contains(&u(&t["target"])), "{t}");
+        let truth_ok = u(&t["true_count"]) == u(&t["target"]) && t["error"].is_null();
+        assert_eq!(t["success"].as_bool(), Some(truth_ok), "{t}");
+    }
+    let ok = trials.iter().filter(|t| t["success"] == true).count() as u64;
+    assert_eq!(u(&j["ours"]["succeeded"]), ok);
+    check_failure_classes(&j, &stdout);
+    for ext in ["json", "md", "png"] {
+        assert!(out.join(format!("single-piece.{ext}")).exists());
+    }
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -10,6 +10,12 @@
 //! - `components` (Table I, [`components`]): per-component success of one
 //!   "chop the target in half" task on a random cluttered scene, from the
 //!   run record and ground-truth snapshots taken at every observation.
+//! - `single-piece` ([`single_piece`], not a table of the paper): one piece
+//!   of any food anywhere inside the walls, into 2, 3 or 4 pieces of either
+//!   style.
+//!
+//! Every failed trial of single-chop, multi-object and single-piece gets
+//! one class ([`failure_class`]) in the JSON and a table in the markdown.
 //!
 //! The loop never sees the truth: the snapshots are taken by a [`LoopIo`]
 //! wrapper ([`probe`]) after each observation has been handed over, and are
@@ -20,11 +26,13 @@
 //! [`LoopIo`]: robochop_rt::planner::chop_loop::LoopIo
 
 mod components;
+mod failure_class;
 mod multi_object;
 mod outcome;
 mod probe;
 mod scenes;
 mod single_chop;
+mod single_piece;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -51,6 +59,9 @@ pub enum Suite {
     SingleChop,
     /// Table IV: multi-step targets on cluttered scenes.
     MultiObject,
+    /// One piece anywhere on the board into 2, 3 or 4 pieces of either
+    /// style (not a table of the paper).
+    SinglePiece,
 }
 
 impl Suite {
@@ -59,6 +70,7 @@ impl Suite {
             Suite::Components => "components",
             Suite::SingleChop => "single-chop",
             Suite::MultiObject => "multi-object",
+            Suite::SinglePiece => "single-piece",
         }
     }
 
@@ -67,6 +79,7 @@ impl Suite {
             Suite::Components => 1,
             Suite::SingleChop => 2,
             Suite::MultiObject => 3,
+            Suite::SinglePiece => 4,
         }
     }
 }
@@ -78,7 +91,7 @@ pub struct ExperimentsArgs {
     #[arg(long, value_enum)]
     suite: Suite,
     /// Trials per cell (single-chop, default 5), scenes (multi-object,
-    /// default 10), or trials of each class set (components: default 25
+    /// default 10), placements (single-piece, default 100), or trials of each class set (components: default 25
     /// two-food and 10 three-food).
     #[arg(long)]
     trials: Option<usize>,
@@ -89,7 +102,8 @@ pub struct ExperimentsArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Foods to use, comma separated (single-chop: all three by default;
-    /// multi-object: apple,cucumber as the paper; components: ignored, it
+    /// multi-object: apple,cucumber as the paper; single-piece: all three;
+    /// components: ignored, it
     /// uses the paper's two- and three-food sets).
     #[arg(long, value_delimiter = ',')]
     foods: Vec<String>,
@@ -307,6 +321,7 @@ pub fn run(args: &ExperimentsArgs) -> Result<ExitCode> {
         Suite::SingleChop => single_chop::run(args, &foods, &vision, &dir),
         Suite::MultiObject => multi_object::run(args, &foods, &vision, &dir),
         Suite::Components => components::run(args, &vision, &dir),
+        Suite::SinglePiece => single_piece::run(args, &foods, &vision, &dir),
     }
 }
 

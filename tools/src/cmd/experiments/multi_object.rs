@@ -20,6 +20,7 @@ use robochop_shared::messages::Detections;
 use robochop_vision::config::VisionHostConfig;
 use serde::Serialize;
 
+use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, true_count_of};
 use super::probe::run_probe;
 use super::scenes::{ideal_detections, random_scene_with_food};
@@ -139,6 +140,8 @@ pub struct MultiObjectResult {
     /// and so drawn again lower (or, for a food with no reachable target,
     /// dropped).
     pub targets_redrawn: u32,
+    /// Failed trials by class.
+    pub failure_classes: FailureTally,
     /// Every trial.
     pub trials: Vec<MultiTrial>,
     /// How targets were drawn, what the simulation makes easy.
@@ -395,6 +398,7 @@ fn summarise(
         ours_strict: strict,
         paper_rate: paper_rate(),
         targets_redrawn: suite.redrawn,
+        failure_classes: FailureTally::of(trials.iter().map(|t| t.outcome.failure)),
         trials,
         notes: notes(&suite.foods, suite.redrawn),
     }
@@ -503,6 +507,8 @@ fn markdown(args: &ExperimentsArgs, foods: &[FoodClass], result: &MultiObjectRes
         PAPER_MULTI_SUCCESS.1,
         100.0 * result.paper_rate
     );
+    md.push_str(&result.failure_classes.markdown());
+    md.push('\n');
     for note in &result.notes {
         let _ = writeln!(md, "- {note}");
     }

@@ -8,6 +8,7 @@ use robochop_shared::food::FoodClass;
 use serde::Serialize;
 
 use super::NoteCounts;
+use super::failure_class::{self, FailureClass};
 use crate::cmd::run_task::{Actions, Count, TaskOutcome};
 
 /// How one trial's task ended: the fields every suite's trial shares.
@@ -30,6 +31,8 @@ pub struct TrialOutcome {
     pub unreachable: Vec<String>,
     /// Why the loop stopped early.
     pub error: Option<String>,
+    /// Why the trial failed, in one class (absent on success).
+    pub failure: Option<FailureClass>,
     /// Simulated time, s.
     pub sim_time_s: f64,
 }
@@ -47,6 +50,7 @@ impl TrialOutcome {
             notes: NoteCounts::of(events),
             unreachable: unreachable_reasons(o),
             error: o.error.clone(),
+            failure: failure_class::of_task(o, events),
             sim_time_s: o.sim_time_s,
         }
     }

@@ -6,6 +6,9 @@ use anyhow::Result;
 use robochop_hil::board_world::{BoardWorld, WorldConfig};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
 use robochop_rt::planner::geometry::signed_area;
+use robochop_rt::planner::goals::CutStyle;
+use robochop_rt::planner::loop_config::LoopConfig;
+use robochop_rt::planner::seams::reachable_pieces;
 use robochop_rt::planner::seams::with_outline;
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::food::FoodClass;
@@ -29,6 +32,43 @@ pub(super) fn random_scene_with_food(seed: u64, foods: &[FoodClass]) -> SceneSpe
         }
     }
     scene
+}
+
+/// A scene of one piece of `food` (the paper's sizes, whole to 1/8, a
+/// random pose inside the walls) that the cut rules can make at least
+/// `pieces` pieces of in `style` with perfect cuts (a piece below the
+/// minimum size, or longer than the blade along the cut, is drawn again, up
+/// to 32 draws), and how many draws were refused.
+pub(super) fn one_piece_scene(
+    seed: u64,
+    food: FoodClass,
+    style: CutStyle,
+    pieces: u32,
+    loop_config: &LoopConfig,
+) -> Result<(SceneSpec, u32)> {
+    let mut scene = SceneSpec::default();
+    let mut redrawn = 0;
+    for k in 0..32u64 {
+        let draw_seed = if k == 0 {
+            seed
+        } else {
+            derive_seed(seed, &[0x51CE, k])
+        };
+        scene = SceneSpec::random(
+            draw_seed,
+            &RandomSceneConfig {
+                object_count: (1, 1),
+                foods: vec![food],
+                ..RandomSceneConfig::default()
+            },
+        );
+        let ideal = ideal_detections(&scene, draw_seed)?;
+        if reachable_pieces(&ideal, food, style, loop_config, pieces) >= pieces {
+            break;
+        }
+        redrawn += 1;
+    }
+    Ok((scene, redrawn))
 }
 
 /// The scene's pieces as a perfect camera would report them: the true

@@ -8,17 +8,17 @@ use std::time::Instant;
 
 use anyhow::Result;
 use indicatif::ProgressBar;
-use robochop_hil::scene::{ObjectSpec, RandomSceneConfig, SceneSpec};
+use robochop_hil::scene::{ObjectSpec, SceneSpec};
 use robochop_rt::planner::goals::{CutStyle, Goal};
 use robochop_rt::planner::loop_config::LoopConfig;
-use robochop_rt::planner::seams::reachable_pieces;
 use robochop_shared::food::FoodClass;
 use robochop_vision::config::VisionHostConfig;
 use serde::Serialize;
 
+use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, observed_count_of, true_count_of};
 use super::probe::run_probe;
-use super::scenes::ideal_detections;
+use super::scenes::one_piece_scene;
 use super::{
     ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
 };
@@ -143,6 +143,8 @@ pub struct SingleChopResult {
     pub pieces_redrawn: u32,
     /// Per cell.
     pub cells: Vec<SingleCell>,
+    /// Failed trials by class.
+    pub failure_classes: FailureTally,
     /// Every trial.
     pub trials: Vec<SingleTrial>,
     /// What the simulation makes easy, and what was not reproduced.
@@ -161,30 +163,10 @@ struct SingleChop<'a> {
 
 impl SingleChop<'_> {
     /// The paper's sizes, whole to 1/8; a piece the cut rules could not
-    /// halve even with a perfect cut (below the minimum piece size, or
-    /// longer than the blade along the cut) is drawn again, up to 32 draws.
+    /// halve even with a perfect cut is drawn again ([`one_piece_scene`]).
     fn draw_scene(&mut self, food: FoodClass, style: CutStyle, seed: u64) -> Result<SceneSpec> {
-        let mut scene = SceneSpec::default();
-        for k in 0..32u64 {
-            let draw_seed = if k == 0 {
-                seed
-            } else {
-                derive_seed(seed, &[0x51CE, k])
-            };
-            scene = SceneSpec::random(
-                draw_seed,
-                &RandomSceneConfig {
-                    object_count: (1, 1),
-                    foods: vec![food],
-                    ..RandomSceneConfig::default()
-                },
-            );
-            let ideal = ideal_detections(&scene, draw_seed)?;
-            if reachable_pieces(&ideal, food, style, &self.loop_config, 2) >= 2 {
-                break;
-            }
-            self.redrawn += 1;
-        }
+        let (scene, redrawn) = one_piece_scene(seed, food, style, 2, &self.loop_config)?;
+        self.redrawn += redrawn;
         Ok(scene)
     }
 
@@ -272,6 +254,7 @@ pub(super) fn run(
         trials_per_cell: n,
         pieces_redrawn: suite.redrawn,
         cells,
+        failure_classes: FailureTally::of(trials.iter().map(|t| t.outcome.failure)),
         trials,
         notes: notes(suite.redrawn),
     };
@@ -331,6 +314,8 @@ fn markdown(args: &ExperimentsArgs, result: &SingleChopResult) -> String {
             100.0 * c.paper_rate
         );
     }
+    md.push('\n');
+    md.push_str(&result.failure_classes.markdown());
     md.push('\n');
     for note in &result.notes {
         let _ = writeln!(md, "- {note}");

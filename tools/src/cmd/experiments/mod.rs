@@ -224,6 +224,28 @@ impl NoteCounts {
     }
 }
 
+/// Writes trial `t`'s scene (from 0) into `dir`, so a failure can be
+/// replayed with pictures; returns the command that does (`robochop demo
+/// --lockstep`).
+fn write_trial_scene(
+    dir: &Path,
+    t: usize,
+    scene: &robochop_hil::scene::SceneSpec,
+    seed: u64,
+    prompt: &str,
+) -> Result<String> {
+    let scene_path = dir.join(format!("trial-{:02}.toml", t + 1));
+    let toml = scene
+        .to_toml_string()
+        .map_err(|e| anyhow::anyhow!("trial {}: {e}", t + 1))?;
+    std::fs::write(&scene_path, toml)
+        .with_context(|| format!("writing {}", scene_path.display()))?;
+    Ok(format!(
+        "robochop demo --lockstep --scene {} --seed {seed} --prompt \"{prompt}\"",
+        scene_path.display()
+    ))
+}
+
 /// One per-trial line on stderr (above the bar when it is drawn).
 fn say(bar: &ProgressBar, line: String) {
     if bar.is_hidden() {

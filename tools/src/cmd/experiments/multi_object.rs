@@ -26,6 +26,7 @@ use super::probe::run_probe;
 use super::scenes::{ideal_detections, random_scene_with_food};
 use super::{
     ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
+    write_trial_scene,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -278,27 +279,12 @@ impl MultiObject<'_> {
         }
     }
 
-    /// Writes trial `t`'s scene, so a failure can be replayed with pictures;
-    /// returns the command that does (`robochop demo --lockstep`).
-    fn write_scene(&self, t: usize, scene: &SceneSpec, seed: u64, prompt: &str) -> Result<String> {
-        let scene_path = self.scenes_dir.join(format!("trial-{:02}.toml", t + 1));
-        let toml = scene
-            .to_toml_string()
-            .map_err(|e| anyhow::anyhow!("trial {}: {e}", t + 1))?;
-        std::fs::write(&scene_path, toml)
-            .with_context(|| format!("writing {}", scene_path.display()))?;
-        Ok(format!(
-            "robochop demo --lockstep --scene {} --seed {seed} --prompt \"{prompt}\"",
-            scene_path.display()
-        ))
-    }
-
     /// Trial `t` (from 0).
     fn trial(&mut self, t: usize) -> Result<MultiTrial> {
         let seed = derive_seed(self.args.seed, &[Suite::MultiObject.tag(), t as u64]);
         let (scene, goals, mut per_food) = self.draw(seed)?;
         let prompt = goal_prompt(&goals);
-        let rerun = self.write_scene(t, &scene, seed, &prompt)?;
+        let rerun = write_trial_scene(&self.scenes_dir, t, &scene, seed, &prompt)?;
         let spec = TaskSpec {
             scene,
             goals,

@@ -4,11 +4,11 @@
 //! tables: the simplest task the loop must not fail, over many placements.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -25,6 +25,7 @@ use super::probe::run_probe;
 use super::scenes::one_piece_scene;
 use super::{
     ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
+    write_trial_scene,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -59,6 +60,9 @@ pub struct PieceTrial {
     pub true_count: u32,
     /// Pieces in the loop's last observation.
     pub observed_count: u32,
+    /// The command that replays this trial with pictures (the scene is
+    /// written beside the results).
+    pub rerun: String,
     /// How the task ended.
     #[serde(flatten)]
     pub outcome: TrialOutcome,
@@ -74,10 +78,14 @@ impl PieceTrial {
             } else {
                 "FAILED"
             },
-            self.object
-                .as_ref()
-                .map_or(String::new(), |o| format!("{:.2} of a", o.fraction)),
             self.food,
+            self.object.as_ref().map_or(String::new(), |o| {
+                if o.fraction >= 1.0 {
+                    "(whole)".to_string()
+                } else {
+                    format!("({:.2})", o.fraction)
+                }
+            }),
             self.target,
             self.style,
             self.true_count,
@@ -124,6 +132,8 @@ pub struct SinglePieceResult {
 /// The suite while it runs.
 struct SinglePiece<'a> {
     args: &'a ExperimentsArgs,
+    /// Where every trial's scene is written.
+    scenes_dir: PathBuf,
     vision: &'a VisionHostConfig,
     foods: Vec<FoodClass>,
     loop_config: LoopConfig,
@@ -158,6 +168,12 @@ impl SinglePiece<'_> {
     fn trial(&mut self, t: usize) -> Result<PieceTrial> {
         let seed = derive_seed(self.args.seed, &[Suite::SinglePiece.tag(), t as u64]);
         let (food, style, target, scene) = self.draw(seed)?;
+        let prompt = format!(
+            "cut the {} into {target} {} pieces",
+            food.name(),
+            style_name(style)
+        );
+        let rerun = write_trial_scene(&self.scenes_dir, t, &scene, seed, &prompt)?;
         let spec = TaskSpec {
             scene,
             goals: vec![Goal {
@@ -182,6 +198,7 @@ impl SinglePiece<'_> {
             object: spec.scene.objects.first().cloned(),
             true_count: true_count_of(&o, food),
             observed_count: observed_count_of(&o, food),
+            rerun,
             outcome: TrialOutcome::of(&o, &events, stuck),
         };
         say(&self.bar, trial.line());
@@ -199,8 +216,12 @@ pub(super) fn run(
 ) -> Result<ExitCode> {
     let t0 = Instant::now();
     let n = args.trials.unwrap_or(100);
+    let scenes_dir = dir.join("single-piece-scenes");
+    std::fs::create_dir_all(&scenes_dir)
+        .with_context(|| format!("creating {}", scenes_dir.display()))?;
     let mut suite = SinglePiece {
         args,
+        scenes_dir,
         vision,
         foods: if foods.is_empty() {
             FoodClass::ALL.to_vec()

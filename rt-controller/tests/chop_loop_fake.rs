@@ -64,6 +64,13 @@ fn apple(c: [f64; 2]) -> Piece {
     ellipse(FoodClass::Apple, c, 0.0, 0.042, 0.038, 24)
 }
 
+/// A piece of apple that is not round (9 by 6 cm, longest along x): its
+/// cut has a direction, so a blocked path is cleared by pushing or by
+/// cutting another piece, not by turning the cut.
+fn apple_wedge(c: [f64; 2]) -> Piece {
+    ellipse(FoodClass::Apple, c, 0.0, 0.045, 0.03, 24)
+}
+
 fn cucumber(c: [f64; 2], yaw: f64) -> Piece {
     ellipse(FoodClass::Cucumber, c, yaw, 0.1, 0.02, 24)
 }
@@ -425,6 +432,40 @@ fn notes(events: &[RunEvent]) -> Vec<&Note> {
         .collect()
 }
 
+/// A whole round apple whose planned cut (square to its longest diameter,
+/// along y) would also cut a cucumber lying across the line's end: a round
+/// fruit has no long axis, so the loop turns the cut to a line whose path
+/// is clear instead of pushing the cucumber.
+#[test]
+fn a_round_apple_is_cut_along_a_clear_line_rather_than_pushing_a_neighbour() {
+    let mut board = FakeBoard::new(
+        vec![apple([0.0, 0.0]), cucumber([0.0, 0.075], 0.0)],
+        Script::default(),
+    );
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Apple), 2);
+    assert_eq!(
+        board.true_count(FoodClass::Cucumber),
+        1,
+        "the cucumber is not cut"
+    );
+    assert_eq!(report.actions.push, 0, "{events:#?}");
+    let cuts = requests_of(&board, SkillKind::Cut);
+    assert_eq!(cuts.len(), 1);
+    assert!(
+        (cuts[0].angle_rad - FRAC_PI_2).abs() > 0.1,
+        "turned off the planned line: {}",
+        cuts[0].angle_rad
+    );
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::CutTurned { .. })),
+        "{events:#?}"
+    );
+}
+
 #[test]
 fn an_apple_into_four_even_pieces() {
     let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], Script::default());
@@ -457,9 +498,9 @@ fn an_apple_into_four_even_pieces() {
 
 #[test]
 fn a_neighbour_in_the_blade_path_is_pushed_before_the_cut() {
-    // The cucumber lies along x just beside the apple; the apple's even cut
-    // runs along y and would cut it.
-    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
+    // The cucumber lies along x just beside the apple piece; the piece's
+    // even cut runs along y and would cut it.
+    let pieces = vec![apple_wedge([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
     let mut board = FakeBoard::new(pieces, Script::default());
     let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 2, CutStyle::Even)]);
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
@@ -500,12 +541,46 @@ fn a_neighbour_in_the_blade_path_is_pushed_before_the_cut() {
     assert!(last.colliding.is_empty());
 }
 
+/// The piece of apple in the blade's way lies against the +y wall, with no
+/// room to be pushed clear: the target is pushed away from it instead,
+/// and then cut without cutting it.
+#[test]
+fn a_target_is_pushed_away_from_a_neighbour_with_no_room_to_move() {
+    let against_wall = ellipse(FoodClass::Apple, [0.0, 0.205], 0.0, 0.03, 0.025, 24);
+    let pieces = vec![apple_wedge([0.0, 0.14]), against_wall];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 3, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Apple), 3, "{events:#?}");
+    let away = events
+        .iter()
+        .find_map(|e| match e {
+            RunEvent::Action(a) if a.purpose.contains("away from a neighbour") => Some(a),
+            _ => None,
+        })
+        .expect("the target pushed away");
+    // Away from the wall-bound piece: towards -y.
+    let push = away.request;
+    assert!(push.push_to_board_m[1] < push.target_board_m[1], "{push:?}");
+    // The piece at the wall is still whole: three pieces are the target's
+    // two halves and it.
+    let whole = std::f64::consts::PI * 0.03 * 0.025;
+    assert!(
+        board
+            .pieces
+            .iter()
+            .any(|p| (signed_area(&p.polygon).abs() - whole).abs() < 0.05 * whole),
+        "{:?}",
+        board.pieces
+    );
+}
+
 #[test]
 fn a_blocked_largest_piece_gives_way_to_a_clear_one() {
     // The big apple's cut is blocked by the cucumber (as above) and no push
     // round is allowed; a smaller apple lies in the open near the -y wall.
     let small = ellipse(FoodClass::Apple, [0.1, -0.15], 0.0, 0.03, 0.025, 24);
-    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), small];
+    let pieces = vec![apple_wedge([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), small];
     let mut board = FakeBoard::new(pieces, Script::default());
     let config = LoopConfig {
         max_clear_rounds: 0,
@@ -551,7 +626,11 @@ fn a_blocked_largest_piece_gives_way_to_a_clear_one() {
 fn a_clear_piece_of_similar_size_is_cut_before_any_push() {
     // As above, but the other apple is 70 % of the blocked one's area: it
     // is cut at once, no push is made, and the count goes up all the same.
-    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), other_apple()];
+    let pieces = vec![
+        apple_wedge([0.0, 0.0]),
+        cucumber([0.0, 0.07], 0.0),
+        other_apple(),
+    ];
     let mut board = FakeBoard::new(pieces, Script::default());
     let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 3, CutStyle::Even)]);
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
@@ -565,7 +644,11 @@ fn a_clear_piece_of_similar_size_is_cut_before_any_push() {
         }
     )));
     // Turned off, the loop pushes for the largest as the paper's loop does.
-    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), other_apple()];
+    let pieces = vec![
+        apple_wedge([0.0, 0.0]),
+        cucumber([0.0, 0.07], 0.0),
+        other_apple(),
+    ];
     let mut board = FakeBoard::new(pieces, Script::default());
     let config = LoopConfig {
         clear_piece_min_fraction: 2.0,
@@ -697,9 +780,109 @@ fn pieces_that_stay_stuck_count_by_the_record_and_the_next_cut_takes_one_of_them
         "the pair's mask carries the seam"
     );
     // The stuck pair is cut once more, in one of its halves: three pieces,
-    // not four.
+    // not four (a cut through both would overshoot the target).
     assert_eq!(report.actions.cut, 2);
     assert_eq!(glued.board.true_count(FoodClass::Apple), 3, "{events:#?}");
+    assert!(
+        !notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::CutThroughGlued { .. })),
+        "{events:#?}"
+    );
+}
+
+/// The glued halves of one apple, asked for four pieces: the next cut's
+/// line crosses the seam, and a push cannot part a glued pair, so the cut
+/// goes square across the seam through both halves as one piece (the
+/// quarters of an apple), counted as two more pieces. No half is pushed
+/// out of the blade's way.
+#[test]
+fn a_glued_pair_whose_next_cut_crosses_the_seam_is_cut_through_as_one() {
+    let (glued, report, events) = glued_apple(4, true);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(glued.board.true_count(FoodClass::Apple), 4, "{events:#?}");
+    assert_eq!(report.actions.cut, 2, "{events:#?}");
+    let through = notes(&events)
+        .into_iter()
+        .find_map(|n| match n {
+            Note::CutThroughGlued { glued_indices, .. } => Some(glued_indices.clone()),
+            _ => None,
+        })
+        .expect("a cut through the glued half");
+    assert_eq!(through.len(), 1);
+    let cuts = requests_of(&glued.board, SkillKind::Cut);
+    // The first cut runs across the apple's long (x) axis; the second
+    // square to it, through the pair's joint centroid (the apple's).
+    let turn = (cuts[1].angle_rad - cuts[0].angle_rad).rem_euclid(PI);
+    assert!((turn - FRAC_PI_2).abs() < 0.05, "{turn}");
+    let line_offset = dot(unit(cuts[1].angle_rad + FRAC_PI_2), cuts[1].target_board_m);
+    assert!(line_offset.abs() < 0.003, "{line_offset}");
+    assert!(
+        !events.iter().any(|e| matches!(
+            e,
+            RunEvent::Action(a) if a.purpose.contains("out of the blade's way")
+        )),
+        "{events:#?}"
+    );
+}
+
+/// A camera that, once a cut has been made, also reports a small phantom
+/// piece of apple in the far corner (as vision can read one strip as two).
+struct PhantomAfterCut {
+    board: FakeBoard,
+}
+
+impl LoopIo for PhantomAfterCut {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        let mut d = self.board.observe()?;
+        if !requests_of(&self.board, SkillKind::Cut).is_empty() {
+            let phantom = ellipse(FoodClass::Apple, [-0.14, -0.21], 0.0, 0.012, 0.01, 12);
+            let mut extra = FakeBoard::new(vec![phantom], Script::default());
+            extra.sequence = d.frame_sequence - 1;
+            let o = extra.observe()?.objects()[0];
+            d.push(o).expect("room for one more");
+        }
+        Ok(d)
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        self.board.run_skill(request)
+    }
+}
+
+/// One cut of one apple cannot make three pieces: the loop counts no more
+/// than its cuts can have made, so the phantom does not end the goal early.
+#[test]
+fn a_look_showing_more_pieces_than_the_cuts_can_make_is_held_to_the_cuts() {
+    let mut io = PhantomAfterCut {
+        board: FakeBoard::new(vec![apple([0.0, 0.0])], Script::default()),
+    };
+    let config = LoopConfig {
+        trust_cut_record: true,
+        ..LoopConfig::default()
+    };
+    let chop = ChopLoop::new(config, BoardGeometry::default()).expect("valid config");
+    let mut events: Vec<RunEvent> = Vec::new();
+    let report = chop
+        .run(
+            &[goal(FoodClass::Apple, 3, CutStyle::Even)],
+            &mut io,
+            &mut events,
+        )
+        .expect("runs");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(io.board.true_count(FoodClass::Apple), 3, "{events:#?}");
+    assert_eq!(report.actions.cut, 2);
+    assert!(
+        notes(&events).iter().any(|n| matches!(
+            n,
+            Note::CountAboveCuts {
+                observed: 3,
+                bound: 2
+            }
+        )),
+        "{events:#?}"
+    );
 }
 
 /// A board whose disturbs do nothing (the pieces stay glued).
@@ -957,7 +1140,7 @@ fn a_target_that_rolls_away_from_the_cut_is_re_planned_not_disturbed() {
 
 #[test]
 fn a_target_dragged_by_a_push_is_cut_where_it_now_is() {
-    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
+    let pieces = vec![apple_wedge([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
     let script = Script {
         drag_after_push: Some((FoodClass::Apple, [-0.03, -0.02], 1)),
         ..Script::default()
@@ -1028,7 +1211,7 @@ fn a_timed_out_observation_is_retried_and_the_budget_bounds_the_run() {
 
 #[test]
 fn the_record_replays_the_same_plans() {
-    let pieces = vec![apple([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
+    let pieces = vec![apple_wedge([0.0, 0.0]), cucumber([0.0, 0.07], 0.0)];
     let mut board = FakeBoard::new(pieces, Script::default());
     let chop = ChopLoop::new(LoopConfig::default(), BoardGeometry::default()).unwrap();
     let mut sink = JsonLinesSink::new(Vec::new());

@@ -24,7 +24,10 @@
 //! observation with the kept seams splitting their masks):
 //!
 //! 1. *Stuck pieces.* Fewer pieces than the last counted cut should have
-//!    left means the camera reads its pieces as one. Whether the piece lay
+//!    left means the camera reads its pieces as one. A cut whose pieces
+//!    were all seen on the look after it is done with: a later drop in the
+//!    count comes from a push that pressed pieces together in view, and
+//!    the expectation follows it (rule 3) rather than disturbing that cut. Whether the piece lay
 //!    beside the cut's line is judged on the first such look. The loop
 //!    disturbs at the cut's seam and looks again, every second attempt a
 //!    separating push instead ([`LoopConfig::separate_push_m`]: turning the
@@ -42,14 +45,30 @@
 //!    in a goal.
 //! 3. *Target.* The count, never below the start plus the cuts counted when
 //!    the record is trusted (pieces do not merge on a board; the camera
-//!    merges touching ones), at or above the target ends the goal: reached,
-//!    or exceeded (a cut split more). Otherwise the expectation follows
-//!    what is seen (a push can merge two pieces in view or part stuck ones).
+//!    merges touching ones), and then never above the start plus one piece
+//!    per piece the goal's cuts went through, counted or not (a cut makes
+//!    at most one piece more of each piece it cuts; a look showing more is
+//!    the camera reading one piece as two), at or above the target ends the
+//!    goal: reached, or exceeded. Otherwise the expectation follows what is
+//!    seen (a push can merge two pieces in view or part stuck ones).
 //! 4. *Plan and clear.* Plan the cut on the largest piece ([`plan_cut`]:
 //!    a cut leaving a piece too small to count is refused, and the goal is
 //!    unreachable) and place the blade along its line. Check the blade's
-//!    footprint against the walls and the other pieces' contours. When it
-//!    is blocked, first (before any push) cut another piece of the food
+//!    footprint against the walls and the other pieces' contours. A piece
+//!    glued to the target (the other side of a kept seam) under the
+//!    footprint is no neighbour to push away, since pushing one moves
+//!    both: when the cut's line already crosses the seam steeply (within
+//!    45 degrees of square), the pair is cut as one piece, square across
+//!    the seam through its joint centroid (which quarters a pair of
+//!    halves), if every piece it cuts stays above the minimum size, the
+//!    joint chord fits the blade and one more piece per glued piece cut
+//!    stays within the target; it then counts that many more pieces.
+//!    Otherwise the glued piece is treated as any neighbour (a push may
+//!    yet part a pair the camera merged but the board did not). When the
+//!    path is blocked and the target is a whole round fruit (no long axis:
+//!    every line through its centroid cuts it alike, in either style), it
+//!    is first cut along the nearest line, 15 degrees apart, whose path is
+//!    clear. Else, still before any push, cut another piece of the food
 //!    with at least [`LoopConfig::clear_piece_min_fraction`] of the area
 //!    whose path is already clear: every push risks shoving pieces
 //!    together. Else push: the target off a wall it would reach over (the
@@ -71,6 +90,7 @@
 //! Every observation, decision, action and note goes to a [`RecordSink`].
 
 use robochop_shared::cell::BoardGeometry;
+use robochop_shared::fixed_vec::FixedVec;
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{Detections, MAX_OBJECTS, SkillKind, SkillRequest, Validate};
 
@@ -84,7 +104,7 @@ use super::run_record::{
     ActionRecord, Note, NoteRecord, ObservationRecord, RECORD_VERSION, RecordError, RecordSink,
     RunEvent, SkillOutcome, kind_name,
 };
-use super::seams::{Seam, follow, split_view};
+use super::seams::{GluedPair, Seam, follow, split};
 use crate::executor::SkillResult;
 use goal_run::GoalRun;
 
@@ -226,6 +246,7 @@ impl ChopLoop {
             actions: ActionCounts::default(),
             next_id: 1,
             view: Detections::default(),
+            glued: FixedVec::new(),
             seams: Vec::new(),
             last_sequence: None,
             truncated_observations: 0,
@@ -256,6 +277,9 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     next_id: u64,
     /// The last good observation with the [`Seam`]s applied: what counting and planning see.
     view: Detections,
+    /// The pieces of `view` a seam split: glued together as far as the
+    /// loop knows ([`super::seams::glued_to`]).
+    glued: FixedVec<GluedPair, MAX_OBJECTS>,
     /// Cuts whose pieces the camera reads as one (see [`super::seams`]).
     seams: Vec<Seam>,
     /// Its frame sequence; `None` before the first.
@@ -384,7 +408,8 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                             },
                         )?;
                     }
-                    self.view = split_view(&d, &self.seams);
+                    let view = split(&d, &self.seams);
+                    (self.view, self.glued) = (view.detections, view.glued);
                     return Ok(d);
                 }
                 Err(e) => {

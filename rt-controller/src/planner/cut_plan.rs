@@ -243,11 +243,34 @@ pub fn plan_cut_on(
         .objects()
         .get(index)
         .ok_or(CutRefusal::LineMissesObject { index })?;
+    plan_cut_at(
+        detections,
+        index,
+        style,
+        cut_angle_rad(object, style),
+        config,
+    )
+}
+
+/// Plans the cut of object `index` through its centroid along `angle_rad`
+/// (board frame), with the same rules as [`plan_cut`] but the direction
+/// given rather than taken from the style (which the plan still names).
+pub fn plan_cut_at(
+    detections: &Detections,
+    index: usize,
+    style: CutStyle,
+    angle_rad: f64,
+    config: &LoopConfig,
+) -> Result<CutPlan, CutRefusal> {
+    let object = detections
+        .objects()
+        .get(index)
+        .ok_or(CutRefusal::LineMissesObject { index })?;
     let food = object
         .food_class()
         .ok_or(CutRefusal::LineMissesObject { index })?;
     let centre = centroid_xy(object);
-    let angle_rad = cut_angle_rad(object, style);
+    let angle_rad = f64::from(fold_axis_angle(angle_rad as f32));
     let along = unit(angle_rad);
     let normal = [-along[1], along[0]];
     let polygon = object_polygon(object);

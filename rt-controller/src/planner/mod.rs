@@ -13,6 +13,7 @@
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
 //! - [`seams`]: cuts whose pieces the camera reads as one, kept as lines
 //!   that split the mask for counting and planning.
+//! - [`glued`]: the two sides of a seam cut through as one piece.
 //! - [`run_record`]: every step as JSON-lines events, and their reader.
 //! - [`loop_config`]: the loop's settings.
 //! - [`geometry`]: the plane geometry these share.
@@ -23,6 +24,7 @@ pub mod collision;
 pub mod cut_judgement;
 pub mod cut_plan;
 pub mod geometry;
+pub mod glued;
 pub mod goals;
 pub mod loop_config;
 pub mod loop_report;

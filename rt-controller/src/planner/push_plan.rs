@@ -29,6 +29,10 @@
 //!   gives up after [`LoopConfig::max_clear_rounds`].
 //! - A target whose footprint would reach over a wall is pushed straight
 //!   away from it by the footprint's overshoot ([`plan_wall_push`]).
+//! - A neighbour with no room to be pushed clear (against a wall) stays,
+//!   and the target is pushed away from it instead, by the least shift
+//!   that takes the footprint clear of it ([`plan_target_away_push`]),
+//!   with the wall push's rules for where it lands.
 
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::messages::{Detections, SkillRequest};
@@ -36,8 +40,8 @@ use serde::{Deserialize, Serialize};
 
 use super::collision::BladeFootprint;
 use super::geometry::{
-    EPS_M, add_scaled, centroid_xy, convex_hull, dot, edge_normals, object_polygon, project, sub,
-    unit,
+    EPS_M, add_scaled, centroid_xy, convex_hull, dot, edge_normals, object_polygon,
+    polygons_intersect, project, sub, unit,
 };
 use super::loop_config::LoopConfig;
 
@@ -49,6 +53,17 @@ pub enum PushReason {
     Neighbour,
     /// The footprint at the target reaches over a wall.
     Wall,
+    /// A neighbour with no room to move lies in the footprint: the target
+    /// moves away from it instead.
+    AwayFromNeighbour,
+}
+
+impl PushReason {
+    /// Whether the target itself is pushed (it moves to the plan's
+    /// predicted centroid).
+    pub fn moves_target(self) -> bool {
+        matches!(self, PushReason::Wall | PushReason::AwayFromNeighbour)
+    }
 }
 
 /// One planned push, board frame.
@@ -329,6 +344,59 @@ pub fn plan_neighbour_push(
     Some(PushPlan {
         clears: false,
         ..plan_along(0.0, shift)
+    })
+}
+
+/// Shifts of the target tried when it is pushed away from a neighbour, m:
+/// the least that takes the footprint clear is used.
+const AWAY_SHIFTS_M: [f64; 6] = [0.01, 0.015, 0.02, 0.03, 0.04, 0.05];
+
+/// Plans the push of the target `target_index` straight away from the
+/// neighbour `neighbour_index` (centroid to centroid) by the least of
+/// [`AWAY_SHIFTS_M`] after which `footprint`, moved with the target, no
+/// longer meets the neighbour's outline, landing as [`plan_wall_push`]
+/// lands a target (clear of the others, inside the walls). `None` when no
+/// such shift lands clear.
+pub fn plan_target_away_push(
+    detections: &Detections,
+    target_index: usize,
+    neighbour_index: usize,
+    footprint: &BladeFootprint,
+    board: &BoardGeometry,
+    config: &LoopConfig,
+) -> Option<PushPlan> {
+    let objects = detections.objects();
+    let away = sub(
+        centroid_xy(objects.get(target_index)?),
+        centroid_xy(objects.get(neighbour_index)?),
+    );
+    let length = away[0].hypot(away[1]);
+    if length <= EPS_M {
+        return None;
+    }
+    let away = [away[0] / length, away[1] / length];
+    let neighbour = convex_hull(&object_polygon(objects.get(neighbour_index)?));
+    AWAY_SHIFTS_M.iter().find_map(|&shift| {
+        let moved: Vec<[f64; 2]> = footprint
+            .corners_board_m
+            .iter()
+            .map(|&c| add_scaled(c, away, shift))
+            .collect();
+        if polygons_intersect(&moved, &neighbour) {
+            return None;
+        }
+        let plan = plan_wall_push(
+            detections,
+            target_index,
+            footprint,
+            [away[0] * shift, away[1] * shift],
+            board,
+            config,
+        )?;
+        plan.clears.then_some(PushPlan {
+            reason: PushReason::AwayFromNeighbour,
+            ..plan
+        })
     })
 }
 

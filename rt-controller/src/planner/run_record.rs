@@ -216,6 +216,35 @@ pub enum Note {
         /// The piece cut instead.
         instead_index: usize,
     },
+    /// The cut goes across a seam through pieces glued to the target (a
+    /// pair the camera reads as one and a push cannot part: pushing one
+    /// moves both), so it is counted as that many more pieces.
+    CutThroughGlued {
+        /// Index of the target in the detections.
+        target_index: usize,
+        /// The glued pieces the blade also cuts.
+        glued_indices: Vec<usize>,
+    },
+    /// The look after a cut shows more pieces than the goal's cuts can
+    /// have made (one more per piece cut): the camera reads a piece as two.
+    /// The loop counts no more than the bound.
+    CountAboveCuts {
+        /// Seen.
+        observed: u32,
+        /// The most the cuts can have made.
+        bound: u32,
+    },
+    /// The target is a whole round fruit whose planned cut's path is not
+    /// clear: it is cut along another line through its centroid whose path
+    /// is (a round fruit has no long axis, so either style cuts it alike).
+    CutTurned {
+        /// Index of the target in the detections.
+        target_index: usize,
+        /// The planned line's direction, rad.
+        planned_angle_rad: f64,
+        /// The line cut instead, rad.
+        turned_angle_rad: f64,
+    },
     /// No cut could be planned.
     CutRefused {
         /// Why.

@@ -7,9 +7,11 @@
 //! blade reached the board through the piece, and the piece still covers
 //! the cut point, so it did not roll away. The loop then keeps the cut's line
 //! as a [`Seam`] and splits the mask that covers it into the two pieces the
-//! blade made ([`split_view`]). Counting and planning work on that view, so
-//! the next cut goes into one of the pieces rather than across the seam
-//! through both, and a push planned against the other piece parts them.
+//! blade made ([`split`]). Counting and planning work on that view, so the
+//! next cut goes into one of the pieces. The two pieces stay known as a
+//! [`GluedPair`]: when the next cut must cross their seam anyway, the loop
+//! cuts them through as one (see the loop's rule 4 in
+//! [`super::chop_loop`]).
 //!
 //! A seam follows its pieces when a push or disturb moves them (the mask of
 //! about the same area that lies nearest), and is dropped when the camera
@@ -18,7 +20,9 @@
 
 use robochop_shared::fixed_vec::FixedVec;
 use robochop_shared::food::FoodClass;
-use robochop_shared::messages::{DetectedObject, Detections, MAX_CONTOUR_POINTS, fold_axis_angle};
+use robochop_shared::messages::{
+    DetectedObject, Detections, MAX_CONTOUR_POINTS, MAX_OBJECTS, fold_axis_angle,
+};
 
 use super::cut_plan::{count_of, plan_cut};
 use super::geometry::{
@@ -125,13 +129,41 @@ pub fn follow(seams: &mut Vec<Seam>, detections: &Detections) -> Vec<Seam> {
     dropped
 }
 
+/// The two pieces a seam split a mask into: glued to each other, as far
+/// as the loop knows (the camera reads them as one; see [`glued_to`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GluedPair {
+    /// Their indices in the split view.
+    pub pieces: [usize; 2],
+    /// The seam's direction, board frame, rad.
+    pub seam_angle_rad: f64,
+}
+
+/// A view split at the seams, with the pieces the splits made.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SplitView {
+    /// The detections with every split mask replaced by its two pieces.
+    pub detections: Detections,
+    /// The pieces of each split.
+    pub glued: FixedVec<GluedPair, MAX_OBJECTS>,
+}
+
 /// `detections` with every mask a seam runs through replaced by the two
-/// pieces on either side of the seam. The pieces keep the mask's class,
-/// confidence and pixel fields; their board-frame outline, area (the
-/// mask's, shared in the outline's proportion), centroid, longest diameter
-/// (the widest pair of outline points) and principal axis are the side's.
+/// pieces on either side of the seam (see [`split`]).
 pub fn split_view(detections: &Detections, seams: &[Seam]) -> Detections {
+    split(detections, seams).detections
+}
+
+/// `detections` with every mask a seam runs through replaced by the two
+/// pieces on either side of the seam, and which pieces those are. The
+/// pieces keep the mask's class, confidence and pixel fields; their
+/// board-frame outline, area (the mask's, shared in the outline's
+/// proportion), centroid, longest diameter (the widest pair of outline
+/// points) and principal axis are the side's. The first piece takes the
+/// mask's index and the second is appended, so earlier indices stay valid.
+pub fn split(detections: &Detections, seams: &[Seam]) -> SplitView {
     let mut view = *detections;
+    let mut glued = FixedVec::new();
     for seam in seams {
         let Some((index, &owner)) = pair_of(&view, seam) else {
             continue;
@@ -139,7 +171,7 @@ pub fn split_view(detections: &Detections, seams: &[Seam]) -> Detections {
         let Some([a, b]) = split_object(&owner, seam) else {
             continue;
         };
-        if view.objects().len() >= robochop_shared::messages::MAX_OBJECTS {
+        if view.objects().len() >= MAX_OBJECTS {
             continue;
         }
         let mut next = Detections {
@@ -152,9 +184,54 @@ pub fn split_view(detections: &Detections, seams: &[Seam]) -> Detections {
             let _ = next.push(o);
         }
         let _ = next.push(b);
+        // At most one pair per piece appended: within capacity.
+        let _ = glued.push(GluedPair {
+            pieces: [index, next.objects().len() - 1],
+            seam_angle_rad: seam.angle_rad,
+        });
         view = next;
     }
-    view
+    SplitView {
+        detections: view,
+        glued,
+    }
+}
+
+/// The pieces glued to piece `index` through the `glued` pairs, directly or
+/// through others (a stuck pair cut again stays one body), `index` left out.
+pub fn glued_to(glued: &[GluedPair], index: usize) -> Vec<usize> {
+    let mut group = vec![index];
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for &GluedPair { pieces: [a, b], .. } in glued {
+            for (x, y) in [(a, b), (b, a)] {
+                if group.contains(&x) && !group.contains(&y) {
+                    group.push(y);
+                    grew = true;
+                }
+            }
+        }
+    }
+    group.retain(|&i| i != index);
+    group
+}
+
+/// The area of the smaller side when the line through `point` along
+/// `angle_rad` cuts `object` through: both sides hold at least
+/// 15 % of its area (a line that only clips its edge does
+/// not cut it through), else `None`. The mask's area is shared in the
+/// outline's proportion.
+pub fn smaller_side_m2(object: &DetectedObject, point: [f64; 2], angle_rad: f64) -> Option<f64> {
+    let probe = Seam {
+        food: FoodClass::Apple,
+        board_xy_m: point,
+        angle_rad,
+        pair_area_m2: 0.0,
+        pair_centroid_m: point,
+    };
+    let [a, b] = split_object(object, &probe)?;
+    Some(f64::from(a.area_board_m2.min(b.area_board_m2)))
 }
 
 /// The two sides of `object` on either side of `seam`'s line, or `None`
@@ -287,7 +364,10 @@ mod tests {
             0.006,
         )
         .expect("the cut point is on the mask");
-        let view = split_view(&d, &[seam]);
+        let split = split(&d, &[seam]);
+        assert_eq!(split.glued.len(), 1);
+        assert_eq!(split.glued.as_slice()[0].pieces, [0, 1]);
+        let view = split.detections;
         assert_eq!(count_of(&view, FoodClass::Apple), 2);
         let total: f32 = view.objects().iter().map(|o| o.area_board_m2).sum();
         assert!((total - d.objects()[0].area_board_m2).abs() < 1e-6);
@@ -306,6 +386,29 @@ mod tests {
             // is the 5 cm diagonal.
             assert!((o.longest_diameter_m() - 0.05).abs() < 1e-3);
         }
+    }
+
+    #[test]
+    fn a_line_across_a_piece_cuts_it_through_and_one_at_its_edge_does_not() {
+        // The 8 x 3 cm bar along x, centred at the origin: 24 cm^2.
+        let bar = pair().objects()[0];
+        let half = smaller_side_m2(&bar, [0.0, 0.0], std::f64::consts::FRAC_PI_2)
+            .expect("a cut across the middle");
+        assert!((half - 12e-4).abs() < 1e-5, "{half}");
+        assert!(smaller_side_m2(&bar, [0.038, 0.0], std::f64::consts::FRAC_PI_2).is_none());
+    }
+
+    #[test]
+    fn glued_pieces_are_found_through_every_pair() {
+        let pairs = [[0, 3], [3, 4], [1, 2]].map(|pieces| GluedPair {
+            pieces,
+            seam_angle_rad: 0.0,
+        });
+        let mut of_0 = glued_to(&pairs, 0);
+        of_0.sort_unstable();
+        assert_eq!(of_0, vec![3, 4]);
+        assert_eq!(glued_to(&pairs, 2), vec![1]);
+        assert!(glued_to(&pairs, 5).is_empty());
     }
 
     #[test]

@@ -14,13 +14,22 @@ use crate::planner::cut_judgement::{
     AfterCut, AfterDisturbs, count_with_record, disturb_met_whole_piece, is_round,
     judge_after_disturbs, judge_cut, lay_beside_line, nearest_of, record_seam, seam_after,
 };
-use crate::planner::cut_plan::{CutPlan, CutRefusal, pieces_by_area, plan_cut, plan_cut_on};
+use crate::planner::cut_plan::{
+    CutPlan, CutRefusal, pieces_by_area, plan_cut, plan_cut_at, plan_cut_on,
+};
+use crate::planner::glued::{GluedCut, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
-use crate::planner::push_plan::{PushPlan, PushReason, plan_neighbour_push, plan_wall_push};
+use crate::planner::push_plan::{
+    PushPlan, PushReason, plan_neighbour_push, plan_target_away_push, plan_wall_push,
+};
 use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
-use crate::planner::seams::split_view;
+use crate::planner::seams::{glued_to, split};
+
+/// Between the lines tried when a round target's cut is turned to find a
+/// clear path, rad (15 degrees).
+const TURN_STEP_RAD: f64 = std::f64::consts::PI / 12.0;
 
 /// What the loop does after a branch.
 enum Flow {
@@ -35,10 +44,27 @@ fn unreachable(reason: Unreachable) -> Flow {
     Flow::Done(GoalOutcome::Unreachable { reason })
 }
 
+/// A cut whose path is clear, and how many glued pieces it also cuts.
+struct Planned {
+    plan: CutPlan,
+    /// Pieces glued to the target that the blade cuts through as well.
+    through_glued: u32,
+}
+
+impl Planned {
+    /// A cut of its target alone.
+    fn alone(plan: CutPlan) -> Self {
+        Self {
+            plan,
+            through_glued: 0,
+        }
+    }
+}
+
 /// How clearing the blade's path ended.
 enum Cleared {
-    /// Cut this plan: its path is clear.
-    Plan(CutPlan),
+    /// Cut this: its path is clear.
+    Plan(Planned),
     /// No cut now: the goal's loop goes on (or ends) as this says.
     Flow(Flow),
 }
@@ -56,12 +82,16 @@ struct Checked {
     plan: CutPlan,
     footprint: BladeFootprint,
     wall: WallCheck,
+    /// Other pieces under the footprint: pushed out of the way.
     colliding: Vec<usize>,
+    /// Pieces glued to the target that the cut goes through.
+    through: Vec<usize>,
     pushes: Vec<PushPlan>,
 }
 
 impl Checked {
-    /// The footprint reaches over a wall or hits another piece.
+    /// The footprint reaches over a wall or hits another piece it does not
+    /// cut through.
     fn blocked(&self) -> bool {
         self.wall != WallCheck::Clear || !self.colliding.is_empty()
     }
@@ -93,6 +123,10 @@ pub(super) struct GoalRun<'g, 'a, I: ?Sized, S: ?Sized> {
     /// Cuts found, after they were counted, not to have split the piece
     /// (bounded per goal by [`LoopConfig::max_roll_replans`]).
     uncut: u32,
+    /// Cuts run for the goal, counted or not.
+    cuts_run: u32,
+    /// Glued pieces those cuts went through.
+    through_run: u32,
     /// The last counted cut, until its pieces are seen apart or judged.
     last_cut: Option<CutPlan>,
     /// Whether the last cut's target was a whole round fruit.
@@ -120,6 +154,8 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             cut_failures: 0,
             rolls: 0,
             uncut: 0,
+            cuts_run: 0,
+            through_run: 0,
             last_cut: None,
             last_round: false,
             beside_after_cut: None,
@@ -146,8 +182,25 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         }
     }
 
+    /// The pieces the loop works on: those seen, but with the record
+    /// trusted never more than its cuts can have made ([`Self::most_made`]):
+    /// a look showing more is the camera splitting a piece in view.
     fn count(&self) -> u32 {
-        self.run.count(self.food)
+        let seen = self.run.count(self.food);
+        if self.cfg.trust_cut_record {
+            seen.min(self.most_made())
+        } else {
+            seen
+        }
+    }
+
+    /// The most pieces of the food the goal's cuts can have made: the start,
+    /// plus one per cut run (counted or not: one that missed the board or
+    /// was taken for a roll may still have split) and one per glued piece a
+    /// cut went through. A cut makes at most one piece more per piece it
+    /// cuts.
+    fn most_made(&self) -> u32 {
+        self.start + self.cuts_run + self.through_run
     }
 
     fn note(&mut self, note: Note) -> Result<(), LoopError> {
@@ -170,9 +223,23 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         self.follow_count(n)?;
         self.disturbs = 0;
         match self.clear_path(n)? {
-            Cleared::Plan(plan) => self.cut(n, plan),
+            Cleared::Plan(planned) => self.cut(n, planned),
             Cleared::Flow(flow) => Ok(flow),
         }
+    }
+
+    /// Notes a look that shows more pieces than the cuts can have made
+    /// (the count the loop works on stays at what they can have made).
+    fn note_count_above_cuts(&mut self) -> Result<(), LoopError> {
+        let seen = self.run.count(self.food);
+        if self.cfg.trust_cut_record && seen > self.most_made() {
+            let bound = self.most_made();
+            self.note(Note::CountAboveCuts {
+                observed: seen,
+                bound,
+            })?;
+        }
+        Ok(())
     }
 
     /// The outcome when `n` seen pieces (never fewer than the start plus
@@ -337,7 +404,12 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         })?;
         if let Some(seam) = seam {
             self.run.seams.push(seam);
-            self.run.view = split_view(&self.run.view, &[seam]);
+            let view = split(&self.run.view, &[seam]);
+            self.run.view = view.detections;
+            for &pair in view.glued.as_slice() {
+                // At most one pair per piece: within capacity.
+                let _ = self.run.glued.push(pair);
+            }
         }
         self.last_cut = None;
         self.disturbs = 0;
@@ -369,11 +441,19 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     // ------------------------------------------------ the cut
 
     /// Cuts `plan` and looks; a cut that reached the board is judged
-    /// ([`judge_cut`]): split or held together counts, a roll does not.
-    fn cut(&mut self, n: u32, plan: CutPlan) -> Result<Flow, LoopError> {
+    /// ([`judge_cut`]): split or held together counts, a roll does not. A
+    /// cut through glued pieces counts one more piece for each.
+    fn cut(&mut self, n: u32, planned: Planned) -> Result<Flow, LoopError> {
+        let Planned {
+            plan,
+            through_glued,
+        } = planned;
         if !self.run.room_for(1) {
             return Ok(Flow::Done(GoalOutcome::BudgetExhausted));
         }
+        // The judgement compares what the camera shows before and after,
+        // whatever bound the count is held to.
+        let seen_before = self.run.count(self.food);
         let id = self.run.next_id();
         let purpose = format!(
             "cut object {} ({:?}, {})",
@@ -390,7 +470,10 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let result = self
             .run
             .act(plan.request(id, self.cfg.cut_force_n), purpose)?;
+        self.cuts_run += 1;
+        self.through_run += through_glued;
         self.run.observe()?;
+        self.note_count_above_cuts()?;
         if !result.board_reached {
             return self.board_missed(&result);
         }
@@ -398,7 +481,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let verdict = judge_cut(
             self.run.current(),
             self.food,
-            n,
+            seen_before,
             &plan,
             round,
             self.cfg.roll_tolerance_m,
@@ -407,9 +490,13 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             return self.rolled_away(&plan, nearest_m);
         }
         self.rolls = 0;
-        self.cuts += 1;
-        self.expected = n + 1;
-        self.last_cut = Some(plan);
+        self.cuts += 1 + through_glued;
+        self.expected = n + 1 + through_glued;
+        // Every piece the cut should make is seen: its pieces lie apart, so
+        // a later drop in the count is a push's doing (it pressed pieces
+        // together in view), not this cut's pieces sticking.
+        let seen_apart = verdict == AfterCut::Split && self.count() >= self.expected;
+        self.last_cut = (!seen_apart).then_some(plan);
         self.beside_after_cut = None;
         self.last_round = round;
         Ok(Flow::Again)
@@ -460,10 +547,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
                 Err(refusal) => return self.refused(refusal).map(Cleared::Flow),
             };
-            let checked = self.check(plan);
+            let checked = self.check(plan, n);
             let blocked = checked.blocked();
             // Every push risks shoving pieces together, which the camera
             // then counts as one: a clear piece of similar size first.
+            if blocked
+                && rounds == 0
+                && let Some((turned, footprint)) = self.turned_clear(&checked.plan)
+            {
+                self.cut_turned(&checked.plan, &turned, footprint)?;
+                return Ok(Cleared::Plan(Planned::alone(turned)));
+            }
             if blocked
                 && rounds == 0
                 && let Some((alt, alt_footprint)) = self.clear_alternative(
@@ -472,7 +566,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 )
             {
                 self.cut_elsewhere(&checked.plan, &alt, alt_footprint)?;
-                return Ok(Cleared::Plan(alt));
+                return Ok(Cleared::Plan(Planned::alone(alt)));
             }
             let decision = if checked.wall == WallCheck::TooLarge
                 || (blocked && (rounds >= self.cfg.max_clear_rounds || checked.pushes.is_empty()))
@@ -484,8 +578,20 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 Decision::Cut
             };
             self.record_decision(&checked, decision)?;
+            if decision == Decision::Cut && !checked.through.is_empty() {
+                self.note(Note::CutThroughGlued {
+                    target_index: checked.plan.target_index,
+                    glued_indices: checked.through.clone(),
+                })?;
+            }
             match decision {
-                Decision::Cut => return Ok(Cleared::Plan(checked.plan)),
+                Decision::Cut => {
+                    let through_glued = u32::try_from(checked.through.len()).unwrap_or(u32::MAX);
+                    return Ok(Cleared::Plan(Planned {
+                        plan: checked.plan,
+                        through_glued,
+                    }));
+                }
                 Decision::GiveUp => return self.give_up(checked, rounds),
                 Decision::Push => {}
             }
@@ -515,11 +621,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// `plan`'s blade footprint against the walls and the other pieces'
-    /// contours, with the pushes that would clear it.
-    fn check(&self, plan: CutPlan) -> Checked {
+    /// contours, with the pushes that would clear it; glued pieces under
+    /// it may be cut through ([`Self::across_glued`]). `n` pieces are seen.
+    fn check(&self, plan: CutPlan, n: u32) -> Checked {
+        let (plan, through) = self.across_glued(plan, n);
         let footprint = BladeFootprint::for_cut(&plan, &self.cfg);
         let wall = wall_check(&footprint, self.run.board, self.cfg.wall_clearance_m);
-        let colliding = colliding_objects(&footprint, self.run.current(), plan.target_index);
+        let colliding: Vec<usize> =
+            colliding_objects(&footprint, self.run.current(), plan.target_index)
+                .into_iter()
+                .filter(|i| !through.contains(i))
+                .collect();
         let pushes = match wall {
             WallCheck::TooLarge => Vec::new(),
             WallCheck::Shift { shift_board_m } => self.wall_push(&plan, &footprint, shift_board_m),
@@ -530,7 +642,39 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             footprint,
             wall,
             colliding,
+            through,
             pushes,
+        }
+    }
+
+    /// The pieces glued to `plan`'s target (a seam's other side) under its
+    /// blade, cut through as one with it when [`through_cut`] allows: then
+    /// that cut and those pieces, else `plan` and none (the glued pieces
+    /// are then neighbours like any other).
+    fn across_glued(&self, plan: CutPlan, n: u32) -> (CutPlan, Vec<usize>) {
+        let partners = glued_to(self.run.glued.as_slice(), plan.target_index);
+        if partners.is_empty() {
+            return (plan, Vec::new());
+        }
+        let footprint = BladeFootprint::for_cut(&plan, &self.cfg);
+        let hits: Vec<usize> = colliding_objects(&footprint, self.run.current(), plan.target_index)
+            .into_iter()
+            .filter(|i| partners.contains(i))
+            .collect();
+        if hits.is_empty() {
+            return (plan, Vec::new());
+        }
+        let ctx = GluedCut {
+            view: self.run.current(),
+            glued: self.run.glued.as_slice(),
+            board: self.run.board,
+            config: &self.cfg,
+            counted: count_with_record(n, self.start, self.cuts, self.cfg.trust_cut_record),
+            target: self.goal.pieces,
+        };
+        match through_cut(&ctx, &plan, &hits) {
+            Ok(through) => (through, hits),
+            Err(_) => (plan, Vec::new()),
         }
     }
 
@@ -562,17 +706,24 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         footprint: &BladeFootprint,
         colliding: &[usize],
     ) -> Vec<PushPlan> {
+        let (view, board, cfg) = (self.run.current(), self.run.board, &self.cfg);
+        let mut target_moves = false;
         colliding
             .iter()
             .filter_map(|&i| {
-                plan_neighbour_push(
-                    self.run.current(),
-                    plan.target_index,
-                    i,
-                    footprint,
-                    self.run.board,
-                    &self.cfg,
-                )
+                let push = plan_neighbour_push(view, plan.target_index, i, footprint, board, cfg);
+                if push.is_some_and(|p| p.clears) || target_moves {
+                    return push;
+                }
+                // No room to push the neighbour clear: move the target away
+                // from it instead, at most once a round.
+                match plan_target_away_push(view, plan.target_index, i, footprint, board, cfg) {
+                    Some(away) => {
+                        target_moves = true;
+                        Some(away)
+                    }
+                    None => push,
+                }
             })
             .collect()
     }
@@ -601,11 +752,15 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             colliding,
             ..
         } = checked;
+        if let Some((turned, footprint)) = self.turned_clear(&plan) {
+            self.cut_turned(&plan, &turned, footprint)?;
+            return Ok(Cleared::Plan(Planned::alone(turned)));
+        }
         if wall != WallCheck::TooLarge
             && let Some((alt, alt_footprint)) = self.clear_alternative(plan.target_index, 0.0)
         {
             self.cut_elsewhere(&plan, &alt, alt_footprint)?;
-            return Ok(Cleared::Plan(alt));
+            return Ok(Cleared::Plan(Planned::alone(alt)));
         }
         let reason = if wall == WallCheck::TooLarge {
             Unreachable::FootprintTooLarge
@@ -625,6 +780,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             let id = self.run.next_id();
             let purpose = match p.reason {
                 PushReason::Wall => "push the target off the wall".to_owned(),
+                PushReason::AwayFromNeighbour => {
+                    "push the target away from a neighbour with no room to move".to_owned()
+                }
                 PushReason::Neighbour => {
                     format!("push object {} out of the blade's way", p.pushed_index)
                 }
@@ -679,6 +837,63 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             })
     }
 
+    /// `plan`'s target cut along another line whose footprint is already
+    /// clear of the walls and the other pieces, when the target is a whole
+    /// round fruit: seen from above it has no long axis, so every direction
+    /// through its centroid cuts it the same (either style). Lines are tried
+    /// [`TURN_STEP_RAD`] apart, nearest the planned one first.
+    fn turned_clear(&self, plan: &CutPlan) -> Option<(CutPlan, BladeFootprint)> {
+        let (cfg, board, view) = (&self.cfg, self.run.board, self.run.current());
+        if !view.objects().get(plan.target_index).is_some_and(is_round) {
+            return None;
+        }
+        let steps = (std::f64::consts::FRAC_PI_2 / TURN_STEP_RAD).round() as i32;
+        (1..=steps).flat_map(|k| [k, -k]).find_map(|k| {
+            let angle = plan.angle_rad + f64::from(k) * TURN_STEP_RAD;
+            let turned = plan_cut_at(view, plan.target_index, plan.style, angle, cfg).ok()?;
+            let turned = place_blade(&turned, view, board, cfg);
+            let footprint = BladeFootprint::for_cut(&turned, cfg);
+            let clear = wall_check(&footprint, board, cfg.wall_clearance_m) == WallCheck::Clear
+                && colliding_objects(&footprint, view, plan.target_index).is_empty();
+            clear.then_some((turned, footprint))
+        })
+    }
+
+    /// Notes and records that the round target is cut along `turned`'s
+    /// line because `planned`'s path is not clear.
+    fn cut_turned(
+        &mut self,
+        planned: &CutPlan,
+        turned: &CutPlan,
+        footprint: BladeFootprint,
+    ) -> Result<(), LoopError> {
+        self.note(Note::CutTurned {
+            target_index: planned.target_index,
+            planned_angle_rad: planned.angle_rad,
+            turned_angle_rad: turned.angle_rad,
+        })?;
+        self.record_clear_cut(turned, footprint)
+    }
+
+    /// Records the decision to cut `plan`, whose footprint is clear.
+    fn record_clear_cut(
+        &mut self,
+        plan: &CutPlan,
+        footprint: BladeFootprint,
+    ) -> Result<(), LoopError> {
+        let step = self.run.actions.total();
+        self.run.sink.record(&RunEvent::Decision(DecisionRecord {
+            step,
+            cut: plan.clone(),
+            footprint,
+            colliding: Vec::new(),
+            wall: WallCheck::Clear,
+            pushes: Vec::new(),
+            decision: Decision::Cut,
+        }))?;
+        Ok(())
+    }
+
     /// Notes and records that `alt` is cut because `blocked`'s path is not
     /// clear.
     fn cut_elsewhere(
@@ -691,17 +906,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             blocked_index: blocked.target_index,
             instead_index: alt.target_index,
         })?;
-        let step = self.run.actions.total();
-        self.run.sink.record(&RunEvent::Decision(DecisionRecord {
-            step,
-            cut: alt.clone(),
-            footprint,
-            colliding: Vec::new(),
-            wall: WallCheck::Clear,
-            pushes: Vec::new(),
-            decision: Decision::Cut,
-        }))?;
-        Ok(())
+        self.record_clear_cut(alt, footprint)
     }
 }
 
@@ -710,6 +915,6 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
 fn expected_target_xy(plan: &CutPlan, pushes: &[PushPlan]) -> [f64; 2] {
     pushes
         .iter()
-        .find(|p| p.reason == PushReason::Wall)
+        .find(|p| p.reason.moves_target())
         .map_or(plan.cut_board_xy_m, PushPlan::predicted_centroid_board_m)
 }

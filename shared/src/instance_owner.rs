@@ -26,6 +26,8 @@ pub enum Role {
     Controller,
     /// The vision host: publishes detections.
     Vision,
+    /// The Zenoh bridge to the other host: publishes what crosses.
+    Bridge,
 }
 
 impl Role {
@@ -35,6 +37,7 @@ impl Role {
             Role::Robot => "robot",
             Role::Controller => "controller",
             Role::Vision => "vision",
+            Role::Bridge => "bridge",
         }
     }
 }

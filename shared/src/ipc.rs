@@ -14,8 +14,8 @@ use iceoryx2::service::ipc;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::messages::{
-    ControllerHealth, Detections, FrameHeader, PlantControl, RobotState, SkillRequest, SkillStatus,
-    TorqueCommand,
+    BridgeHealth, ControllerHealth, Detections, FrameHeader, PlantControl, RobotState,
+    SkillRequest, SkillStatus, TorqueCommand,
 };
 use crate::services;
 
@@ -111,6 +111,10 @@ topic_fn!(
 topic_fn!(
     /// Skill status from the controller.
     skill_status, SkillStatus, services::SKILL_STATUS, buffer = 16, subscribers = 8, publishers = 2
+);
+topic_fn!(
+    /// Health of the Zenoh bridge on this host, a few times a second.
+    bridge_health, BridgeHealth, services::BRIDGE_HEALTH, buffer = 8, subscribers = 8, publishers = 2
 );
 topic_fn!(
     /// Plant control: frame requests and fault injection.

@@ -25,6 +25,8 @@ pub const SKILL_REQUEST: &str = "skill_request";
 pub const SKILL_STATUS: &str = "skill_status";
 /// Plant control (frame requests, fault injection), test tools -> plant-sim.
 pub const PLANT_CONTROL: &str = "plant_control";
+/// Health of the Zenoh bridge on this host. Payload `BridgeHealth`.
+pub const BRIDGE_HEALTH: &str = "bridge_health";
 
 /// Longest service name this module builds, bytes.
 pub const MAX_SERVICE_NAME_LEN: usize = 128;

@@ -12,6 +12,7 @@
 //! gets `None` from an accessor for an unknown value, and [`Validate`]
 //! rejects the whole message.
 
+mod bridge_health;
 mod detections;
 mod frame_header;
 mod health;
@@ -20,6 +21,7 @@ mod robot_state;
 mod skill;
 mod torque_command;
 
+pub use bridge_health::{BridgeHealth, BridgeSide};
 pub use detections::{
     DetectedObject, Detections, MAX_CONTOUR_POINTS, MAX_OBJECTS, fold_axis_angle,
 };

@@ -77,6 +77,22 @@ impl RobotHost {
         s.write_from_slice(pixels).send().expect("send frame");
     }
 
+    /// Waits up to 5 s for the robot side's health to be `what`.
+    fn wait_for_health(&self, what: &str, is: impl Fn(&BridgeHealth) -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let mut last = None;
+        while Instant::now() < deadline {
+            if let Some(h) = self.newest_health() {
+                if is(&h) {
+                    return;
+                }
+                last = Some(h);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("the robot side's health was not {what} within 5 s: {last:?}");
+    }
+
     fn newest_health(&self) -> Option<BridgeHealth> {
         let mut newest = None;
         while let Ok(Some(h)) = self.health.receive() {
@@ -329,20 +345,15 @@ fn a_restarted_vision_bridge_resumes_the_flow_and_nothing_old_is_replayed() {
     let vision_bridge = start(BridgeSide::Vision, &vi, ep);
     detections_until_through(&robot, &vision, 1);
     frames_until_through(&robot, &vision, 1);
+    // The link is counted every 100 ms: a link that came and went between
+    // two counts would not be seen at all.
+    robot.wait_for_health("link up", |h| h.link_up());
 
     drop(vision_bridge);
     // The robot side notices within about a lease.
-    let deadline = Instant::now() + Duration::from_secs(5);
-    loop {
-        assert!(Instant::now() < deadline, "the link was not seen down");
-        if robot
-            .newest_health()
-            .is_some_and(|h| !h.link_up() && h.link_losses >= 1)
-        {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    robot.wait_for_health("link down, one loss", |h| {
+        !h.link_up() && h.link_losses == 1
+    });
     // Frames published while the link is down go nowhere.
     for s in 5000..5010 {
         let (h, px) = frame(s);
@@ -360,12 +371,5 @@ fn a_restarted_vision_bridge_resumes_the_flow_and_nothing_old_is_replayed() {
         "a frame from the outage was replayed: {}",
         h.sequence
     );
-    let deadline = Instant::now() + Duration::from_secs(5);
-    loop {
-        assert!(Instant::now() < deadline, "the link was not seen up again");
-        if robot.newest_health().is_some_and(|h| h.link_up()) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    robot.wait_for_health("link up again", |h| h.link_up());
 }

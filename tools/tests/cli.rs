@@ -217,6 +217,116 @@ fn bench_fci_reports_the_round_trip_of_both_links() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `bench bridge`: both paths, both messages, in the JSON shape
+/// (`bridge.detections.p50_us`, ...), written to `bench/bridge.json` too.
+#[test]
+fn bench_bridge_reports_both_paths() {
+    let dir = temp_dir("bridge");
+    let out = robochop(&["bench", "bridge", "--seconds", "1", "--json"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = last_json(&out);
+    for path in ["bridge", "iceoryx2"] {
+        for message in ["detections", "frame"] {
+            let w = &report[path][message];
+            let p: Vec<f64> = ["p50_us", "p99_us", "max_us"]
+                .iter()
+                .map(|k| {
+                    w[k].as_f64()
+                        .unwrap_or_else(|| panic!("{path}.{message}.{k} in {report}"))
+                })
+                .collect();
+            assert!(
+                p[0] > 0.0 && p.windows(2).all(|x| x[0] <= x[1]),
+                "{path}.{message}: {w}"
+            );
+            let (sent, received) = (w["sent"].as_u64(), w["received"].as_u64());
+            assert!(
+                received > Some(10) && received <= sent,
+                "{path}.{message}: {w}"
+            );
+        }
+    }
+    assert_eq!(report["counters"]["invalid"], 0, "{report}");
+    assert!(dir.join("bench/bridge.json").is_file());
+    assert!(dir.join("bench/bridge.png").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The `bridge` check of `doctor --bridge INSTANCE`.
+fn doctor_bridge_check(instance: &str, dir: &Path) -> Value {
+    let out = robochop(&["doctor", "--json", "--bridge", instance], dir);
+    let checks = last_json(&out);
+    checks
+        .as_array()
+        .and_then(|a| a.iter().find(|c| c["name"] == "bridge"))
+        .unwrap_or_else(|| panic!("no bridge check: {checks}"))
+        .clone()
+}
+
+/// `doctor --bridge`: fails with no bridge on the instance, fails while the
+/// bridge there has no peer, passes once the other side has connected.
+#[test]
+fn doctor_checks_a_running_bridge() {
+    use robochop_bridge::{BridgeConfig, BridgeThread, Endpoint};
+    use robochop_shared::messages::BridgeSide;
+    let dir = temp_dir("doctor-bridge");
+    let robot = format!("doctor-bridge-{}-robot", std::process::id());
+    let vision = format!("doctor-bridge-{}-vision", std::process::id());
+    let none = doctor_bridge_check(&robot, &dir);
+    assert_eq!(none["status"], "fail", "{none}");
+    assert!(
+        none["detail"]
+            .as_str()
+            .is_some_and(|d| d.contains("no robochop-bridge")),
+        "{none}"
+    );
+
+    let endpoint = Endpoint(
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port"),
+    );
+    let config = |side, instance: &str| BridgeConfig {
+        side,
+        instance: instance.to_string(),
+        endpoint,
+        lease: std::time::Duration::from_millis(500),
+    };
+    let _robot_bridge = BridgeThread::start(config(BridgeSide::Robot, &robot)).expect("robot side");
+    let down = doctor_bridge_check(&robot, &dir);
+    assert_eq!(down["status"], "fail", "{down}");
+    assert!(
+        down["detail"]
+            .as_str()
+            .is_some_and(|d| d.contains("link is down") && d.contains("robot side")),
+        "{down}"
+    );
+
+    let _vision_bridge =
+        BridgeThread::start(config(BridgeSide::Vision, &vision)).expect("vision side");
+    // The link comes up within a few reconnect periods.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    loop {
+        let up = doctor_bridge_check(&robot, &dir);
+        if up["status"] == "pass" {
+            assert!(
+                up["detail"].as_str().is_some_and(|d| d.contains("link up")),
+                "{up}"
+            );
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the link was not reported up: {up}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bench_ipc_reports_every_transport() {
     let dir = temp_dir("ipc");

@@ -13,7 +13,7 @@ use robochop_rt::rt::RealtimeConfig;
 
 use robochop_vision::SegmentMode;
 
-use super::{bench_fci, bench_ipc, bench_plant, bench_soak, bench_vision};
+use super::{bench_bridge, bench_fci, bench_ipc, bench_plant, bench_soak, bench_vision};
 use crate::output::{BadInput, bench_dir, print_json, write_json};
 use crate::plots::{self, Panel};
 
@@ -85,6 +85,18 @@ enum BenchKind {
     /// beside iceoryx2: with the control thread, and the link alone.
     Fci {
         /// Wall-clock seconds per phase (seven phases).
+        #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+        seconds: f64,
+        /// Print the report as JSON on the last line of stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// One-way latency of detections and of a 640x480 frame through two
+    /// robochop-bridge ends over Zenoh on loopback TCP, beside iceoryx2
+    /// alone.
+    Bridge {
+        /// Wall-clock seconds per phase (four phases, each after a 1 s
+        /// warm-up).
         #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
         seconds: f64,
         /// Print the report as JSON on the last line of stdout.
@@ -246,6 +258,10 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         BenchKind::Fci { seconds, json } => {
             check_seconds(*seconds)?;
             bench_fci::run(*seconds, *json)
+        }
+        BenchKind::Bridge { seconds, json } => {
+            check_seconds(*seconds)?;
+            bench_bridge::run(*seconds, *json)
         }
         BenchKind::Vision(v) => run_vision(v),
         BenchKind::VisionAccuracy(v) => run_vision_accuracy(v),
@@ -470,7 +486,8 @@ fn run_vision_accuracy(args: &VisionArgs) -> Result<ExitCode> {
     )
 }
 
-fn yes_no(b: bool) -> &'static str {
+/// "yes" or "no", for the goal lines.
+pub(super) fn yes_no(b: bool) -> &'static str {
     if b { "yes" } else { "no" }
 }
 

@@ -43,6 +43,12 @@ pub struct DoctorArgs {
     /// Folder searched for ONNX models (recursively).
     #[arg(long, default_value = "models")]
     models: PathBuf,
+    /// Also check the robochop-bridge running on this iceoryx2 instance
+    /// (default: the deployment's): that it publishes its health and its
+    /// link to the other host is up.
+    #[arg(long, value_name = "INSTANCE", num_args = 0..=1,
+          default_missing_value = robochop_shared::services::DEFAULT_INSTANCE)]
+    bridge: Option<String>,
     /// Remove the resources of dead iceoryx2 nodes (crashed processes).
     #[arg(long)]
     fix: bool,
@@ -122,7 +128,7 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode> {
         .iter()
         .find_map(|p| ControllerConfig::from_file(p).ok())
         .unwrap_or_default();
-    let checks = vec![
+    let mut checks = vec![
         preempt_rt(),
         rtprio(controller.realtime.priority),
         memlock(controller.realtime.lock_memory),
@@ -137,6 +143,9 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode> {
         cell_files(&cell_files_to_check(&args.cells)),
         robot_address(&controller),
     ];
+    if let Some(instance) = &args.bridge {
+        checks.push(bridge(instance));
+    }
     for c in &checks {
         eprintln!("{:<5} {:<18} {}", c.status.word(), c.name, c.detail);
     }
@@ -979,6 +988,77 @@ fn robot_address(controller: &ControllerConfig) -> Check {
         }
         Err(why) => fail(why),
     }
+}
+
+/// How long the bridge check listens for the bridge's health (it
+/// publishes every 250 ms).
+const BRIDGE_LISTEN: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The bridge on `instance`: its newest health message within
+/// [`BRIDGE_LISTEN`].
+fn bridge(instance: &str) -> Check {
+    let fail = |why: String| check("bridge", Status::Fail, why);
+    let listen = || -> Result<Option<robochop_shared::messages::BridgeHealth>, String> {
+        let node = robochop_shared::ipc::node(&format!("robochop-doctor-{}", std::process::id()))
+            .map_err(|e| e.to_string())?;
+        let health = robochop_shared::ipc::bridge_health(&node, instance)
+            .map_err(|e| e.to_string())?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| format!("bridge health subscriber: {e:?}"))?;
+        let t0 = std::time::Instant::now();
+        let mut newest = None;
+        while t0.elapsed() < BRIDGE_LISTEN && newest.is_none() {
+            while let Ok(Some(h)) = health.receive() {
+                newest = Some(*h);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        Ok(newest)
+    };
+    let h = match listen() {
+        Ok(Some(h)) => h,
+        Ok(None) => {
+            return fail(format!(
+                "no robochop-bridge publishes its health on instance {instance:?} (nothing within {} s): is it running, on this instance?",
+                BRIDGE_LISTEN.as_secs()
+            ));
+        }
+        Err(e) => return fail(format!("instance {instance:?}: {e}")),
+    };
+    let side = match h.side() {
+        Some(robochop_shared::messages::BridgeSide::Robot) => "robot",
+        Some(robochop_shared::messages::BridgeSide::Vision) => "vision",
+        None => "unknown",
+    };
+    let counters = format!(
+        "{side} side, up {:.0} s: {} out, {} in, {} duplicates, {} invalid, {} lost, {} link losses",
+        h.uptime_s, h.forwarded_out, h.forwarded_in, h.duplicates, h.invalid, h.lost, h.link_losses
+    );
+    if !h.link_up() {
+        return check(
+            "bridge",
+            Status::Fail,
+            format!(
+                "the link is down ({counters}): is the other host's bridge running, and does its --endpoint name this robot PC's address and port (a firewall)?"
+            ),
+        );
+    }
+    let status = if h.invalid > 0 {
+        Status::Warn
+    } else {
+        Status::Pass
+    };
+    let advice = if h.invalid > 0 {
+        "; invalid messages arrived: another program publishes on the bridge's keys, or the two ends run different versions"
+    } else {
+        ""
+    };
+    check(
+        "bridge",
+        status,
+        format!("link up to {} peer(s) ({counters}){advice}", h.peers),
+    )
 }
 
 /// The controller configs as rt-controller loads them: each checked again

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod bench_bridge;
 pub mod bench_fci;
 pub mod bench_ipc;
 pub mod bench_plant;

@@ -34,7 +34,7 @@ use robochop_rt::planner::chop_loop::LoopReport;
 use robochop_rt::planner::goals::Goal;
 use robochop_rt::planner::run_record::{FoodCount, RunEvent};
 use robochop_shared::ipc;
-use robochop_shared::messages::{Detections, FrameHeader, RobotState};
+use robochop_shared::messages::{BridgeHealth, Detections, FrameHeader, RobotState};
 use robochop_vision::board_projection::BoardProjector;
 use robochop_vision::camera_source::{Frame, frame_from_payload};
 use serde::Serialize;
@@ -49,6 +49,8 @@ pub struct Binaries {
     plant_sim: PathBuf,
     vision_host: PathBuf,
     rt_controller: PathBuf,
+    /// robochop-bridge, when the demo runs two instances.
+    bridge: Option<PathBuf>,
 }
 
 /// (package, binary) of each program the demo starts.
@@ -58,20 +60,25 @@ const PROGRAMS: [(&str, &str); 3] = [
     ("robochop-rt", "rt-controller"),
 ];
 
+/// (package, binary) of the bridge, started by `--bridge` only.
+const BRIDGE_PROGRAM: (&str, &str) = ("robochop-bridge", "robochop-bridge");
+
 impl Binaries {
-    /// Looks for plant-sim, vision-host and rt-controller in the folder of
-    /// the running executable (the same target profile folder); names the
-    /// missing ones and the cargo command that builds them.
-    pub fn find() -> Result<Self> {
+    /// Looks for plant-sim, vision-host and rt-controller (and
+    /// robochop-bridge when `bridge`) in the folder of the running
+    /// executable (the same target profile folder); names the missing
+    /// ones and the cargo command that builds them.
+    pub fn find(bridge: bool) -> Result<Self> {
         let exe = std::env::current_exe().context("locating the robochop executable")?;
         let dir = exe
             .parent()
             .context("the robochop executable has no folder")?;
-        let missing: Vec<(&str, &str)> = PROGRAMS
+        let wanted = PROGRAMS
             .iter()
             .copied()
-            .filter(|(_, bin)| !dir.join(bin).is_file())
-            .collect();
+            .chain(bridge.then_some(BRIDGE_PROGRAM));
+        let missing: Vec<(&str, &str)> =
+            wanted.filter(|(_, bin)| !dir.join(bin).is_file()).collect();
         if !missing.is_empty() {
             let release = if dir.file_name().is_some_and(|n| n == "release") {
                 " --release"
@@ -96,6 +103,7 @@ impl Binaries {
             plant_sim: dir.join("plant-sim"),
             vision_host: dir.join("vision-host"),
             rt_controller: dir.join("rt-controller"),
+            bridge: bridge.then(|| dir.join(BRIDGE_PROGRAM.1)),
         })
     }
 }
@@ -117,6 +125,10 @@ pub struct DemoRun<'a> {
     /// plant-sim is a Franka robot at this address and the controller
     /// talks FCI to it (else both use the iceoryx2 robot services).
     pub fci: Option<std::net::SocketAddr>,
+    /// vision-host runs on an iceoryx2 instance of its own, as on a second
+    /// machine, and two robochop-bridge processes join the two instances
+    /// over Zenoh on loopback TCP.
+    pub bridge: bool,
     /// The calibration vision-host projects with, for the pictures.
     pub projector: BoardProjector,
     /// The run folder (exists).
@@ -383,6 +395,7 @@ impl Watch {
 
 type StateSub = Subscriber<ipc::Service, RobotState, ()>;
 type FrameSub = Subscriber<ipc::Service, [u8], FrameHeader>;
+type BridgeHealthSub = Subscriber<ipc::Service, BridgeHealth, ()>;
 
 impl Watch {
     /// Takes in what the robot state and camera services have; true when a
@@ -434,8 +447,9 @@ fn last_log_line(dir: &Path, log: &str) -> String {
 struct Subscriptions {
     frames: FrameSub,
     states: StateSub,
-    /// Kept open while the subscriptions live.
-    _node: iceoryx2::node::Node<ipc::Service>,
+    /// Kept open while the subscriptions live; the bridge's health is
+    /// watched through it too.
+    node: iceoryx2::node::Node<ipc::Service>,
 }
 
 impl Subscriptions {
@@ -452,7 +466,7 @@ impl Subscriptions {
         Ok(Self {
             frames,
             states,
-            _node: node,
+            node,
         })
     }
 }
@@ -486,6 +500,9 @@ struct TaskEnd {
 struct Demo<'r, 'a> {
     run: &'r DemoRun<'a>,
     instance: String,
+    /// vision-host's instance: `instance` itself, or with `--bridge` one of
+    /// its own standing for the vision PC.
+    vision_instance: String,
     stop: Arc<AtomicBool>,
     subs: Subscriptions,
     watch: Watch,
@@ -500,6 +517,11 @@ impl<'r, 'a> Demo<'r, 'a> {
     fn open(run: &'r DemoRun<'a>) -> Result<Self> {
         let dir = run.dir;
         let instance = format!("demo-{}", std::process::id());
+        let vision_instance = if run.bridge {
+            format!("{instance}-vision")
+        } else {
+            instance.clone()
+        };
         let stop = stop_on_signals()?;
         let subs = Subscriptions::open(&instance)?;
         let record_path = dir.join("run_record.jsonl");
@@ -525,6 +547,7 @@ impl<'r, 'a> Demo<'r, 'a> {
         Ok(Self {
             run,
             instance,
+            vision_instance,
             stop,
             subs,
             watch,
@@ -615,7 +638,7 @@ impl<'r, 'a> Demo<'r, 'a> {
 
     /// Starts vision-host and gives it 400 ms to subscribe.
     fn start_vision(&mut self, binaries: &Binaries) -> Result<Child> {
-        let mut vision_args = vec!["run", "--instance", &self.instance, "--verbose"];
+        let mut vision_args = vec!["run", "--instance", &self.vision_instance, "--verbose"];
         let vision_config = self
             .run
             .vision_config
@@ -645,6 +668,79 @@ impl<'r, 'a> Demo<'r, 'a> {
             std::thread::sleep(Duration::from_millis(5));
         }
         Ok(vision)
+    }
+
+    /// With `--bridge`: starts robochop-bridge on the robot instance
+    /// (listening on a free loopback port) and on vision-host's instance
+    /// (connecting to it), and waits (up to 20 s) for the robot side to
+    /// report the link up. Without: none.
+    fn start_bridges(&mut self, binaries: &Binaries) -> Result<Vec<Child>> {
+        let Some(program) = binaries.bridge.as_deref() else {
+            return Ok(Vec::new());
+        };
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .context("finding a free loopback port for the bridge")?
+            .port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let health: BridgeHealthSub = ipc::bridge_health(&self.subs.node, &self.instance)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| anyhow::anyhow!("bridge health subscriber: {e:?}"))?;
+        let mut bridges = Vec::with_capacity(2);
+        for (name, side, instance) in [
+            ("bridge-robot", "robot", &self.instance),
+            ("bridge-vision", "vision", &self.vision_instance),
+        ] {
+            let args = [
+                "--side",
+                side,
+                "--endpoint",
+                &endpoint,
+                "--instance",
+                instance,
+                "--status-every-s",
+                "5",
+            ];
+            bridges.push(Child::start(
+                name,
+                program,
+                &args,
+                self.run.dir,
+                Stdio::null(),
+            )?);
+        }
+        let t0 = Instant::now();
+        loop {
+            let mut up = false;
+            while let Ok(Some(h)) = health.receive() {
+                up = h.link_up();
+            }
+            if up {
+                eprintln!("  bridge link up on {endpoint}");
+                return Ok(bridges);
+            }
+            for b in &mut bridges {
+                if let Some(s) = b.try_wait() {
+                    bail!(
+                        "{} ended at start-up ({s}): {}",
+                        b.name,
+                        last_log_line(self.run.dir, &b.log)
+                    );
+                }
+            }
+            if self.stopped() {
+                bail!("stopped by a signal while the bridges started");
+            }
+            if t0.elapsed() > Duration::from_secs(20) {
+                bail!(
+                    "the bridges reported no link within 20 s; see {}",
+                    self.run.dir.join(&bridges[0].log).display()
+                );
+            }
+            self.drain();
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 
     /// Starts rt-controller on the task.
@@ -701,11 +797,10 @@ impl<'r, 'a> Demo<'r, 'a> {
     fn watch_task(
         &mut self,
         controller: &mut Child,
-        others: [&mut Child; 2],
+        others: &mut [&mut Child],
     ) -> (Option<ExitStatus>, bool) {
         let mut last_record_poll = Instant::now();
-        let mut reported_early_end = [false; 2];
-        let [plant, vision] = others;
+        let mut reported_early_end = vec![false; others.len()];
         loop {
             self.drain();
             if last_record_poll.elapsed() >= Duration::from_millis(50) {
@@ -715,7 +810,7 @@ impl<'r, 'a> Demo<'r, 'a> {
             if let Some(s) = controller.try_wait() {
                 return (Some(s), false);
             }
-            for (k, child) in [&mut *plant, &mut *vision].into_iter().enumerate() {
+            for (k, child) in others.iter_mut().enumerate() {
                 if !reported_early_end[k]
                     && let Some(s) = child.try_wait()
                 {
@@ -748,16 +843,19 @@ impl<'r, 'a> Demo<'r, 'a> {
         controller.stop(Duration::from_secs(1))
     }
 
-    /// Takes in the last of what was published and recorded, stops
-    /// vision-host and plant-sim, and closes the subscriptions.
-    fn shut_down(mut self, vision: &mut Child, plant: &mut Child) -> Finished<'r, 'a> {
+    /// Takes in the last of what was published and recorded, stops the
+    /// others (vision-host, the bridges, plant-sim: `others` in that
+    /// order), and closes the subscriptions.
+    fn shut_down(mut self, others: &mut [&mut Child]) -> Finished<'r, 'a> {
         self.drain();
         self.watch.follow_record();
-        vision.stop(Duration::from_secs(3));
-        plant.stop(Duration::from_secs(3));
+        for child in others.iter_mut() {
+            child.stop(Duration::from_secs(3));
+        }
         let Demo {
             run,
             instance,
+            vision_instance,
             subs,
             watch,
             plant_report_path,
@@ -768,6 +866,7 @@ impl<'r, 'a> Demo<'r, 'a> {
         Finished {
             run,
             instance,
+            vision_instance,
             watch,
             plant_report_path,
             controller_summary,
@@ -780,6 +879,7 @@ impl<'r, 'a> Demo<'r, 'a> {
 struct Finished<'r, 'a> {
     run: &'r DemoRun<'a>,
     instance: String,
+    vision_instance: String,
     watch: Watch,
     plant_report_path: PathBuf,
     controller_summary: PathBuf,
@@ -887,18 +987,27 @@ impl Finished<'_, '_> {
     ) -> Result<()> {
         let summary = DemoSummary {
             outcome,
-            mode: if self.run.fci.is_some() {
-                "three processes, the robot over FCI"
-            } else {
-                "three processes over iceoryx2"
+            mode: match (self.run.fci.is_some(), self.run.bridge) {
+                (true, true) => "three processes, the robot over FCI, vision bridged over Zenoh",
+                (true, false) => "three processes, the robot over FCI",
+                (false, true) => {
+                    "three processes, vision on its own iceoryx2 instance bridged over Zenoh"
+                }
+                (false, false) => "three processes over iceoryx2",
             },
             instance: &self.instance,
+            vision_instance: self.run.bridge.then_some(self.vision_instance.as_str()),
             seed: self.run.seed,
             interrupted: end.interrupted,
             processes: processes.clone(),
             plant: plant_report,
         };
-        let extra = processes_html(&self.instance, self.run.fci, &processes);
+        let extra = processes_html(
+            &self.instance,
+            summary.vision_instance,
+            self.run.fci,
+            &processes,
+        );
         let trace = std::mem::take(&mut self.watch.trace);
         self.watch
             .pictures
@@ -911,20 +1020,30 @@ impl Finished<'_, '_> {
 pub fn run(binaries: &Binaries, run: &DemoRun<'_>) -> Result<TaskOutcome> {
     let mut demo = Demo::open(run)?;
     let mut plant = demo.start_plant(binaries)?;
+    let mut bridges = demo.start_bridges(binaries)?;
     let mut vision = demo.start_vision(binaries)?;
     let started = Instant::now();
     let mut controller = demo.start_controller(binaries)?;
-    let (controller_status, interrupted) =
-        demo.watch_task(&mut controller, [&mut plant, &mut vision]);
+    let (controller_status, interrupted) = {
+        let mut others: Vec<&mut Child> = vec![&mut plant, &mut vision];
+        others.extend(bridges.iter_mut());
+        demo.watch_task(&mut controller, &mut others)
+    };
     let end = TaskEnd {
         controller_status,
         interrupted,
         wall_time_s: started.elapsed().as_secs_f64(),
     };
-    let mut finished = demo.shut_down(&mut vision, &mut plant);
+    let mut finished = {
+        let mut others: Vec<&mut Child> = vec![&mut vision];
+        others.extend(bridges.iter_mut());
+        others.push(&mut plant);
+        demo.shut_down(&mut others)
+    };
     let plant_report = finished.plant_report();
     let outcome = finished.outcome(&end, plant_report.as_ref(), &plant, &controller);
-    let processes = vec![plant.end(), vision.end(), controller.end()];
+    let mut processes = vec![plant.end(), vision.end(), controller.end()];
+    processes.extend(bridges.iter().map(Child::end));
     finished.write_folder(&outcome, &end, plant_report.as_ref(), processes)?;
     Ok(outcome)
 }
@@ -939,6 +1058,9 @@ struct DemoSummary<'a> {
     mode: &'static str,
     /// The iceoryx2 instance used.
     instance: &'a str,
+    /// vision-host's own instance, when bridged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    vision_instance: Option<&'a str>,
     /// Plant seed.
     seed: u64,
     /// A stop signal ended the run.
@@ -951,6 +1073,7 @@ struct DemoSummary<'a> {
 
 fn processes_html(
     instance: &str,
+    vision_instance: Option<&str>,
     fci: Option<std::net::SocketAddr>,
     processes: &[ProcessEnd],
 ) -> String {
@@ -960,8 +1083,15 @@ fn processes_html(
         ),
         None => String::new(),
     };
+    let bridge = match vision_instance {
+        Some(v) => format!(
+            "; vision-host on instance <code>{}</code>, as on a second machine, its frames and detections carried by two robochop-bridge processes over Zenoh on loopback TCP",
+            run_folder::escape(v)
+        ),
+        None => String::new(),
+    };
     let mut h = format!(
-        "<h2>Processes</h2><p>plant-sim, vision-host and rt-controller over iceoryx2 (instance <code>{}</code>){robot}, in real time. \
+        "<h2>Processes</h2><p>plant-sim, vision-host and rt-controller over iceoryx2 (instance <code>{}</code>){robot}{bridge}, in real time. \
          <a href=\"controller_summary.json\">controller_summary.json</a>, <a href=\"plant-sim.json\">plant-sim.json</a>.</p>\
          <table><tr><th>process</th><th>ended</th><th>by</th><th>log</th></tr>",
         run_folder::escape(instance)

@@ -28,6 +28,7 @@ fn build_programs() {
         ("robochop-hil", "plant-sim"),
         ("robochop-vision", "vision-host"),
         ("robochop-rt", "rt-controller"),
+        ("robochop-bridge", "robochop-bridge"),
     ] {
         if dir.join(name).is_file() {
             continue;
@@ -214,6 +215,60 @@ fn the_three_process_demo_over_fci_cuts_a_cucumber() {
     let config = std::fs::read_to_string(d.out.join("controller.toml")).expect("controller.toml");
     assert!(config.contains("kind = \"franka\""), "{config}");
     assert_eq!(summary["plant"]["final_mode"], "Idle", "{summary}");
+    let _ = std::fs::remove_dir_all(&d.out);
+}
+
+/// The same demo with vision-host on an iceoryx2 instance of its own, as
+/// on a second machine, and two robochop-bridge processes between the
+/// instances over Zenoh on loopback TCP.
+#[test]
+fn the_three_process_demo_with_vision_behind_the_bridge_cuts_a_cucumber() {
+    build_programs();
+    let d = demo("bridge", &["--bridge"]);
+    assert!(
+        d.log.contains("started bridge-robot")
+            && d.log.contains("started bridge-vision")
+            && d.log.contains("bridge link up on tcp/127.0.0.1:"),
+        "{}",
+        d.log
+    );
+    let (summary, success) = check_run_folder(&d);
+    assert_eq!(
+        summary["mode"],
+        "three processes, vision on its own iceoryx2 instance bridged over Zenoh"
+    );
+    let instance = summary["instance"].as_str().expect("instance");
+    assert_eq!(
+        summary["vision_instance"].as_str(),
+        Some(format!("{instance}-vision").as_str()),
+        "{summary}"
+    );
+    let processes = summary["processes"].as_array().expect("processes");
+    let names: Vec<&str> = processes
+        .iter()
+        .filter_map(|p| p["name"].as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "plant-sim",
+            "vision-host",
+            "rt-controller",
+            "bridge-robot",
+            "bridge-vision"
+        ],
+        "{summary}"
+    );
+    assert!(
+        processes.iter().all(|p| p["ended_by"] != "still running"),
+        "{summary}"
+    );
+    // Detections crossed: the record's observations came from vision-host
+    // on the other instance.
+    let bridge_log =
+        std::fs::read_to_string(d.out.join("bridge-robot.log")).expect("bridge-robot.log");
+    assert!(bridge_log.contains("link up"), "{bridge_log}");
+    eprintln!("three-process demo behind the bridge: success {success}");
     let _ = std::fs::remove_dir_all(&d.out);
 }
 

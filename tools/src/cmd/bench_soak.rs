@@ -214,7 +214,7 @@ fn controller_figures(dir: &Path) -> (u64, u64, f64, f64, f64) {
 /// folder. Ctrl-C or SIGTERM stops the run in progress cleanly and ends the
 /// soak with what it has.
 pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
-    let binaries = Binaries::find()?;
+    let binaries = Binaries::find(false)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, Arc::clone(&stop))
@@ -256,6 +256,7 @@ pub fn run(options: &SoakOptions) -> Result<(SoakReport, PathBuf)> {
                 vision_config: None,
                 cell: None,
                 fci: None,
+                bridge: false,
                 projector: vision.projector(),
                 dir: &run_dir,
             },

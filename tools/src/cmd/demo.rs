@@ -57,6 +57,11 @@ pub struct DemoArgs {
     #[arg(long, value_name = "ADDR", num_args = 0..=1,
           default_missing_value = "127.0.0.2:1337", conflicts_with = "lockstep")]
     fci: Option<std::net::SocketAddr>,
+    /// vision-host on an iceoryx2 instance of its own, as on a second
+    /// machine, joined to the robot's by two robochop-bridge processes over
+    /// Zenoh on loopback TCP.
+    #[arg(long, conflicts_with = "lockstep")]
+    bridge: bool,
     /// Run folder (default: runs/demo-<time>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -107,15 +112,18 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
     let binaries = if args.lockstep {
         None
     } else {
-        Some(demo_processes::Binaries::find()?)
+        Some(demo_processes::Binaries::find(args.bridge)?)
     };
     let dir = args.out.clone().unwrap_or_else(default_out);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let outcome = if let Some(binaries) = binaries {
-        let link = match args.fci {
+        let mut link = match args.fci {
             Some(a) => format!("rt-controller over FCI to plant-sim at {a}"),
             None => "rt-controller over iceoryx2".into(),
         };
+        if args.bridge {
+            link.push_str(", vision bridged over Zenoh");
+        }
         eprintln!(
             "robochop demo (plant-sim, vision-host, {link}, real time): \"{}\" on {}",
             args.prompt,
@@ -131,6 +139,7 @@ pub fn run(args: &DemoArgs) -> Result<ExitCode> {
                 vision_config: args.vision_config.as_deref(),
                 cell: args.cell.as_deref(),
                 fci: args.fci,
+                bridge: args.bridge,
                 projector: vision.projector(),
                 dir: &dir,
             },

@@ -6,6 +6,9 @@
 //! - vision-host killed with SIGKILL mid-task: the controller holds the arm
 //!   still, reports observe timeouts (record and health), and finishes the
 //!   task once a new vision-host is up, without cutting anything twice.
+//! - The same with vision-host on an instance of its own (the vision PC)
+//!   behind two robochop-bridge processes, and the vision side's bridge
+//!   killed instead.
 //!
 //! The scene is one cucumber: the two halves of an apple lie against each
 //! other after a clean cut and vision reports them as one piece (in
@@ -161,6 +164,9 @@ fn logs(dir: &Path) -> String {
         "controller.log",
         "vision-1.log",
         "vision-2.log",
+        "bridge-robot.log",
+        "bridge-vision-1.log",
+        "bridge-vision-2.log",
         "plant.log",
     ]
     .iter()
@@ -234,14 +240,114 @@ impl SpeedMeter {
     }
 }
 
-#[test]
-fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
+/// What a test kills with SIGKILL mid-task, and later starts again.
+#[derive(Debug, Clone, Copy)]
+enum Killed {
+    /// vision-host, on the robot's instance.
+    VisionHost,
+    /// The vision PC's bridge: vision-host runs on an instance of its
+    /// own, joined to the robot's by two robochop-bridge processes over
+    /// loopback TCP.
+    VisionBridge,
+}
+
+/// The vision side of a task: the process that gets killed, and the ones
+/// that stay up.
+struct VisionSide {
+    killed: Killed,
+    dir: PathBuf,
+    /// vision-host's instance, or the vision PC's.
+    instance: String,
+    endpoint: String,
+    victim: Option<Process>,
+    starts: usize,
+    _others: Vec<Process>,
+}
+
+impl VisionSide {
+    /// Starts vision-host (and with [`Killed::VisionBridge`] the two
+    /// bridges) for the robot's `instance`.
+    fn start(killed: Killed, instance: &str, dir: &Path) -> Self {
+        let endpoint = {
+            let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
+            format!("tcp/{}", l.local_addr().expect("its address"))
+        };
+        let mut side = Self {
+            killed,
+            dir: dir.to_path_buf(),
+            instance: instance.to_string(),
+            endpoint,
+            victim: None,
+            starts: 0,
+            _others: Vec::new(),
+        };
+        match killed {
+            Killed::VisionHost => side.start_victim(),
+            Killed::VisionBridge => {
+                side.instance = format!("{instance}-vision");
+                side._others
+                    .push(side.bridge("robot", instance, "bridge-robot.log"));
+                side._others
+                    .push(start_vision(&side.instance, dir, "vision-1.log"));
+                side.start_victim();
+            }
+        }
+        side
+    }
+
+    fn bridge(&self, side: &str, instance: &str, log_name: &str) -> Process {
+        Process::start(
+            &binary("robochop-bridge", "robochop-bridge"),
+            &[
+                "--side",
+                side,
+                "--endpoint",
+                &self.endpoint,
+                "--instance",
+                instance,
+                "--lease-ms",
+                "500",
+            ],
+            &log(&self.dir, log_name),
+        )
+    }
+
+    /// Starts the process that will be killed (again).
+    fn start_victim(&mut self) {
+        self.starts += 1;
+        let log_name = match self.killed {
+            Killed::VisionHost => format!("vision-{}.log", self.starts),
+            Killed::VisionBridge => format!("bridge-vision-{}.log", self.starts),
+        };
+        self.victim = Some(match self.killed {
+            Killed::VisionHost => start_vision(&self.instance, &self.dir, &log_name),
+            Killed::VisionBridge => self.bridge("vision", &self.instance, &log_name),
+        });
+    }
+
+    /// SIGKILL.
+    fn kill(&mut self) {
+        if let Some(mut p) = self.victim.take() {
+            p.0.kill().expect("SIGKILL");
+            let _ = p.0.wait();
+        }
+    }
+}
+
+/// The process `killed` dies with SIGKILL right after the first
+/// observation: the controller holds the arm still, reports observe
+/// timeouts (record and health), and finishes the task once the process
+/// is back, without cutting anything twice.
+fn killed_mid_task_the_arm_holds_and_the_task_resumes(killed: Killed) {
     let t0 = Instant::now();
-    let instance = unique_instance("visionkill");
+    let instance = unique_instance(match killed {
+        Killed::VisionHost => "visionkill",
+        Killed::VisionBridge => "bridgekill",
+    });
     let dir = work_dir(&instance);
     let record_path = dir.join("record.jsonl");
     let _plant = start_plant(&instance, &dir);
-    let mut vision = start_vision(&instance, &dir, "vision-1.log");
+    let mut vision = VisionSide::start(killed, &instance, &dir);
     std::thread::sleep(Duration::from_millis(400));
     // Retries enough for a restart, a short timeout to keep the test short.
     let mut ctl = start_controller(
@@ -261,7 +367,6 @@ fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
         .create()
         .expect("health subscriber");
 
-    // Kill vision-host right after the first observation.
     let deadline = Instant::now() + Duration::from_secs(25);
     while count(&event_tags(&record_path), "observation") == 0 {
         assert!(
@@ -271,8 +376,7 @@ fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    vision.0.kill().expect("SIGKILL vision-host");
-    let _ = vision.0.wait();
+    vision.kill();
 
     // The cut planned on that observation goes on; the observation after it
     // times out. From then on the arm must hold still.
@@ -305,7 +409,7 @@ fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
     let failed_while_down = count(&event_tags(&record_path), "observe_failed");
     assert!(
         meter.max_m_s < 0.01,
-        "the arm moved at {:.4} m/s while vision was down",
+        "the arm moved at {:.4} m/s while {killed:?} was down",
         meter.max_m_s
     );
     assert!(stale_seen, "health reports the vision as stale");
@@ -314,7 +418,7 @@ fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
         "observe kept timing out: {failed_while_down}"
     );
 
-    let _vision2 = start_vision(&instance, &dir, "vision-2.log");
+    vision.start_victim();
     let status = ctl
         .wait_timeout(Duration::from_secs(30))
         .unwrap_or_else(|| panic!("the task ended after the restart\n{}", logs(&dir)));
@@ -340,11 +444,21 @@ fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
     assert!(report.all_reached(), "{report:?}");
     assert_eq!(summary(&dir)["exit_code"], 0);
     eprintln!(
-        "vision-kill test took {:.1} s; max TCP speed while vision was down {:.5} m/s, {} observe failures",
+        "{killed:?} kill test took {:.1} s; max TCP speed while it was down {:.5} m/s, {} observe failures",
         t0.elapsed().as_secs_f64(),
         meter.max_m_s,
         failures.len()
     );
+}
+
+#[test]
+fn vision_killed_mid_task_holds_the_arm_and_the_task_resumes() {
+    killed_mid_task_the_arm_holds_and_the_task_resumes(Killed::VisionHost);
+}
+
+#[test]
+fn the_vision_bridge_killed_mid_task_holds_the_arm_and_the_task_resumes() {
+    killed_mid_task_the_arm_holds_and_the_task_resumes(Killed::VisionBridge);
 }
 
 #[test]

@@ -23,7 +23,7 @@ use zenoh::sample::Sample;
 
 use crate::BridgeError;
 use crate::envelope::{Envelope, Stream};
-use crate::payload;
+use crate::payload::{self, PayloadError};
 use crate::sequence::{SequenceFilter, Verdict};
 
 /// Frames a receiver holds before the oldest is shed.
@@ -80,6 +80,29 @@ impl LinkSender {
             boot_id,
             sequence: 0,
         })
+    }
+
+    /// Sends an encoded message and counts it; one that could not be
+    /// encoded is logged and skipped. Returns the messages sent (0 or 1).
+    fn send_encoded(
+        &mut self,
+        encoded: Result<Vec<u8>, PayloadError>,
+        health: &mut BridgeHealth,
+    ) -> Result<usize, BridgeError> {
+        match encoded {
+            Ok(bytes) => {
+                self.send(bytes)?;
+                health.forwarded_out += 1;
+                Ok(1)
+            }
+            Err(e) => {
+                tracing::warn!(
+                    "a message for {} could not be encoded: {e}",
+                    self.stream.key()
+                );
+                Ok(0)
+            }
+        }
     }
 
     /// Sends `payload` as the stream's next message.
@@ -181,6 +204,34 @@ impl LinkReceiver {
         self.filter
             .accept(arrival.envelope.boot_id, arrival.envelope.sequence);
     }
+
+    /// Hands every new arrival within `wait` to `publish`, which decodes
+    /// and publishes its payload, or refuses it (counted invalid, never
+    /// accepted). Returns how many were published.
+    pub fn drain(
+        &mut self,
+        wait: Duration,
+        health: &mut BridgeHealth,
+        mut publish: impl FnMut(&[u8]) -> Result<Result<(), PayloadError>, BridgeError>,
+    ) -> Result<usize, BridgeError> {
+        let mut n = 0;
+        let mut wait = wait;
+        while let Some(arrival) = self.next(wait, health) {
+            wait = Duration::ZERO;
+            match publish(&arrival.payload)? {
+                Ok(()) => {
+                    self.accept(&arrival);
+                    health.forwarded_in += 1;
+                    n += 1;
+                }
+                Err(e) => {
+                    tracing::debug!("refused from {}: {e}", self.stream.key());
+                    health.invalid += 1;
+                }
+            }
+        }
+        Ok(n)
+    }
 }
 
 /// Frames from this host's camera service onto the link (robot side).
@@ -211,14 +262,10 @@ impl FramesOut {
             .receive()
             .map_err(|e| iox("receive camera frame", e))?
         {
-            match payload::encode_frame(sample.user_header(), sample.payload()) {
-                Ok(bytes) => {
-                    self.link.send(bytes)?;
-                    health.forwarded_out += 1;
-                    n += 1;
-                }
-                Err(e) => tracing::warn!("a camera frame could not be encoded: {e}"),
-            }
+            n += self.link.send_encoded(
+                payload::encode_frame(sample.user_header(), sample.payload()),
+                health,
+            )?;
         }
         Ok(n)
     }
@@ -252,14 +299,9 @@ impl DetectionsOut {
             .receive()
             .map_err(|e| iox("receive detections", e))?
         {
-            match payload::encode_detections(&sample) {
-                Ok(bytes) => {
-                    self.link.send(bytes)?;
-                    health.forwarded_out += 1;
-                    n += 1;
-                }
-                Err(e) => tracing::warn!("detections could not be encoded: {e}"),
-            }
+            n += self
+                .link
+                .send_encoded(payload::encode_detections(&sample), health)?;
         }
         Ok(n)
     }
@@ -292,20 +334,13 @@ impl FramesIn {
         wait: Duration,
         health: &mut BridgeHealth,
     ) -> Result<usize, BridgeError> {
-        let mut n = 0;
-        let mut wait = wait;
-        while let Some(arrival) = self.link.next(wait, health) {
-            wait = Duration::ZERO;
-            let (header, pixels) = match payload::decode_frame(&arrival.payload) {
+        let publisher = &self.publisher;
+        self.link.drain(wait, health, |bytes| {
+            let (header, pixels) = match payload::decode_frame(bytes) {
                 Ok(f) => f,
-                Err(e) => {
-                    tracing::debug!("a frame from the link was refused: {e}");
-                    health.invalid += 1;
-                    continue;
-                }
+                Err(e) => return Ok(Err(e)),
             };
-            let mut sample = self
-                .publisher
+            let mut sample = publisher
                 .loan_slice_uninit(pixels.len())
                 .map_err(|e| iox("loan camera frame", e))?;
             *sample.user_header_mut() = header;
@@ -313,11 +348,8 @@ impl FramesIn {
                 .write_from_slice(pixels)
                 .send()
                 .map_err(|e| iox("publish camera frame", e))?;
-            self.link.accept(&arrival);
-            health.forwarded_in += 1;
-            n += 1;
-        }
-        Ok(n)
+            Ok(Ok(()))
+        })
     }
 }
 
@@ -348,25 +380,16 @@ impl DetectionsIn {
         wait: Duration,
         health: &mut BridgeHealth,
     ) -> Result<usize, BridgeError> {
-        let mut n = 0;
-        let mut wait = wait;
-        while let Some(arrival) = self.link.next(wait, health) {
-            wait = Duration::ZERO;
-            let d = match payload::decode_detections(&arrival.payload) {
+        let publisher = &self.publisher;
+        self.link.drain(wait, health, |bytes| {
+            let d = match payload::decode_detections(bytes) {
                 Ok(d) => d,
-                Err(e) => {
-                    tracing::debug!("detections from the link were refused: {e}");
-                    health.invalid += 1;
-                    continue;
-                }
+                Err(e) => return Ok(Err(e)),
             };
-            self.publisher
+            publisher
                 .send_copy(d)
                 .map_err(|e| iox("publish detections", e))?;
-            self.link.accept(&arrival);
-            health.forwarded_in += 1;
-            n += 1;
-        }
-        Ok(n)
+            Ok(Ok(()))
+        })
     }
 }

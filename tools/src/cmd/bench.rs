@@ -492,7 +492,9 @@ pub(super) fn yes_no(b: bool) -> &'static str {
 }
 
 /// Writes `<name>.json` and `<name>.png` and prints the JSON if asked.
-fn finish<T: serde::Serialize>(
+/// Writes `<name>.json` and `<name>.png` under the bench folder, and the
+/// JSON on stdout with `json`.
+pub(super) fn finish<T: serde::Serialize>(
     name: &str,
     title: &str,
     report: &T,

@@ -26,9 +26,8 @@ use robochop_shared::ipc::{self, MAX_FRAME_BYTES};
 use robochop_shared::messages::{BridgeHealth, BridgeSide, Detections, FrameHeader, PixelFormat};
 use serde::Serialize;
 
-use super::bench::yes_no;
-use crate::output::{bench_dir, print_json, write_json};
-use crate::plots::{self, Panel};
+use super::bench::{finish, yes_no};
+use crate::plots::Panel;
 
 /// Width and height of the benchmarked frame.
 const FRAME_SIZE: (u32, u32) = (640, 480);
@@ -365,23 +364,15 @@ pub fn run(seconds: f64, json: bool) -> Result<ExitCode> {
         yes_no(report.bridge.detections.p50_us < report.goal_detections_p50_us),
         yes_no(report.bridge.frame.p50_us < report.goal_frame_p50_us)
     );
-    let dir = bench_dir()?;
-    let file = dir.join("bridge.json");
-    write_json(&file, &report)?;
-    let png = dir.join("bridge.png");
-    plots::write_png(
-        &png,
+    finish(
+        "bridge",
         &format!(
             "One-way latency through the Zenoh bridge on loopback beside iceoryx2, {seconds} s per phase"
         ),
+        &report,
         &panels(&report),
-        1000,
-    )?;
-    eprintln!("wrote {} and {}", file.display(), png.display());
-    if json {
-        print_json(&report)?;
-    }
-    Ok(ExitCode::SUCCESS)
+        json,
+    )
 }
 
 fn panels(r: &BridgeBenchReport) -> Vec<Panel> {

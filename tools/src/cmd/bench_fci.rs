@@ -9,8 +9,8 @@ use anyhow::Result;
 use robochop_hil::link_bench::{self, LinkBenchOptions, LinkBenchReport, LinkFigures};
 use robochop_hil::loop_bench::Percentiles;
 
-use crate::output::{bench_dir, print_json, write_json};
-use crate::plots::{self, Panel};
+use super::bench::finish;
+use crate::plots::Panel;
 
 /// Runs the seven phases of `seconds` each and writes `fci.json` and
 /// `fci.png` under the bench folder.
@@ -39,24 +39,16 @@ pub fn run(seconds: f64, json: bool) -> Result<ExitCode> {
         "the FCI path adds {:.1} us p99 to a cycle, {:.1} us with busy_poll (goal: under {:.0} us)",
         report.fci_added_p99_us, report.fci_added_p99_us_busy_poll, report.goal_fci_added_p99_us
     );
-    let dir = bench_dir()?;
-    let file = dir.join("fci.json");
-    write_json(&file, &report)?;
-    let png = dir.join("fci.png");
-    plots::write_png(
-        &png,
+    finish(
+        "fci",
         &format!(
             "Robot link round trip on loopback, {seconds} s per phase: the FCI path adds {:.1} us p99",
             report.fci_added_p99_us
         ),
+        &report,
         &panels(&report),
-        1000,
-    )?;
-    eprintln!("wrote {} and {}", file.display(), png.display());
-    if json {
-        print_json(&report)?;
-    }
-    Ok(ExitCode::SUCCESS)
+        json,
+    )
 }
 
 fn phases(r: &LinkBenchReport) -> [(&'static str, &LinkFigures); 7] {

@@ -1,6 +1,7 @@
 //! Two bridges on one machine: two iceoryx2 instances stand for the two
 //! hosts, and the bridges talk Zenoh over loopback TCP on a free port.
-//! Every wait is bounded.
+//! Every wait is bounded. Either side may start first, and either may
+//! restart.
 
 use std::time::{Duration, Instant};
 
@@ -372,4 +373,26 @@ fn a_restarted_vision_bridge_resumes_the_flow_and_nothing_old_is_replayed() {
         h.sequence
     );
     robot.wait_for_health("link up again", |h| h.link_up());
+}
+
+#[test]
+fn the_vision_side_started_first_connects_once_the_robot_side_listens() {
+    let (ri, vi) = (instance("order", "r"), instance("order", "v"));
+    let ep = free_endpoint();
+    let robot = RobotHost::open(&ri);
+    let vision = VisionHost::open(&vi);
+    // Nothing listens yet: the vision side keeps trying in the background.
+    let _vision_bridge = start(BridgeSide::Vision, &vi, ep);
+    std::thread::sleep(Duration::from_millis(700));
+    let robot_bridge = start(BridgeSide::Robot, &ri, ep);
+    robot.wait_for_health("link up", |h| h.link_up());
+    detections_until_through(&robot, &vision, 1);
+    frames_until_through(&robot, &vision, 1);
+
+    // The robot side restarted: the vision side finds it again.
+    drop(robot_bridge);
+    std::thread::sleep(Duration::from_millis(300));
+    let _robot_bridge = start(BridgeSide::Robot, &ri, ep);
+    let d = detections_until_through(&robot, &vision, 500);
+    assert!(d.frame_sequence >= 500, "{}", d.frame_sequence);
 }

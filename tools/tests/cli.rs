@@ -327,6 +327,47 @@ fn doctor_checks_a_running_bridge() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `robochop detect` reads a JPEG as it reads a PNG (the held-out render,
+/// re-encoded), and refuses a file that is not an image, naming it.
+#[test]
+fn detect_reads_jpeg_and_names_a_file_it_cannot_read() {
+    let dir = temp_dir("detect");
+    let png = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../vision-host/tests/data/heldout_s9001_000006.png"
+    );
+    let jpeg = dir.join("frame.jpg");
+    image::open(png)
+        .expect("the held-out render")
+        .to_rgb8()
+        .save_with_format(&jpeg, image::ImageFormat::Jpeg)
+        .expect("write JPEG");
+    let objects = |path: &str| -> usize {
+        let out = robochop(&["detect", path, "--mode", "fast", "--json"], &dir);
+        assert!(
+            out.status.success(),
+            "{path}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        last_json(&out)["objects"].as_array().map_or(0, Vec::len)
+    };
+    let from_png = objects(png);
+    let from_jpeg = objects(&jpeg.to_string_lossy());
+    assert!(from_png >= 3, "the render's objects: {from_png}");
+    assert!(
+        from_jpeg.abs_diff(from_png) <= 1,
+        "JPEG {from_jpeg} objects against PNG {from_png}"
+    );
+
+    let junk = dir.join("notes.jpg");
+    std::fs::write(&junk, b"not a picture").expect("write");
+    let out = robochop(&["detect", &junk.to_string_lossy()], &dir);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("notes.jpg"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bench_ipc_reports_every_transport() {
     let dir = temp_dir("ipc");

@@ -62,9 +62,7 @@ fn main() -> Result<()> {
     let images = list_images(&dir)?;
     let mut scores = Scores::new(nc);
     for path in &images {
-        let img = image::open(path)
-            .with_context(|| format!("reading {}", path.display()))?
-            .to_rgb8();
+        let img = robochop_vision::image_file::read_rgb(path)?;
         let (w, h) = (img.width() as f32, img.height() as f32);
         let found = det.detect(&img)?;
         let t = det.last_timings();
@@ -82,7 +80,7 @@ fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut images: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        .filter(|p| robochop_vision::image_file::has_image_extension(p))
         .collect();
     images.sort();
     anyhow::ensure!(!images.is_empty(), "no images in {}", dir.display());

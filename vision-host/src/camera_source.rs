@@ -171,16 +171,6 @@ pub struct ImageFiles {
     repeat: bool,
 }
 
-fn is_image(p: &Path) -> bool {
-    matches!(
-        p.extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref(),
-        Some("png" | "jpg" | "jpeg")
-    )
-}
-
 impl ImageFiles {
     /// One image or a folder of images; `o_t_ee` is the capture pose the
     /// headers carry (column-major 4x4).
@@ -194,7 +184,7 @@ impl ImageFiles {
                     ))
                 })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| is_image(p))
+                .filter(|p| crate::image_file::has_image_extension(p))
                 .collect();
             v.sort();
             v
@@ -208,7 +198,7 @@ impl ImageFiles {
         };
         if files.is_empty() {
             return Err(VisionError::InvalidConfig(format!(
-                "camera.path = {}: no PNG or JPEG images in it",
+                "camera.path = {}: no images (PNG, JPEG, BMP, WebP, TIFF) in it",
                 path.display()
             )));
         }
@@ -234,9 +224,9 @@ impl FrameSource for ImageFiles {
         let path = &self.files[self.next];
         self.next += 1;
         self.sequence += 1;
-        let image = match image::open(path) {
-            Ok(i) => i.to_rgb8(),
-            Err(e) => return Ok(NextFrame::Rejected(format!("{}: {e}", path.display()))),
+        let image = match crate::image_file::read_rgb(path) {
+            Ok(i) => i,
+            Err(e) => return Ok(NextFrame::Rejected(e.to_string())),
         };
         let mut header = FrameHeader::new(image.width(), image.height(), PixelFormat::Rgb8);
         header.sequence = self.sequence;

@@ -105,7 +105,8 @@ pub enum SourceKind {
     /// the same service).
     #[default]
     Iceoryx,
-    /// PNG or JPEG files: one image, or every image of a folder in name order.
+    /// Image files (PNG, JPEG, BMP, WebP, TIFF): one image, or every image of a
+    /// folder in name order.
     Files,
 }
 

@@ -28,6 +28,7 @@ pub mod config;
 pub mod detector;
 pub mod error;
 pub mod host;
+pub mod image_file;
 pub mod label_merge;
 pub mod mask_geometry;
 pub mod mask_nms;

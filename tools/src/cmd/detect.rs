@@ -19,7 +19,8 @@ use crate::output::{BadInput, print_json};
 /// Arguments of `robochop detect`.
 #[derive(Debug, Args)]
 pub struct DetectArgs {
-    /// A PNG or JPEG image.
+    /// An image: PNG, JPEG, BMP, WebP or TIFF (grey, RGB or RGBA, 8 or 16
+    /// bits a channel).
     image: PathBuf,
     /// Segmentation mode (default: the configuration's, else fast).
     #[arg(long)]
@@ -171,9 +172,8 @@ pub fn run(args: &DetectArgs) -> Result<ExitCode> {
     if let Some(out) = &args.out {
         check_out(out)?;
     }
-    let image = image::open(&args.image)
-        .map_err(|e| BadInput(format!("cannot read image {}: {e}", args.image.display())))?
-        .to_rgb8();
+    let image =
+        robochop_vision::image_file::read_rgb(&args.image).map_err(|e| BadInput(e.to_string()))?;
     config
         .check_model_files()
         .map_err(|e| BadInput(e.to_string()))?;

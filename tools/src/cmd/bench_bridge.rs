@@ -7,9 +7,10 @@
 //! message with the time since the run's origin (in the capture time the
 //! message already carries) and the receiver, on this thread, takes the
 //! difference on the same monotonic clock, so no clock sync enters the
-//! figure. The receiver polls its subscriber in a loop that yields the CPU
-//! between polls, as a waiting controller would not, so the figures are
-//! the transport's, not a poll period's. Detections go at 100 Hz and
+//! figure. The receiver spins on its subscriber (yielding the CPU between
+//! polls), so the figures are the transport's, not a poll period's; the
+//! bridges themselves poll their outgoing services every
+//! [`robochop_bridge::bridge::POLL`], and that is in the figure. Detections go at 100 Hz and
 //! frames at 30 Hz (the camera's rate), after a one-second warm-up that is
 //! not counted.
 

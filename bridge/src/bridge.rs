@@ -52,16 +52,18 @@ enum Lanes {
 
 impl Lanes {
     /// Moves what is waiting: the incoming lane waits up to `wait` for a
-    /// first arrival. Returns the messages moved.
-    fn pump(&mut self, wait: Duration, health: &mut BridgeHealth) -> Result<usize, BridgeError> {
-        Ok(match self {
+    /// first arrival.
+    fn pump(&mut self, wait: Duration, health: &mut BridgeHealth) -> Result<(), BridgeError> {
+        match self {
             Lanes::Robot { frames, detections } => {
-                detections.pump(wait, health)? + frames.pump(health)?
+                detections.pump(wait, health)?;
+                frames.pump(health)
             }
             Lanes::Vision { detections, frames } => {
-                frames.pump(wait, health)? + detections.pump(health)?
+                frames.pump(wait, health)?;
+                detections.pump(health)
             }
-        })
+        }
     }
 }
 

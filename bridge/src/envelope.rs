@@ -30,9 +30,6 @@ pub enum Stream {
 }
 
 impl Stream {
-    /// Both streams.
-    pub const ALL: [Stream; 2] = [Stream::Frames, Stream::Detections];
-
     /// The Zenoh key the stream crosses on.
     pub const fn key(self) -> &'static str {
         match self {
@@ -86,6 +83,9 @@ pub enum EnvelopeError {
         /// The version found.
         found: u8,
     },
+    /// A valid envelope of the other stream, on this stream's key.
+    #[error("an envelope of the {0:?} stream")]
+    OtherStream(Stream),
     /// A stream number no variant has.
     #[error("unknown stream {0}")]
     Stream(u8),

@@ -22,7 +22,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::Sample;
 
 use crate::BridgeError;
-use crate::envelope::{Envelope, Stream};
+use crate::envelope::{Envelope, EnvelopeError, Stream};
 use crate::payload::{self, PayloadError};
 use crate::sequence::{SequenceFilter, Verdict};
 
@@ -83,24 +83,24 @@ impl LinkSender {
     }
 
     /// Sends an encoded message and counts it; one that could not be
-    /// encoded is logged and skipped. Returns the messages sent (0 or 1).
+    /// encoded is logged and skipped.
     fn send_encoded(
         &mut self,
         encoded: Result<Vec<u8>, PayloadError>,
         health: &mut BridgeHealth,
-    ) -> Result<usize, BridgeError> {
+    ) -> Result<(), BridgeError> {
         match encoded {
             Ok(bytes) => {
                 self.send(bytes)?;
                 health.forwarded_out += 1;
-                Ok(1)
+                Ok(())
             }
             Err(e) => {
                 tracing::warn!(
                     "a message for {} could not be encoded: {e}",
                     self.stream.key()
                 );
-                Ok(0)
+                Ok(())
             }
         }
     }
@@ -168,20 +168,10 @@ impl LinkReceiver {
                 self.subscriber.try_recv().ok().flatten()
             }?;
             first = false;
-            let envelope = match sample.attachment().map(|a| Envelope::decode(&a.to_bytes())) {
-                Some(Ok(e)) if e.stream == self.stream => e,
-                Some(Ok(e)) => {
-                    tracing::debug!("{:?} envelope on {}", e.stream, self.stream.key());
-                    health.invalid += 1;
-                    continue;
-                }
-                Some(Err(e)) => {
-                    tracing::debug!("junk on {}: {e}", self.stream.key());
-                    health.invalid += 1;
-                    continue;
-                }
-                None => {
-                    tracing::debug!("a message without envelope on {}", self.stream.key());
+            let envelope = match self.envelope_of(&sample) {
+                Ok(e) => e,
+                Err(e) => {
+                    tracing::debug!("refused on {}: {e}", self.stream.key());
                     health.invalid += 1;
                     continue;
                 }
@@ -199,6 +189,17 @@ impl LinkReceiver {
         }
     }
 
+    /// The envelope of `sample`, when it has one of this stream.
+    fn envelope_of(&self, sample: &Sample) -> Result<Envelope, EnvelopeError> {
+        let attachment = sample.attachment().ok_or(EnvelopeError::Missing)?;
+        let envelope = Envelope::decode(&attachment.to_bytes())?;
+        if envelope.stream == self.stream {
+            Ok(envelope)
+        } else {
+            Err(EnvelopeError::OtherStream(envelope.stream))
+        }
+    }
+
     /// Takes `arrival` as published: later copies of it are duplicates.
     pub fn accept(&mut self, arrival: &Arrival) {
         self.filter
@@ -207,14 +208,13 @@ impl LinkReceiver {
 
     /// Hands every new arrival within `wait` to `publish`, which decodes
     /// and publishes its payload, or refuses it (counted invalid, never
-    /// accepted). Returns how many were published.
+    /// accepted).
     pub fn drain(
         &mut self,
         wait: Duration,
         health: &mut BridgeHealth,
         mut publish: impl FnMut(&[u8]) -> Result<Result<(), PayloadError>, BridgeError>,
-    ) -> Result<usize, BridgeError> {
-        let mut n = 0;
+    ) -> Result<(), BridgeError> {
         let mut wait = wait;
         while let Some(arrival) = self.next(wait, health) {
             wait = Duration::ZERO;
@@ -222,7 +222,6 @@ impl LinkReceiver {
                 Ok(()) => {
                     self.accept(&arrival);
                     health.forwarded_in += 1;
-                    n += 1;
                 }
                 Err(e) => {
                     tracing::debug!("refused from {}: {e}", self.stream.key());
@@ -230,7 +229,7 @@ impl LinkReceiver {
                 }
             }
         }
-        Ok(n)
+        Ok(())
     }
 }
 
@@ -254,20 +253,19 @@ impl FramesOut {
         Ok(Self { subscriber, link })
     }
 
-    /// Sends every frame waiting; returns how many.
-    pub fn pump(&mut self, health: &mut BridgeHealth) -> Result<usize, BridgeError> {
-        let mut n = 0;
+    /// Sends every frame waiting.
+    pub fn pump(&mut self, health: &mut BridgeHealth) -> Result<(), BridgeError> {
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| iox("receive camera frame", e))?
         {
-            n += self.link.send_encoded(
+            self.link.send_encoded(
                 payload::encode_frame(sample.user_header(), sample.payload()),
                 health,
             )?;
         }
-        Ok(n)
+        Ok(())
     }
 }
 
@@ -291,19 +289,17 @@ impl DetectionsOut {
         Ok(Self { subscriber, link })
     }
 
-    /// Sends every detections message waiting; returns how many.
-    pub fn pump(&mut self, health: &mut BridgeHealth) -> Result<usize, BridgeError> {
-        let mut n = 0;
+    /// Sends every detections message waiting.
+    pub fn pump(&mut self, health: &mut BridgeHealth) -> Result<(), BridgeError> {
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| iox("receive detections", e))?
         {
-            n += self
-                .link
+            self.link
                 .send_encoded(payload::encode_detections(&sample), health)?;
         }
-        Ok(n)
+        Ok(())
     }
 }
 
@@ -328,12 +324,8 @@ impl FramesIn {
         Ok(Self { link, publisher })
     }
 
-    /// Publishes what arrives within `wait`; returns how many.
-    pub fn pump(
-        &mut self,
-        wait: Duration,
-        health: &mut BridgeHealth,
-    ) -> Result<usize, BridgeError> {
+    /// Publishes what arrives within `wait`.
+    pub fn pump(&mut self, wait: Duration, health: &mut BridgeHealth) -> Result<(), BridgeError> {
         let publisher = &self.publisher;
         self.link.drain(wait, health, |bytes| {
             let (header, pixels) = match payload::decode_frame(bytes) {
@@ -374,12 +366,8 @@ impl DetectionsIn {
         Ok(Self { link, publisher })
     }
 
-    /// Publishes what arrives within `wait`; returns how many.
-    pub fn pump(
-        &mut self,
-        wait: Duration,
-        health: &mut BridgeHealth,
-    ) -> Result<usize, BridgeError> {
+    /// Publishes what arrives within `wait`.
+    pub fn pump(&mut self, wait: Duration, health: &mut BridgeHealth) -> Result<(), BridgeError> {
         let publisher = &self.publisher;
         self.link.drain(wait, health, |bytes| {
             let d = match payload::decode_detections(bytes) {

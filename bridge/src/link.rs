@@ -35,6 +35,17 @@ impl std::str::FromStr for Endpoint {
     }
 }
 
+impl Endpoint {
+    /// A loopback endpoint on a port free now (taken from the system and
+    /// released at once), for bridges on one machine: tests, the demo,
+    /// the bench.
+    pub fn free_loopback() -> std::io::Result<Endpoint> {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(Endpoint)
+    }
+}
+
 impl std::fmt::Display for Endpoint {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "tcp/{}", self.0)

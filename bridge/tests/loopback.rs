@@ -27,11 +27,6 @@ fn start(side: BridgeSide, instance: &str, endpoint: Endpoint) -> BridgeThread {
     .expect("the bridge opened")
 }
 
-fn free_endpoint() -> Endpoint {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
-    Endpoint(l.local_addr().expect("its address"))
-}
-
 fn instance(test: &str, host: &str) -> String {
     format!("t{}-{test}-{host}", std::process::id())
 }
@@ -203,7 +198,7 @@ fn detections_until_through(robot: &RobotHost, vision: &VisionHost, first: u64) 
 #[test]
 fn a_frame_crosses_unchanged_and_detections_come_back() {
     let (ri, vi) = (instance("roundtrip", "r"), instance("roundtrip", "v"));
-    let ep = free_endpoint();
+    let ep = Endpoint::free_loopback().expect("a free port");
     let robot = RobotHost::open(&ri);
     let vision = VisionHost::open(&vi);
     let robot_bridge = start(BridgeSide::Robot, &ri, ep);
@@ -234,7 +229,7 @@ fn a_frame_crosses_unchanged_and_detections_come_back() {
 #[test]
 fn a_burst_arrives_in_order_with_the_newest_delivered() {
     let (ri, vi) = (instance("burst", "r"), instance("burst", "v"));
-    let ep = free_endpoint();
+    let ep = Endpoint::free_loopback().expect("a free port");
     let robot = RobotHost::open(&ri);
     let vision = VisionHost::open(&vi);
     let _robot_bridge = start(BridgeSide::Robot, &ri, ep);
@@ -268,7 +263,7 @@ fn a_burst_arrives_in_order_with_the_newest_delivered() {
 #[test]
 fn junk_on_a_key_is_counted_and_never_republished() {
     let (ri, vi) = (instance("junk", "r"), instance("junk", "v"));
-    let ep = free_endpoint();
+    let ep = Endpoint::free_loopback().expect("a free port");
     let robot = RobotHost::open(&ri);
     let vision = VisionHost::open(&vi);
     let _robot_bridge = start(BridgeSide::Robot, &ri, ep);
@@ -339,7 +334,7 @@ fn junk_on_a_key_is_counted_and_never_republished() {
 #[test]
 fn a_restarted_vision_bridge_resumes_the_flow_and_nothing_old_is_replayed() {
     let (ri, vi) = (instance("restart", "r"), instance("restart", "v"));
-    let ep = free_endpoint();
+    let ep = Endpoint::free_loopback().expect("a free port");
     let robot = RobotHost::open(&ri);
     let vision = VisionHost::open(&vi);
     let _robot_bridge = start(BridgeSide::Robot, &ri, ep);
@@ -378,7 +373,7 @@ fn a_restarted_vision_bridge_resumes_the_flow_and_nothing_old_is_replayed() {
 #[test]
 fn the_vision_side_started_first_connects_once_the_robot_side_listens() {
     let (ri, vi) = (instance("order", "r"), instance("order", "v"));
-    let ep = free_endpoint();
+    let ep = Endpoint::free_loopback().expect("a free port");
     let robot = RobotHost::open(&ri);
     let vision = VisionHost::open(&vi);
     // Nothing listens yet: the vision side keeps trying in the background.

@@ -268,10 +268,7 @@ impl VisionSide {
     /// Starts vision-host (and with [`Killed::VisionBridge`] the two
     /// bridges) for the robot's `instance`.
     fn start(killed: Killed, instance: &str, dir: &Path) -> Self {
-        let endpoint = {
-            let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
-            format!("tcp/{}", l.local_addr().expect("its address"))
-        };
+        let endpoint = format!("tcp/{}", common::free_loopback_address());
         let mut side = Self {
             killed,
             dir: dir.to_path_buf(),
@@ -614,7 +611,7 @@ fn a_second_controller_on_an_instance_is_refused_naming_the_first() {
 fn a_reflex_mid_cut_over_fci_fails_the_cut_and_the_task_recovers() {
     let instance = unique_instance("fcireflex");
     let dir = work_dir(&instance);
-    let address = common::free_fci_address();
+    let address = common::free_loopback_address();
     let address_text = address.to_string();
     let _plant = start_plant_with(&instance, &dir, &["--fci", &address_text]);
     let t = Instant::now();

@@ -678,11 +678,9 @@ impl<'r, 'a> Demo<'r, 'a> {
         let Some(program) = binaries.bridge.as_deref() else {
             return Ok(Vec::new());
         };
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
+        let endpoint = robochop_bridge::Endpoint::free_loopback()
             .context("finding a free loopback port for the bridge")?
-            .port();
-        let endpoint = format!("tcp/127.0.0.1:{port}");
+            .to_string();
         let health: BridgeHealthSub = ipc::bridge_health(&self.subs.node, &self.instance)?
             .subscriber_builder()
             .create()

@@ -285,11 +285,7 @@ fn doctor_checks_a_running_bridge() {
         "{none}"
     );
 
-    let endpoint = Endpoint(
-        std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .expect("a free port"),
-    );
+    let endpoint = Endpoint::free_loopback().expect("a free port");
     let config = |side, instance: &str| BridgeConfig {
         side,
         instance: instance.to_string(),

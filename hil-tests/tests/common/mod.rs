@@ -93,10 +93,10 @@ pub fn unique_instance(test: &str) -> String {
     format!("t{}-{test}", std::process::id())
 }
 
-/// A loopback address with a free TCP port for a fake FCI robot: the
-/// port is taken from the system and released at once, so concurrent tests
-/// each get their own.
-pub fn free_fci_address() -> std::net::SocketAddr {
+/// A loopback address with a free TCP port (for a fake FCI robot, a
+/// bridge's endpoint): the port is taken from the system and released at
+/// once, so concurrent tests each get their own.
+pub fn free_loopback_address() -> std::net::SocketAddr {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
     listener.local_addr().expect("its address")
 }

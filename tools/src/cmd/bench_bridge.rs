@@ -293,11 +293,7 @@ pub fn run(seconds: f64, json: bool) -> Result<ExitCode> {
     let origin = Instant::now();
     let robot = format!("bench-bridge-{}-robot", std::process::id());
     let vision = format!("bench-bridge-{}-vision", std::process::id());
-    let endpoint = Endpoint(
-        std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .context("a free loopback port")?,
-    );
+    let endpoint = Endpoint::free_loopback().context("a free loopback port")?;
     eprintln!(
         "bench bridge: four phases of {seconds} s (+{} s warm-up): detections at 100 Hz and 640x480 frames at 30 Hz, through two bridges on {endpoint} and through iceoryx2 alone",
         WARM_UP.as_secs()

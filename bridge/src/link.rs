@@ -17,6 +17,10 @@ pub const DEFAULT_LEASE: Duration = Duration::from_millis(1000);
 /// Default endpoint: Zenoh's usual port on loopback.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
+/// The loopback address bridges on one machine use
+/// ([`Endpoint::free_loopback`]).
+pub const ONE_MACHINE_ADDRESS: std::net::Ipv4Addr = std::net::Ipv4Addr::new(127, 0, 0, 3);
+
 /// A checked `tcp/<ip>:<port>` endpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Endpoint(pub SocketAddr);
@@ -38,9 +42,13 @@ impl std::str::FromStr for Endpoint {
 impl Endpoint {
     /// A loopback endpoint on a port free now (taken from the system and
     /// released at once), for bridges on one machine: tests, the demo,
-    /// the bench.
+    /// the bench. It is on [`ONE_MACHINE_ADDRESS`], not 127.0.0.1: a
+    /// vision side keeps reconnecting to its endpoint while the robot side
+    /// is away, and once the port is released another program (a fake FCI
+    /// robot in a parallel test) may listen on it; on an address of their
+    /// own the bridges cannot reach it.
     pub fn free_loopback() -> std::io::Result<Endpoint> {
-        std::net::TcpListener::bind("127.0.0.1:0")
+        std::net::TcpListener::bind((ONE_MACHINE_ADDRESS, 0))
             .and_then(|l| l.local_addr())
             .map(Endpoint)
     }

@@ -268,7 +268,7 @@ impl VisionSide {
     /// Starts vision-host (and with [`Killed::VisionBridge`] the two
     /// bridges) for the robot's `instance`.
     fn start(killed: Killed, instance: &str, dir: &Path) -> Self {
-        let endpoint = format!("tcp/{}", common::free_loopback_address());
+        let endpoint = format!("tcp/{}", common::free_address_on([127, 0, 0, 3]));
         let mut side = Self {
             killed,
             dir: dir.to_path_buf(),

@@ -228,7 +228,7 @@ fn the_three_process_demo_with_vision_behind_the_bridge_cuts_a_cucumber() {
     assert!(
         d.log.contains("started bridge-robot")
             && d.log.contains("started bridge-vision")
-            && d.log.contains("bridge link up on tcp/127.0.0.1:"),
+            && d.log.contains("bridge link up on tcp/127.0.0.3:"),
         "{}",
         d.log
     );

@@ -97,7 +97,15 @@ pub fn unique_instance(test: &str) -> String {
 /// bridge's endpoint): the port is taken from the system and released at
 /// once, so concurrent tests each get their own.
 pub fn free_loopback_address() -> std::net::SocketAddr {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
+    free_address_on([127, 0, 0, 1])
+}
+
+/// [`free_loopback_address`] on another loopback address (bridges use
+/// 127.0.0.3, `robochop_bridge::link::ONE_MACHINE_ADDRESS`, so that their
+/// reconnect attempts never reach another test's listener).
+pub fn free_address_on(ip: [u8; 4]) -> std::net::SocketAddr {
+    let listener =
+        std::net::TcpListener::bind((std::net::Ipv4Addr::from(ip), 0)).expect("a free port");
     listener.local_addr().expect("its address")
 }
 

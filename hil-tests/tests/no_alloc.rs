@@ -74,6 +74,10 @@ fn drive_without_allocating(start_pose: nalgebra::Isometry3<f64>, start: StartTh
     let t = Instant::now();
     while remote.last_report().is_none_or(|r| r.robot_time_s <= 0.0) {
         remote.next_report();
+        if thread.is_finished() {
+            let error = thread.join().map(|s| s.error);
+            panic!("the control thread ended before a robot state: {error:?}");
+        }
         assert!(t.elapsed() < Duration::from_secs(10), "no robot state");
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -132,7 +136,7 @@ fn the_control_thread_body_over_fci_does_not_allocate() {
     plant_config.arm.missed_commands_limit = 500;
     let plant = Plant::new(plant_config, &SceneSpec::default()).expect("plant");
     let start_pose = plant.arm().o_t_ee();
-    let address = common::free_loopback_address();
+    let address = common::fake_robot_address();
     let options = PlantSimOptions {
         instance: common::unique_instance("noalloc-fci"),
         duration_s: Some(120.0),

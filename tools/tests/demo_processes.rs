@@ -198,10 +198,17 @@ fn the_three_process_demo_cuts_a_cucumber_and_writes_the_run_folder() {
 #[test]
 fn the_three_process_demo_over_fci_cuts_a_cucumber() {
     build_programs();
-    let address = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .to_string();
+    // The FCI port on a loopback address of this process's own, as the
+    // HIL tests' `fake_robot_address` makes them: a free port on 127.0.0.1
+    // could be taken meanwhile, or met by the controller's own connection
+    // (a TCP self-connect).
+    let id = (std::process::id() & 0x1f_ffff) << 2;
+    let address = format!(
+        "127.{}.{}.{}:1337",
+        0x80 | (id >> 16) & 0x7f,
+        (id >> 8) & 0xff,
+        id & 0xff
+    );
     let d = demo("fci", &["--fci", &address]);
     assert!(
         d.log

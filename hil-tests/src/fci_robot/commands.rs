@@ -105,11 +105,10 @@ impl CommandPort {
         // The connected client's requests (and its closing) first, so a
         // client that just left does not turn the next one away.
         self.serve_client(arm, &mut requests);
-        if self.client.is_none() {
-            self.accept();
+        let had_client = self.client.is_some();
+        self.accept(arm, &mut requests);
+        if !had_client {
             self.serve_client(arm, &mut requests);
-        } else {
-            self.accept();
         }
         requests
     }
@@ -165,10 +164,16 @@ impl CommandPort {
         self.motion = None;
     }
 
-    fn accept(&mut self) {
+    /// Takes the clients waiting to connect: the first while none is
+    /// connected, the others turned away.
+    fn accept(&mut self, arm: ArmCondition, requests: &mut Requests) {
         loop {
             match self.listener.accept() {
                 Ok((stream, _)) => {
+                    // The connected client may have left since it was last
+                    // served (a connection probe, a controller that just
+                    // quit): serve it once more before turning anyone away.
+                    self.serve_client(arm, requests);
                     if self.client.is_some() {
                         // One controller at a time; the stream closes.
                         self.refused_clients += 1;
@@ -310,5 +315,36 @@ impl CommandPort {
             ArmCondition::UserStopped => MoveStatus::EmergencyAborted,
             _ => MoveStatus::CommandNotPossibleRejected,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A controller that connects right after a client left (a probe that
+    /// only checked the port) is served, even when both wait in the
+    /// listen queue at the robot's next cycle.
+    #[test]
+    fn a_client_right_after_one_that_left_is_not_turned_away() {
+        let v = ProtocolVersion::V5;
+        let mut port = CommandPort::bind(SocketAddr::from(([127, 0, 0, 1], 0)), v).expect("binds");
+        let address = port.local_addr().expect("an address");
+        drop(TcpStream::connect(address).expect("the probe connects"));
+        let mut controller = TcpStream::connect(address).expect("the controller connects");
+        let connect = ConnectRequest {
+            command_id: 0,
+            version: v.number(),
+            udp_port: 4242,
+        };
+        write_message(&mut controller, v, &connect).expect("sent");
+        // Let the probe's end and the request arrive before the one poll.
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        port.poll(ArmCondition::Ready);
+        assert_eq!(port.refused_clients, 0);
+        assert_eq!(
+            port.state_destination(),
+            Some(SocketAddr::from(([127, 0, 0, 1], 4242)))
+        );
     }
 }

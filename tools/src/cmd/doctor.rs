@@ -957,7 +957,7 @@ fn robot_address(controller: &ControllerConfig) -> Check {
             robochop_rt::backend::franka::CONNECT_TIMEOUT,
         )
         .map_err(|e| e.to_string())?;
-        link.first_state(std::time::Duration::from_secs(1))
+        link.first_state(addr.ip(), std::time::Duration::from_secs(1))
             .map_err(|e| format!("receiving its state: {e}"))?
             .ok_or_else(|| {
                 format!("the robot at {addr} took the connection but sent no state within 1 s over UDP: a firewall on this PC?")

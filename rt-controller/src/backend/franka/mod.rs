@@ -197,7 +197,7 @@ impl FrankaBackend {
         let mut session =
             Session::connect(settings.address, settings.version, port, CONNECT_TIMEOUT)?;
         let first = link
-            .first_state(FIRST_STATE_TIMEOUT)
+            .first_state(settings.address.ip(), FIRST_STATE_TIMEOUT)
             .map_err(FrankaError::Udp)?
             .ok_or(FrankaError::NoState(settings.address))?;
         let readiness = Readiness::of(&first);

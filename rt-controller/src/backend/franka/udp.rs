@@ -54,9 +54,17 @@ impl StateLink {
         Ok(self.socket.local_addr()?.port())
     }
 
-    /// Waits up to `timeout` for the first state, then sends every command
-    /// to where it came from (and takes datagrams only from there).
-    pub fn first_state(&mut self, timeout: Duration) -> io::Result<Option<fci::RobotState>> {
+    /// Waits up to `timeout` for the first state from `robot` (the address
+    /// the command connection went to), then sends every command to where
+    /// it came from (and takes datagrams only from there). Datagrams from
+    /// any other address are dropped: a port this socket reuses may still
+    /// be the destination of another robot's stream (another controller's,
+    /// just ended), and the first sender must not win.
+    pub fn first_state(
+        &mut self,
+        robot: std::net::IpAddr,
+        timeout: Duration,
+    ) -> io::Result<Option<fci::RobotState>> {
         self.socket.set_read_timeout(Some(timeout))?;
         let deadline = std::time::Instant::now() + timeout;
         while std::time::Instant::now() < deadline {
@@ -65,6 +73,9 @@ impl StateLink {
                 Err(e) if is_timeout(&e) => return Ok(None),
                 Err(e) => return Err(e),
             };
+            if from.ip() != robot {
+                continue;
+            }
             if let Ok(state) = fci::RobotState::decode(self.version, &self.rx[..n]) {
                 self.socket.connect(from)?;
                 return Ok(Some(state));
@@ -188,5 +199,55 @@ fn recv_dontwait(socket: &UdpSocket, buf: &mut [u8]) -> io::Result<usize> {
         Err(io::Error::last_os_error())
     } else {
         Ok(n as usize)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sender of states on `ip`.
+    struct Sender(UdpSocket);
+
+    impl Sender {
+        fn on(ip: [u8; 4]) -> Self {
+            Self(UdpSocket::bind((std::net::Ipv4Addr::from(ip), 0)).expect("a socket"))
+        }
+
+        fn send(&self, to_port: u16, message_id: u64) {
+            let state = fci::RobotState {
+                message_id,
+                ..fci::RobotState::default()
+            };
+            let mut bytes = [0u8; fci::RobotState::SIZE_BYTES];
+            let n = state
+                .encode(ProtocolVersion::V5, &mut bytes)
+                .expect("encodes");
+            self.0
+                .send_to(&bytes[..n], ("127.0.0.1", to_port))
+                .expect("sent");
+        }
+    }
+
+    #[test]
+    fn the_first_state_is_the_robots_not_a_strangers() {
+        let mut link = StateLink::bind(ProtocolVersion::V5).expect("binds");
+        let port = link.port().expect("a port");
+        let (stranger, robot) = (Sender::on([127, 0, 0, 1]), Sender::on([127, 0, 0, 9]));
+        // A stream still aimed at this port from another robot comes first.
+        stranger.send(port, 1);
+        robot.send(port, 2);
+        let first = link
+            .first_state([127, 0, 0, 9].into(), Duration::from_secs(2))
+            .expect("receives")
+            .expect("a state");
+        assert_eq!(first.message_id, 2);
+        // And from then on nothing else is taken.
+        stranger.send(port, 3);
+        robot.send(port, 4);
+        link.set_timeout(Duration::from_secs(2)).expect("a timeout");
+        let next = link.receive().expect("receives").expect("a state");
+        assert_eq!(next.state.message_id, 4);
+        assert_eq!(next.skipped, 0);
     }
 }

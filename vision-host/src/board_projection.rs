@@ -74,7 +74,16 @@ pub struct BoardProjector {
     pub ee_t_camera: Isometry3<f64>,
     /// Board pose in the robot base frame.
     pub base_t_board: Isometry3<f64>,
+    /// Half extents of the board's walled area (x, y), metres: where a
+    /// piece may lie.
+    pub board_half_extents_m: [f64; 2],
 }
+
+/// How far beyond the walls a projected centroid may fall and still count
+/// as on the board, metres: a calibration error of a few millimetres must
+/// not drop a piece lying against a wall (whose centroid is at least its
+/// half width, 10 mm or more, inside).
+pub const ON_BOARD_TOLERANCE_M: f64 = 0.01;
 
 impl BoardProjector {
     /// A projector from its parts.
@@ -82,12 +91,23 @@ impl BoardProjector {
         intrinsics: PinholeIntrinsics,
         ee_t_camera: Isometry3<f64>,
         base_t_board: Isometry3<f64>,
+        board_half_extents_m: [f64; 2],
     ) -> BoardProjector {
         BoardProjector {
             intrinsics,
             ee_t_camera,
             base_t_board,
+            board_half_extents_m,
         }
+    }
+
+    /// Whether a board-frame point lies over the board's walled area
+    /// (within [`ON_BOARD_TOLERANCE_M`]): a detection whose centroid does
+    /// not is something beside the board (a fruit bowl, the table), never
+    /// a piece to cut.
+    pub fn is_on_board(&self, p_board: &Point3<f64>) -> bool {
+        let [hx, hy] = self.board_half_extents_m;
+        p_board.x.abs() <= hx + ON_BOARD_TOLERANCE_M && p_board.y.abs() <= hy + ON_BOARD_TOLERANCE_M
     }
 
     /// `ee_t_camera` from a flange-mounted camera (`flange_t_camera`, the
@@ -216,6 +236,7 @@ mod tests {
                 PinholeIntrinsics::d415_640x480(),
                 Isometry3::identity(),
                 base_t_board,
+                [0.175, 0.25],
             ),
             o_t_ee,
         )

@@ -1,7 +1,7 @@
 //! What vision needs to put pixels on the board, taken from the work cell
 //! (`robochop_shared::cell`): the camera's intrinsics and hand-eye mount,
 //! the tool transform of the frame header's pose (the blade's TCP) and the
-//! board's placement. A real cell writes its own in its `cell.toml`.
+//! board's placement and extent. A real cell writes its own in its `cell.toml`.
 
 use robochop_shared::cell::WorkCell;
 
@@ -16,5 +16,6 @@ pub fn projector(cell: &WorkCell) -> BoardProjector {
             &cell.camera.flange_t_camera(),
         ),
         cell.board.base_t_board(),
+        cell.board.half_extents_m(),
     )
 }

@@ -56,7 +56,8 @@ pub fn to_detections(
 }
 
 /// One object in the board frame, or `None` when its class is not a known
-/// food, its mask is empty or its centroid does not project onto the board.
+/// food, its mask is empty or its centroid does not project onto the
+/// board's walled area ([`BoardProjector::is_on_board`]).
 fn board_object(
     obj: &SceneObject,
     projector: &BoardProjector,
@@ -68,7 +69,7 @@ fn board_object(
     let h = nominal_half_height_m(food);
     let to_board =
         |uv: [f64; 2]| -> Option<Point3<f64>> { projector.pixel_to_board(uv, o_t_ee, h) };
-    let centroid = to_board(g.centroid_px)?;
+    let centroid = to_board(g.centroid_px).filter(|c| projector.is_on_board(c))?;
     let contour_board: Vec<[f64; 2]> = g
         .contour_px
         .iter()
@@ -121,8 +122,14 @@ mod tests {
     /// A 20 px square piece at the image centre, which the observe pose
     /// sees on the board; `food: None` makes it unusable.
     fn piece(food: Option<FoodClass>) -> SceneObject {
+        piece_at(food, [310, 230])
+    }
+
+    /// A 20 px square piece from pixel `corner`.
+    fn piece_at(food: Option<FoodClass>, corner: [u32; 2]) -> SceneObject {
+        let [u0, v0] = corner;
         let mask = BinaryMask::from_fn(640, 480, |u, v| {
-            (310..330).contains(&u) && (230..250).contains(&v)
+            (u0..u0 + 20).contains(&u) && (v0..v0 + 20).contains(&v)
         });
         SceneObject {
             detection: Detection {
@@ -189,6 +196,38 @@ mod tests {
         assert_eq!(d.objects().len(), 1);
         assert_eq!(d.objects_dropped_over_capacity, 0);
         assert_eq!(d.objects_left_out, 1);
+    }
+
+    #[test]
+    fn a_piece_beside_the_board_is_left_out() {
+        let cell = WorkCell::default();
+        let header = observe_header(&cell);
+        let projector = crate::calibration::projector(&cell);
+        // The observe view reaches past the walls at its top corners.
+        let o_t_ee = pose_from_column_major(&header.o_t_ee_at_capture).expect("a pose");
+        let h = nominal_half_height_m(FoodClass::Apple);
+        let corner = projector
+            .pixel_to_board([10.0, 10.0], &o_t_ee, h)
+            .expect("hits the plane");
+        let [hx, hy] = cell.board.half_extents_m();
+        assert!(
+            corner.x.abs() > hx + 0.02 || corner.y.abs() > hy + 0.02,
+            "{corner}"
+        );
+        let result = SceneResult {
+            size: [640, 480],
+            objects: vec![
+                piece_at(Some(FoodClass::Apple), [0, 0]),
+                piece(Some(FoodClass::Apple)),
+            ],
+            timings: StageTimings::default(),
+            counts: StageCounts::default(),
+            mode: SegmentMode::Fast,
+        };
+        let (d, left_out) = to_detections(&result, &header, &projector, 0.01).expect("message");
+        assert_eq!(d.objects().len(), 1);
+        assert_eq!(d.objects()[0].centroid_px, [319.5, 239.5]);
+        assert_eq!((d.objects_left_out, left_out), (1, 1));
     }
 
     #[test]

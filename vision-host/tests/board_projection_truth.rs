@@ -52,6 +52,7 @@ fn plant_projector() -> BoardProjector {
         },
         BoardProjector::ee_t_camera_from_flange(&tool.flange_t_tcp, &camera.flange_t_camera()),
         BoardProjector::base_t_board_from(geometry.origin_in_base_m, geometry.yaw_in_base_deg),
+        geometry.half_extents_m(),
     )
 }
 

@@ -128,6 +128,34 @@ impl BinaryMask {
         out
     }
 
+    /// The smallest pixel rectangle holding every inside pixel, `[u0, v0,
+    /// u1, v1]` inclusive; `None` for an empty mask. Geometry works inside
+    /// it: a piece covers a small part of the frame its mask spans.
+    pub fn bounding_box(&self) -> Option<[u32; 4]> {
+        let w = self.width as usize;
+        if w == 0 {
+            return None;
+        }
+        let mut bbox: Option<[u32; 4]> = None;
+        for (v, row) in self.data.chunks_exact(w).enumerate() {
+            // Most rows hold nothing: a branch-free OR over the row (which
+            // the compiler vectorises) passes them faster than a search.
+            if !row.iter().fold(false, |any, &b| any | b) {
+                continue;
+            }
+            let Some(first) = row.iter().position(|&b| b) else {
+                continue;
+            };
+            let last = row.iter().rposition(|&b| b).unwrap_or(first);
+            let (first, last, v) = (first as u32, last as u32, v as u32);
+            bbox = Some(match bbox {
+                None => [first, v, last, v],
+                Some([u0, v0, u1, _]) => [u0.min(first), v0, u1.max(last), v],
+            });
+        }
+        bbox
+    }
+
     /// Intersection over union with a mask of the same size (1 when both
     /// are empty).
     pub fn iou(&self, other: &BinaryMask) -> f64 {
@@ -211,10 +239,12 @@ pub struct MaskGeometry {
 impl MaskGeometry {
     /// The geometry of a mask; `None` when it is empty.
     pub fn compute(mask: &BinaryMask, config: &GeometryConfig) -> Option<MaskGeometry> {
-        let (w, h) = (mask.width as usize, mask.height as usize);
+        let bbox = mask.bounding_box()?;
+        let [u0, v0, u1, v1] = bbox.map(|x| x as usize);
+        let w = mask.width as usize;
         let (mut n, mut su, mut sv) = (0u64, 0f64, 0f64);
-        for v in 0..h {
-            for u in 0..w {
+        for v in v0..=v1 {
+            for u in u0..=u1 {
                 if mask.data[v * w + u] {
                     n += 1;
                     su += u as f64;
@@ -222,13 +252,10 @@ impl MaskGeometry {
                 }
             }
         }
-        if n == 0 {
-            return None;
-        }
         let c = [su / n as f64, sv / n as f64];
         let (mut m20, mut m02, mut m11) = (0f64, 0f64, 0f64);
-        for v in 0..h {
-            for u in 0..w {
+        for v in v0..=v1 {
+            for u in u0..=u1 {
                 if mask.data[v * w + u] {
                     let (du, dv) = (u as f64 - c[0], v as f64 - c[1]);
                     m20 += du * du;
@@ -246,9 +273,10 @@ impl MaskGeometry {
             (mean - spread).max(0.0).sqrt(),
         ];
 
-        let (ends, len, dir_deg) = longest_diameter(mask, c, config.diameter_directions.max(4));
+        let (ends, len, dir_deg) =
+            longest_diameter(mask, bbox, c, config.diameter_directions.max(4));
         let contour = simplify_bounded(
-            &trace_largest_outer_contour(mask),
+            &trace_largest_outer_contour(mask, bbox),
             config.contour_epsilon_px.max(0.01),
             config.max_contour_points.max(3),
         );
@@ -270,33 +298,43 @@ impl MaskGeometry {
 
 /// The longest chord through `c`: for each of `directions` directions over
 /// 180 deg, the farthest mask pixel centres along the line on either side
-/// (scanning the whole line, so a concave mask's far lobe counts).
+/// (scanning the whole line within the mask's bounding box `bbox`, so a
+/// concave mask's far lobe counts).
 fn longest_diameter(
     mask: &BinaryMask,
+    bbox: [u32; 4],
     c: [f64; 2],
     directions: usize,
 ) -> ([[f64; 2]; 2], f64, f64) {
-    let reach = (mask.width as f64).hypot(mask.height as f64);
+    // A sample rounds onto an inside pixel only within half a pixel of the
+    // box; from where the ray leaves that, the scan runs back towards `c`
+    // and stops at the first inside pixel: the farthest one.
+    let [u0, v0, u1, v1] = bbox.map(f64::from);
+    let (lo, hi) = ([u0 - 0.5, v0 - 0.5], [u1 + 0.5, v1 + 0.5]);
     let step = 0.5;
-    let steps = (reach / step).ceil() as usize;
     let mut best = ([c, c], 0.0, 0.0);
     for k in 0..directions {
         let a = std::f64::consts::PI * k as f64 / directions as f64;
         let d = [a.cos(), a.sin()];
         let far = |sign: f64| -> f64 {
-            let mut last = None;
-            for i in 0..=steps {
-                let t = i as f64 * step;
-                let p = [c[0] + sign * t * d[0], c[1] + sign * t * d[1]];
-                let (u, v) = (p[0].round() as i64, p[1].round() as i64);
-                if u < -1 || v < -1 || u > mask.width as i64 || v > mask.height as i64 {
-                    break;
-                }
-                if mask.get(u, v) {
-                    last = Some(t);
-                }
-            }
-            last.unwrap_or(0.0)
+            let dir = [sign * d[0], sign * d[1]];
+            let exit = (0..2)
+                .map(|axis| match dir[axis] {
+                    x if x > 1e-12 => (hi[axis] - c[axis]) / x,
+                    x if x < -1e-12 => (lo[axis] - c[axis]) / x,
+                    _ => f64::INFINITY,
+                })
+                .fold(f64::INFINITY, f64::min);
+            // One sample beyond the exit, for rounding at the edge.
+            let top = (exit.max(0.0) / step).ceil() as usize + 1;
+            (0..=top)
+                .rev()
+                .map(|i| i as f64 * step)
+                .find(|&t| {
+                    let p = [c[0] + t * dir[0], c[1] + t * dir[1]];
+                    mask.get(round_px(p[0]), round_px(p[1]))
+                })
+                .unwrap_or(0.0)
         };
         let (tp, tn) = (far(1.0), far(-1.0));
         let len = tp + tn;
@@ -314,9 +352,35 @@ fn longest_diameter(
     (best.0, best.1, best.2)
 }
 
+/// `x.round() as i64` (halves away from zero) without the libm call that
+/// `round` is on baseline x86-64: this runs for every sample of every
+/// diameter direction. Exact for |x| < 2^52, where `x - trunc(x)` is.
+fn round_px(x: f64) -> i64 {
+    let t = x as i64;
+    let frac = x - t as f64;
+    if frac >= 0.5 {
+        t + 1
+    } else if frac <= -0.5 {
+        t - 1
+    } else {
+        t
+    }
+}
+
 /// Outer boundary pixels of the largest 8-connected part of the mask, in
-/// tracing order (Moore-neighbour tracing with Jacob's stopping rule).
-fn trace_largest_outer_contour(mask: &BinaryMask) -> Vec<[f64; 2]> {
+/// tracing order (Moore-neighbour tracing with Jacob's stopping rule),
+/// traced in the mask's bounding box `bbox` (labels for its pixels only).
+fn trace_largest_outer_contour(mask: &BinaryMask, bbox: [u32; 4]) -> Vec<[f64; 2]> {
+    let [u0, v0, u1, v1] = bbox;
+    let window = mask.crop(u0, v0, u1 - u0 + 1, v1 - v0 + 1);
+    trace_in_window(&window)
+        .into_iter()
+        .map(|[u, v]| [u + f64::from(u0), v + f64::from(v0)])
+        .collect()
+}
+
+/// [`trace_largest_outer_contour`] in window coordinates.
+fn trace_in_window(mask: &BinaryMask) -> Vec<[f64; 2]> {
     let (w, h) = (mask.width as usize, mask.height as usize);
     // Label 8-connected parts to find the largest and its first pixel in
     // raster order (a pixel on its outer boundary, with its west neighbour
@@ -652,6 +716,138 @@ mod tests {
             g.longest_diameter_deg
         );
         assert!(angle_close(g.cut_angle_even_deg, 135.0, 1.0));
+    }
+
+    /// Geometry works in the mask's bounding box: a shape placed anywhere
+    /// in a large frame has the geometry it has in a frame of its own size,
+    /// moved by the offset.
+    #[test]
+    fn geometry_follows_the_shape_not_the_frame() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+        let config = GeometryConfig::default();
+        for _ in 0..40 {
+            // Two overlapping rotated ellipses (concave, like a cut piece).
+            let e: Vec<[f64; 5]> = (0..2)
+                .map(|_| {
+                    [
+                        rng.random_range(25.0..55.0),
+                        rng.random_range(20.0..40.0),
+                        rng.random_range(6.0..22.0),
+                        rng.random_range(3.0..12.0),
+                        rng.random_range(0.0..std::f64::consts::PI),
+                    ]
+                })
+                .collect();
+            let small = BinaryMask::from_fn(80, 60, |u, v| {
+                e.iter().any(|&[cu, cv, a, b, t]| {
+                    let (du, dv) = (f64::from(u) - cu, f64::from(v) - cv);
+                    let (x, y) = (du * t.cos() + dv * t.sin(), -du * t.sin() + dv * t.cos());
+                    (x / a).powi(2) + (y / b).powi(2) <= 1.0
+                })
+            });
+            let (du, dv) = (rng.random_range(0..560u32), rng.random_range(0..420u32));
+            let big = BinaryMask::place(&small, du, dv, 640, 480);
+            let g = MaskGeometry::compute(&small, &config).expect("a shape");
+            let h = MaskGeometry::compute(&big, &config).expect("a shape");
+            let moved = |p: [f64; 2]| [p[0] + f64::from(du), p[1] + f64::from(dv)];
+            let near = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]) < 1e-6;
+            assert_eq!(g.area_px, h.area_px);
+            assert!(near(moved(g.centroid_px), h.centroid_px));
+            // The traced outline exactly (its simplification may break a
+            // tie between equally far vertices differently once moved).
+            let (a, b) = (
+                trace_largest_outer_contour(&small, small.bounding_box().expect("a box")),
+                trace_largest_outer_contour(&big, big.bounding_box().expect("a box")),
+            );
+            assert_eq!(a.len(), b.len());
+            assert!(a.iter().zip(&b).all(|(&p, &q)| moved(p) == q));
+            assert!((g.longest_diameter_len_px - h.longest_diameter_len_px).abs() < 1e-6);
+            assert!(angle_close(
+                g.longest_diameter_deg,
+                h.longest_diameter_deg,
+                1e-6
+            ));
+            assert!(angle_close(
+                g.principal_axis_deg,
+                h.principal_axis_deg,
+                1e-6
+            ));
+        }
+    }
+
+    /// The diameter scan, started where the ray leaves the box and run
+    /// inwards, finds what a scan of the whole line across the frame finds.
+    #[test]
+    fn the_diameter_scan_misses_no_far_pixel() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
+        for _ in 0..30 {
+            // Scattered specks and a blob: far lobes in every direction.
+            let specks: Vec<[u32; 2]> = (0..6)
+                .map(|_| [rng.random_range(0..120), rng.random_range(0..90)])
+                .collect();
+            let mask = BinaryMask::from_fn(120, 90, |u, v| {
+                specks.contains(&[u, v]) || (u.abs_diff(60).pow(2) + v.abs_diff(45).pow(2) < 200)
+            });
+            let bbox = mask.bounding_box().expect("a shape");
+            let n = mask.area() as f64;
+            let (mut su, mut sv) = (0.0, 0.0);
+            for v in 0..90 {
+                for u in 0..120 {
+                    if mask.get(u, v) {
+                        su += u as f64;
+                        sv += v as f64;
+                    }
+                }
+            }
+            let c = [su / n, sv / n];
+            let (_, len, deg) = longest_diameter(&mask, bbox, c, 90);
+            // The whole line, both ways, out to the frame's diagonal.
+            let mut best = 0.0f64;
+            for k in 0..90 {
+                let a = std::f64::consts::PI * k as f64 / 90.0;
+                let reach = |sign: f64| {
+                    (0..=300)
+                        .map(|i| i as f64 * 0.5)
+                        .filter(|&t| {
+                            let p = [c[0] + sign * t * a.cos(), c[1] + sign * t * a.sin()];
+                            mask.get(p[0].round() as i64, p[1].round() as i64)
+                        })
+                        .fold(0.0, f64::max)
+                };
+                best = best.max(reach(1.0) + reach(-1.0));
+            }
+            assert_eq!(len, best, "at {deg} deg");
+        }
+    }
+
+    #[test]
+    fn pixel_rounding_is_rounds() {
+        for x in [
+            -3.5,
+            -2.5,
+            -0.5,
+            -0.49,
+            -0.0,
+            0.0,
+            0.49,
+            0.5,
+            1.5,
+            2.5,
+            7.2,
+            -7.7,
+            1e9 + 0.5,
+        ] {
+            assert_eq!(round_px(x), x.round() as i64, "{x}");
+        }
+    }
+
+    #[test]
+    fn bounding_boxes() {
+        assert_eq!(BinaryMask::new(4, 3).bounding_box(), None);
+        let m = BinaryMask::from_fn(8, 6, |u, v| (u == 2 && v == 1) || (u == 6 && v == 4));
+        assert_eq!(m.bounding_box(), Some([2, 1, 6, 4]));
     }
 
     #[test]

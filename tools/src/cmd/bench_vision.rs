@@ -96,6 +96,13 @@ pub struct ModeLatency {
     pub geometry_ms: Stats,
     /// Frame to published detections (pipeline + board-frame message), ms.
     pub total_ms: Stats,
+    /// Model inference (detect + segment), ms.
+    pub inference_ms: Stats,
+    /// Everything around the models (merge, geometry, the board-frame
+    /// message): total less inference, ms.
+    pub around_models_ms: Stats,
+    /// Total over inference, per frame.
+    pub total_over_inference: Stats,
     /// Mean encoder passes per frame.
     pub encoder_runs_mean: f64,
     /// Mean decoder passes per frame.
@@ -207,12 +214,18 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
         let bar = progress_bar(n, mode.name());
         let (mut det, mut seg, mut mer, mut geo, mut tot) =
             (vec![], vec![], vec![], vec![], vec![]);
+        let (mut inf, mut around, mut ratio) = (vec![], vec![], vec![]);
         let (mut objs, mut enc, mut dec, mut cls) = (0usize, 0usize, 0usize, 0usize);
         for s in scenes.iter().take(n) {
             let t0 = Instant::now();
             let r = pipeline.process(&s.image)?;
             let _ = to_detections(&r, &s.frame.header, &projector, t0.elapsed().as_secs_f64())?;
-            tot.push(ms(t0.elapsed()));
+            let total = ms(t0.elapsed());
+            let inference = ms(r.timings.detect) + ms(r.timings.segment);
+            tot.push(total);
+            inf.push(inference);
+            around.push(total - inference);
+            ratio.push(total / inference.max(1e-9));
             det.push(ms(r.timings.detect));
             seg.push(ms(r.timings.segment));
             mer.push(ms(r.timings.merge));
@@ -235,6 +248,9 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
                 merge_ms: stats(&mer),
                 geometry_ms: stats(&geo),
                 total_ms: stats(&tot),
+                inference_ms: stats(&inf),
+                around_models_ms: stats(&around),
+                total_over_inference: stats(&ratio),
                 encoder_runs_mean: enc as f64 / nf,
                 decoder_runs_mean: dec as f64 / nf,
                 classifications_mean: cls as f64 / nf,
@@ -253,7 +269,9 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
         intra_threads: config.runtime.intra_threads,
         modes,
         speedup_p50,
-        goals: "fast: median total under 300 ms on the 2-core machine; paper/fast at least 5x"
+        goals: "fast: median total under 300 ms on the 2-core machine, and around the models \
+                (merge, geometry, message) under 10 ms for 10 objects, total at most 1.15x the \
+                inference; paper/fast at least 5x"
             .to_string(),
     })
 }

@@ -486,6 +486,57 @@ fn bad_inputs_exit_2_with_a_clear_message() {
 }
 
 #[test]
+fn bench_vision_real_names_what_is_wrong_with_the_set() {
+    let dir = temp_dir("vision-real");
+    let set = dir.join("set");
+    std::fs::create_dir_all(set.join("test/images")).expect("a folder");
+    let set_arg = set.to_string_lossy().to_string();
+    assert_bad_input(
+        &["bench", "vision-real", "--dataset", &set_arg],
+        "data.yaml",
+    );
+    std::fs::write(set.join("data.yaml"), "nc: 2\nnames: ['Apple', 'Lime']\n").expect("written");
+    assert_bad_input(
+        &[
+            "bench",
+            "vision-real",
+            "--dataset",
+            &set_arg,
+            "--target",
+            "Kiwi",
+        ],
+        "Apple, Lime",
+    );
+    assert_bad_input(
+        &[
+            "bench",
+            "vision-real",
+            "--dataset",
+            &set_arg,
+            "--target",
+            "Lime",
+        ],
+        "the detector knows",
+    );
+    assert_bad_input(
+        &[
+            "bench",
+            "vision-real",
+            "--dataset",
+            &set_arg,
+            "--split",
+            "valid",
+        ],
+        "valid",
+    );
+    assert_bad_input(
+        &["bench", "vision-real", "--dataset", &set_arg],
+        "no images",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn parse_prints_goals_as_json_and_rejects_unknown_foods() {
     let dir = temp_dir("parse");
     let out = robochop(&["parse", "cut", "the", "apple", "in", "half"], &dir);

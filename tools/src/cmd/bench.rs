@@ -13,7 +13,9 @@ use robochop_rt::rt::RealtimeConfig;
 
 use robochop_vision::SegmentMode;
 
-use super::{bench_bridge, bench_fci, bench_ipc, bench_plant, bench_soak, bench_vision};
+use super::{
+    bench_bridge, bench_fci, bench_ipc, bench_plant, bench_soak, bench_vision, bench_vision_real,
+};
 use crate::output::{BadInput, bench_dir, print_json, write_json};
 use crate::plots::{self, Panel};
 
@@ -119,6 +121,40 @@ enum BenchKind {
     /// Vision accuracy against the plant's ground truth: mask IoU per food,
     /// whole and cut, and exact piece counts, per mode.
     VisionAccuracy(VisionArgs),
+    /// The detector on real, labelled photographs (a YOLO-format set such
+    /// as the Fruits set in the original authors' repository): AP50 of one
+    /// class, false detections on images without it, and the whole
+    /// pipeline on a board photograph.
+    VisionReal(VisionRealArgs),
+}
+
+/// Options of `bench vision-real`.
+#[derive(Debug, Args)]
+struct VisionRealArgs {
+    /// The set's folder, holding `data.yaml` and `<split>/images`,
+    /// `<split>/labels` (for example `Dataset/Fruits` of a copy of
+    /// github.com/Atharva4320/RoboChop, CC BY 4.0).
+    #[arg(long)]
+    dataset: std::path::PathBuf,
+    /// The split measured: never one the detector was trained on.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// The set's class measured for AP50 (one of the detector's foods).
+    #[arg(long, default_value = "Apple")]
+    target: String,
+    /// A board photograph for the whole pipeline (for example the authors'
+    /// `original_frame.jpg`).
+    #[arg(long)]
+    board_frame: Option<std::path::PathBuf>,
+    /// vision-host TOML configuration (models, thresholds, runtime).
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// Measure only the first N images (by name).
+    #[arg(long)]
+    max_images: Option<usize>,
+    /// Print the report as JSON on the last line of stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Options of the two vision benches.
@@ -265,6 +301,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode> {
         }
         BenchKind::Vision(v) => run_vision(v),
         BenchKind::VisionAccuracy(v) => run_vision_accuracy(v),
+        BenchKind::VisionReal(v) => run_vision_real(v),
         BenchKind::Plant { seconds, json } => {
             check_seconds(*seconds)?;
             let (report, panels) = bench_plant::run(*seconds)?;
@@ -379,7 +416,7 @@ fn run_vision(args: &VisionArgs) -> Result<ExitCode> {
     let report = bench_vision::latency(&options)?;
     for (mode, m) in &report.modes {
         eprintln!(
-            "{mode}: {} frames, {:.1} objects; total p50 {:.0} ms p90 {:.0} ms (detect {:.0}, segment {:.0}, merge {:.0}, geometry {:.0}); {:.1} encoder, {:.0} decoder, {:.1} classifier passes per frame",
+            "{mode}: {} frames, {:.1} objects; total p50 {:.0} ms p90 {:.0} ms (detect {:.0}, segment {:.0}, merge {:.1}, geometry {:.1}); around the models p50 {:.1} ms, total / inference p50 {:.3}; {:.1} encoder, {:.0} decoder, {:.1} classifier passes per frame",
             m.frames,
             m.objects_mean,
             m.total_ms.p50,
@@ -388,6 +425,8 @@ fn run_vision(args: &VisionArgs) -> Result<ExitCode> {
             m.segment_ms.p50,
             m.merge_ms.p50,
             m.geometry_ms.p50,
+            m.around_models_ms.p50,
+            m.total_over_inference.p50,
             m.encoder_runs_mean,
             m.decoder_runs_mean,
             m.classifications_mean
@@ -425,6 +464,73 @@ fn run_vision(args: &VisionArgs) -> Result<ExitCode> {
     finish(
         "vision",
         "robochop bench vision: frame to detections, per stage",
+        &report,
+        &panels,
+        args.json,
+    )
+}
+
+fn run_vision_real(args: &VisionRealArgs) -> Result<ExitCode> {
+    let report = bench_vision_real::run(&bench_vision_real::RealPhotoOptions {
+        dataset: args.dataset.clone(),
+        split: args.split.clone(),
+        target_class: args.target.clone(),
+        board_frame: args.board_frame.clone(),
+        config: args.config.clone(),
+        max_images: args.max_images,
+    })?;
+    eprintln!(
+        "{} split, {} images: {} AP50 {:.3} ({} boxes in {} images, recall {:.2} at score {}); {:.2} false detections per image on the {} images without one",
+        report.split,
+        report.images,
+        report.target[1],
+        report.target_ap50,
+        report.target_boxes,
+        report.images_with_target,
+        report.target_recall,
+        report.conf_threshold,
+        report.false_detections_per_image_without_target,
+        report.images_without_target,
+    );
+    if let Some(b) = &report.board_frame {
+        eprintln!("{}: {:?}", b.image, b.objects_by_food);
+    }
+    let foods: Vec<String> = report.false_detections_by_food.keys().cloned().collect();
+    let mut panels = vec![Panel::Lines {
+        title: format!("{} precision against recall, IoU 0.5", report.target[1]),
+        x_label: "recall".to_string(),
+        y_label: "precision".to_string(),
+        log_x: false,
+        series: vec![plots::Series {
+            name: format!("AP50 {:.3}", report.target_ap50),
+            points: report
+                .precision_recall
+                .iter()
+                .map(|p| (p[0], p[1]))
+                .collect(),
+        }],
+    }];
+    // Every food listed was detected at least once (the log axis needs it).
+    if !foods.is_empty() {
+        panels.push(Panel::Bars {
+            title: format!(
+                "detections on the {} images without a {}",
+                report.images_without_target, report.target[1]
+            ),
+            y_label: "detections".to_string(),
+            categories: foods.clone(),
+            series: vec![(
+                "false".to_string(),
+                foods
+                    .iter()
+                    .map(|f| report.false_detections_by_food[f] as f64)
+                    .collect(),
+            )],
+        });
+    }
+    finish(
+        "vision_real",
+        "robochop bench vision-real: the detector on real photographs",
         &report,
         &panels,
         args.json,

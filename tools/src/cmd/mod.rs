@@ -7,6 +7,7 @@ pub mod bench_ipc;
 pub mod bench_plant;
 pub mod bench_soak;
 pub mod bench_vision;
+pub mod bench_vision_real;
 pub mod dataset;
 pub mod demo;
 pub mod detect;

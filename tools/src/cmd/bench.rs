@@ -132,8 +132,9 @@ enum BenchKind {
 #[derive(Debug, Args)]
 struct VisionRealArgs {
     /// The set's folder, holding `data.yaml` and `<split>/images`,
-    /// `<split>/labels` (for example `Dataset/Fruits` of a copy of
-    /// github.com/Atharva4320/RoboChop, CC BY 4.0).
+    /// `<split>/labels` (or `images/<split>`, `labels/<split>`), for
+    /// example `Dataset/Fruits` of a copy of
+    /// github.com/Atharva4320/RoboChop (CC BY 4.0).
     #[arg(long)]
     dataset: std::path::PathBuf,
     /// The split measured: never one the detector was trained on.

@@ -2,9 +2,10 @@
 //! instead of the plant's renders.
 //!
 //! The set is a YOLO-format folder: `data.yaml` naming the classes, and
-//! `<split>/images/*` with `<split>/labels/<stem>.txt` (one `class cx cy w
-//! h` line a box, normalised; polygon lines are taken by their bounding
-//! box; a missing label file is an image with nothing in it). The original
+//! `<split>/images/*` with `<split>/labels/<stem>.txt` (Roboflow's layout;
+//! Ultralytics' `images/<split>`, `labels/<split>` reads too): one `class
+//! cx cy w h` line a box, normalised; polygon lines are taken by their
+//! bounding box; a missing label file is an image with nothing in it. The original
 //! authors' repository holds one, a Roboflow "Fruits" set (CC BY 4.0) in
 //! `Dataset/Fruits`, and their board photograph `original_frame.jpg`.
 //! Nothing is downloaded: the user points at a copy.
@@ -349,9 +350,27 @@ fn class_names(path: &Path) -> Result<Vec<String>> {
     Ok(names)
 }
 
+/// The split's image and label folders: Roboflow's `<split>/images` and
+/// `<split>/labels`, or Ultralytics' `images/<split>` and `labels/<split>`.
+fn split_folders(dataset: &Path, split: &str) -> Result<(PathBuf, PathBuf), BadInput> {
+    let roboflow = dataset.join(split).join("images");
+    if roboflow.is_dir() {
+        return Ok((roboflow, dataset.join(split).join("labels")));
+    }
+    let ultralytics = dataset.join("images").join(split);
+    if ultralytics.is_dir() {
+        return Ok((ultralytics, dataset.join("labels").join(split)));
+    }
+    Err(BadInput(format!(
+        "split {split}: neither {} nor {} is a folder",
+        roboflow.display(),
+        ultralytics.display()
+    )))
+}
+
 /// The split's images, sorted by name, with their target boxes.
 fn labelled_images(dataset: &Path, split: &str, target_id: usize) -> Result<Vec<Labelled>> {
-    let dir = dataset.join(split).join("images");
+    let (dir, labels) = split_folders(dataset, split)?;
     let entries = std::fs::read_dir(&dir)
         .map_err(|e| BadInput(format!("cannot read {}: {e}", dir.display())))?;
     let mut paths: Vec<PathBuf> = entries
@@ -362,7 +381,6 @@ fn labelled_images(dataset: &Path, split: &str, target_id: usize) -> Result<Vec<
     if paths.is_empty() {
         return Err(BadInput(format!("{}: no images", dir.display())).into());
     }
-    let labels = dataset.join(split).join("labels");
     paths
         .into_iter()
         .map(|image| {
@@ -505,6 +523,18 @@ mod tests {
         assert_eq!(images.len(), 2);
         assert_eq!(images[0].targets.len(), 1);
         assert!(images[1].targets.is_empty());
+        // Ultralytics' layout reads the same.
+        std::fs::create_dir_all(dir.join("images")).expect("a folder");
+        std::fs::create_dir_all(dir.join("labels")).expect("a folder");
+        std::fs::rename(split.join("images"), dir.join("images/val")).expect("moved");
+        std::fs::rename(split.join("labels"), dir.join("labels/val")).expect("moved");
+        let images = labelled_images(&dir, "val", 0).expect("the split");
+        assert_eq!(images.len(), 2);
+        assert_eq!(images[0].targets.len(), 1);
+        let e = labelled_images(&dir, "test", 0)
+            .err()
+            .map(|e| e.to_string());
+        assert!(e.is_some_and(|e| e.contains("images/test")));
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -95,6 +95,10 @@ def load_truth(data: Path, split: str, stem: str, w: int, h: int):
     return np.array(boxes).reshape(-1, 4), np.array(classes, dtype=int), np.array(whole, dtype=bool)
 
 
+# What the Rust side reads (vision-host/src/image_file.rs): photos are JPEG more often than not.
+IMAGE_EXTENSIONS = {".png", ".jpg", ".jpeg", ".bmp", ".webp", ".tif", ".tiff"}
+
+
 def main(argv: list[str]) -> int:
     """Run the model over the split and print / write AP50 per food and group."""
     args = parse_args(argv)
@@ -103,7 +107,9 @@ def main(argv: list[str]) -> int:
     from ultralytics import YOLO  # noqa: PLC0415
 
     model = YOLO(str(args.model), task="detect")
-    images = sorted((args.data / "images" / args.split).glob("*.png"))
+    images = sorted(
+        p for p in (args.data / "images" / args.split).iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS
+    )
     if not images:
         print(f"no images under {args.data / 'images' / args.split}", file=sys.stderr)
         return 2

@@ -277,24 +277,29 @@ class EdgeSamDecoderExport(nn.Module):
 # ----------------------------------------------------------------------------- data
 
 
+# What the Rust side reads (vision-host/src/image_file.rs): photos are JPEG more often than not.
+IMAGE_EXTENSIONS = {".png", ".jpg", ".jpeg", ".bmp", ".webp", ".tif", ".tiff"}
+
+
 class Frames:
     """The data set held in memory at encoder scale: images uint8 [H,W,3], instance ids int32."""
 
     def __init__(self, root: Path, split: str, encoder_size: int, limit: int, log) -> None:
         img_dir = root / "images" / split
         mask_dir = root / "masks" / split
-        names = sorted(p.stem for p in img_dir.glob("*.png"))
+        # Any photo format the Rust side reads; instance masks stay 16-bit PNG.
+        paths = sorted(p for p in img_dir.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS) if img_dir.is_dir() else []
         if limit > 0:
-            names = names[:limit]
-        if not names:
+            paths = paths[:limit]
+        if not paths:
             raise SystemExit(f"no images under {img_dir}")
         self.images: list[np.ndarray] = []
         self.masks: list[np.ndarray] = []
         self.ids: list[np.ndarray] = []
         t0 = time.time()
-        for k, name in enumerate(names):
-            img = Image.open(img_dir / f"{name}.png").convert("RGB")
-            inst = Image.open(mask_dir / f"{name}.png")
+        for k, path in enumerate(paths):
+            img = Image.open(path).convert("RGB")
+            inst = Image.open(mask_dir / f"{path.stem}.png")
             scale = encoder_size / max(img.size)
             if abs(scale - 1.0) > 1e-6:
                 size = (round(img.size[0] * scale), round(img.size[1] * scale))
@@ -306,8 +311,8 @@ class Frames:
             self.masks.append(m)
             self.ids.append(ids[ids > 0])
             if (k + 1) % 500 == 0:
-                log(f"loaded {k + 1}/{len(names)} {split} frames ({time.time() - t0:.0f} s)")
-        log(f"loaded {len(names)} {split} frames in {time.time() - t0:.0f} s")
+                log(f"loaded {k + 1}/{len(paths)} {split} frames ({time.time() - t0:.0f} s)")
+        log(f"loaded {len(paths)} {split} frames in {time.time() - t0:.0f} s")
 
     def __len__(self) -> int:
         return len(self.images)

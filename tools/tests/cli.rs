@@ -491,48 +491,18 @@ fn bench_vision_real_names_what_is_wrong_with_the_set() {
     let set = dir.join("set");
     std::fs::create_dir_all(set.join("test/images")).expect("a folder");
     let set_arg = set.to_string_lossy().to_string();
-    assert_bad_input(
-        &["bench", "vision-real", "--dataset", &set_arg],
-        "data.yaml",
-    );
+    let refused = |extra: &[&str], needle: &str| {
+        let mut args = vec!["bench", "vision-real", "--dataset", &set_arg];
+        args.extend(extra);
+        assert_bad_input(&args, needle);
+    };
+    refused(&[], "data.yaml");
     std::fs::write(set.join("data.yaml"), "nc: 2\nnames: ['Apple', 'Lime']\n").expect("written");
-    assert_bad_input(
-        &[
-            "bench",
-            "vision-real",
-            "--dataset",
-            &set_arg,
-            "--target",
-            "Kiwi",
-        ],
-        "Apple, Lime",
-    );
-    assert_bad_input(
-        &[
-            "bench",
-            "vision-real",
-            "--dataset",
-            &set_arg,
-            "--target",
-            "Lime",
-        ],
-        "the detector knows",
-    );
-    assert_bad_input(
-        &[
-            "bench",
-            "vision-real",
-            "--dataset",
-            &set_arg,
-            "--split",
-            "valid",
-        ],
-        "valid",
-    );
-    assert_bad_input(
-        &["bench", "vision-real", "--dataset", &set_arg],
-        "no images",
-    );
+    refused(&["--target", "Kiwi"], "Apple, Lime");
+    refused(&["--target", "Lime"], "the detector knows");
+    refused(&["--split", "valid"], "valid");
+    refused(&[], "no images");
+    refused(&["--max-images", "0"], "--max-images");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -1,7 +1,8 @@
 //! The promptable segmenter behind SAM's ONNX interface.
 //!
 //! Two models, as segment-anything's export script and samexporter write
-//! them (SAM, MobileSAM, EfficientSAM, and the project's own small model):
+//! them (SAM, MobileSAM, and the project's own small model; EfficientSAM's
+//! official single-model export is another interface, not read here):
 //! - the **encoder**: one input (`input_image` in samexporter, any name
 //!   accepted) `[1, 3, S, S]`, the image prepared as in [`preprocess`];
 //!   output `image_embeddings` `[1, C, h, w]`;
@@ -42,8 +43,8 @@ pub struct SegmenterConfig {
 /// Which decoder interface a model has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DecoderLayout {
-    /// segment-anything's export (also samexporter's for SAM, MobileSAM,
-    /// EfficientSAM): six inputs, masks at the original size.
+    /// segment-anything's export (also samexporter's for SAM and
+    /// MobileSAM): six inputs, masks at the original size.
     Sam,
     /// EdgeSAM's decoder: three inputs, `scores` and low-resolution `masks`.
     EdgeSam,

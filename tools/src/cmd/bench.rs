@@ -417,7 +417,7 @@ fn run_vision(args: &VisionArgs) -> Result<ExitCode> {
     let report = bench_vision::latency(&options)?;
     for (mode, m) in &report.modes {
         eprintln!(
-            "{mode}: {} frames, {:.1} objects; total p50 {:.0} ms p90 {:.0} ms (detect {:.0}, segment {:.0}, merge {:.1}, geometry {:.1}); around the models p50 {:.1} ms, total / inference p50 {:.3}; {:.1} encoder, {:.0} decoder, {:.1} classifier passes per frame",
+            "{mode}: {} frames, {:.1} objects; total p50 {:.0} ms p90 {:.0} ms (detect {:.0}, segment {:.0}, merge {:.1}, geometry {:.1}); merge + geometry + message p50 {:.1} ms, all around the models {:.1} ms, total / inference p50 {:.3}; {:.1} encoder, {:.0} decoder, {:.1} classifier passes per frame",
             m.frames,
             m.objects_mean,
             m.total_ms.p50,
@@ -426,6 +426,7 @@ fn run_vision(args: &VisionArgs) -> Result<ExitCode> {
             m.segment_ms.p50,
             m.merge_ms.p50,
             m.geometry_ms.p50,
+            m.merge_geometry_message_ms.p50,
             m.around_models_ms.p50,
             m.total_over_inference.p50,
             m.encoder_runs_mean,

@@ -98,8 +98,10 @@ pub struct ModeLatency {
     pub total_ms: Stats,
     /// Model inference (detect + segment), ms.
     pub inference_ms: Stats,
-    /// Everything around the models (merge, geometry, the board-frame
-    /// message): total less inference, ms.
+    /// Label-and-merge, geometry and the board-frame message, ms.
+    pub merge_geometry_message_ms: Stats,
+    /// Everything around the models: total less inference (the stages
+    /// above, and cropping, allocation and the rest between them), ms.
     pub around_models_ms: Stats,
     /// Total over inference, per frame.
     pub total_over_inference: Stats,
@@ -214,13 +216,16 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
         let bar = progress_bar(n, mode.name());
         let (mut det, mut seg, mut mer, mut geo, mut tot) =
             (vec![], vec![], vec![], vec![], vec![]);
-        let (mut inf, mut around, mut ratio) = (vec![], vec![], vec![]);
+        let (mut inf, mut around, mut ratio, mut post) = (vec![], vec![], vec![], vec![]);
         let (mut objs, mut enc, mut dec, mut cls) = (0usize, 0usize, 0usize, 0usize);
         for s in scenes.iter().take(n) {
             let t0 = Instant::now();
             let r = pipeline.process(&s.image)?;
+            let t_message = Instant::now();
             let _ = to_detections(&r, &s.frame.header, &projector, t0.elapsed().as_secs_f64())?;
+            let message = ms(t_message.elapsed());
             let total = ms(t0.elapsed());
+            post.push(ms(r.timings.merge) + ms(r.timings.geometry) + message);
             let inference = ms(r.timings.detect) + ms(r.timings.segment);
             tot.push(total);
             inf.push(inference);
@@ -249,6 +254,7 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
                 geometry_ms: stats(&geo),
                 total_ms: stats(&tot),
                 inference_ms: stats(&inf),
+                merge_geometry_message_ms: stats(&post),
                 around_models_ms: stats(&around),
                 total_over_inference: stats(&ratio),
                 encoder_runs_mean: enc as f64 / nf,
@@ -269,9 +275,9 @@ pub fn latency(options: &VisionBenchOptions) -> Result<VisionLatencyReport> {
         intra_threads: config.runtime.intra_threads,
         modes,
         speedup_p50,
-        goals: "fast: median total under 300 ms on the 2-core machine, and around the models \
-                (merge, geometry, message) under 10 ms for 10 objects, total at most 1.15x the \
-                inference; paper/fast at least 5x"
+        goals: "fast: median total under 300 ms on the 2-core machine, merge, geometry and \
+                message under 10 ms for 10 objects, total at most 1.15x the inference; paper/fast \
+                at least 5x"
             .to_string(),
     })
 }

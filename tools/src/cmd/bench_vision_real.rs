@@ -138,16 +138,7 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         .check_model_files()
         .map_err(|e| BadInput(e.to_string()))?;
     let detector_config = config.detector_config();
-    let mut detector = Detector::load(resolve_path(&config.models.detector), &detector_config)?;
-    if detector.class_names().id_of(&food).is_none() {
-        let known: Vec<&str> = detector.class_names().iter().map(|(_, n)| n).collect();
-        return Err(BadInput(format!(
-            "--target {}: the detector knows {}",
-            options.target_class,
-            known.join(", ")
-        ))
-        .into());
-    }
+    let mut detector = detector_knowing(&config, &food, &options.target_class)?;
     let mut images = labelled_images(&options.dataset, &options.split, target_id)?;
     if let Some(n) = options.max_images {
         images.truncate(n);
@@ -155,11 +146,7 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
     let mut tally = Tally::default();
     let bar = progress_bar(images.len(), "photos");
     for l in &images {
-        let image = read_rgb(&l.image)?;
-        let t = std::time::Instant::now();
-        let found = detector.detect(&image)?;
-        tally.detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        tally.add(l, &found, [image.width(), image.height()], &food);
+        tally.measure(&mut detector, l, &food)?;
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -211,7 +198,35 @@ struct Tally {
     detect_ms: Vec<f64>,
 }
 
+/// The configured detector, refused unless it detects `food` (the set's
+/// class `target`).
+fn detector_knowing(config: &VisionHostConfig, food: &str, target: &str) -> Result<Detector> {
+    let detector = Detector::load(
+        resolve_path(&config.models.detector),
+        &config.detector_config(),
+    )?;
+    if detector.class_names().id_of(food).is_none() {
+        let known: Vec<&str> = detector.class_names().iter().map(|(_, n)| n).collect();
+        return Err(BadInput(format!(
+            "--target {target}: the detector knows {}",
+            known.join(", ")
+        ))
+        .into());
+    }
+    Ok(detector)
+}
+
 impl Tally {
+    /// Runs `detector` on one labelled image and adds what it found.
+    fn measure(&mut self, detector: &mut Detector, l: &Labelled, food: &str) -> Result<()> {
+        let image = read_rgb(&l.image)?;
+        let t = std::time::Instant::now();
+        let found = detector.detect(&image)?;
+        self.detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        self.add(l, &found, [image.width(), image.height()], food);
+        Ok(())
+    }
+
     /// Adds one image's detections `found` (of an image `size` pixels).
     fn add(&mut self, l: &Labelled, found: &[Detection], size: [u32; 2], food: &str) {
         self.target_boxes += l.targets.len();

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::checks;
 use crate::error::VisionError;
 use crate::mask_geometry::BinaryMask;
-use crate::segmenter::{ImageEmbedding, Prompt, Segmenter};
+use crate::segmenter::{ImageEmbedding, MaskPrediction, Prompt, Segmenter};
 
 /// The generator's settings (SAM's `SamAutomaticMaskGenerator` names).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -151,6 +151,17 @@ fn box_iou(a: &[u32; 4], b: &[u32; 4]) -> f32 {
     }
 }
 
+/// The masks of a point prompt that the generator judges. SAM's decoder
+/// has four mask tokens: the first answers an unambiguous prompt with one
+/// mask, the other three give the multimask output, and SAM's generator
+/// uses only those three. A four-mask export (segment-anything's with
+/// `return_single_mask` off) therefore loses its first mask here; exports
+/// with one or three masks keep all.
+fn multimask_outputs(preds: Vec<MaskPrediction>) -> impl Iterator<Item = MaskPrediction> {
+    let skip = usize::from(preds.len() == 4);
+    preds.into_iter().skip(skip)
+}
+
 /// Runs the generator on an embedded image.
 pub fn generate(
     segmenter: &mut Segmenter,
@@ -162,7 +173,8 @@ pub fn generate(
     let mut passed: Vec<AutoMask> = Vec::new();
     for point in point_grid(config.points_per_side, w, h) {
         stats.prompts += 1;
-        for pred in segmenter.decode(embedding, &Prompt::from_point(point))? {
+        let preds = segmenter.decode(embedding, &Prompt::from_point(point))?;
+        for pred in multimask_outputs(preds) {
             if pred.predicted_iou < config.pred_iou_thresh {
                 continue;
             }
@@ -201,6 +213,24 @@ pub fn generate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_four_mask_decode_loses_its_single_mask_output() {
+        let pred = |iou: f32| MaskPrediction {
+            logits: vec![1.0],
+            width: 1,
+            height: 1,
+            predicted_iou: iou,
+        };
+        let ious = |n: usize| -> Vec<f32> {
+            multimask_outputs((0..n).map(|k| pred(k as f32)).collect())
+                .map(|p| p.predicted_iou)
+                .collect()
+        };
+        assert_eq!(ious(4), vec![1.0, 2.0, 3.0]);
+        assert_eq!(ious(3), vec![0.0, 1.0, 2.0]);
+        assert_eq!(ious(1), vec![0.0]);
+    }
 
     #[test]
     fn grid_covers_cell_centres() {

@@ -1,4 +1,4 @@
-"""Export a Segment Anything model (SAM ViT-B/L/H) to the two ONNX files vision-host reads.
+"""Export a Segment Anything model (SAM ViT-B/L/H, MobileSAM) to the two ONNX files vision-host reads.
 
     python tools/training/export_sam.py --model-type vit_b --checkpoint sam_vit_b_01ec64.pth --out models/sam-vit-b
 
@@ -11,7 +11,9 @@ lines). Weights come from the lab: nothing is downloaded. Without `--checkpoint`
 random, which checks the interface and the speed only, never the masks.
 
 Needs `pip install torch torchvision segment-anything onnx onnxscript` (not in requirements.txt:
-a lab with real weights usually has a GPU machine with these already).
+a lab with real weights usually has a GPU machine with these already); MobileSAM (`--model-type
+vit_t`, TinyViT encoder) also needs its `mobile_sam` package, installed from the MobileSAM
+repository (github.com/ChaoningZhang/MobileSAM; it is not on PyPI), and `timm`.
 """
 
 from __future__ import annotations
@@ -24,15 +26,16 @@ from pathlib import Path
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--model-type", choices=["vit_b", "vit_l", "vit_h"], default="vit_b")
+    p.add_argument("--model-type", choices=["vit_b", "vit_l", "vit_h", "vit_t"], default="vit_b",
+                   help="SAM's ViT-B/L/H, or vit_t for MobileSAM")
     p.add_argument("--checkpoint", type=Path, help="the model's .pth (random weights without it)")
     p.add_argument("--out", type=Path, required=True, help="folder for encoder.onnx and decoder.onnx")
     p.add_argument("--opset", type=int, default=17)
     return p.parse_args(argv)
 
 
-def _any_size_decoder_class():
-    """segment-anything's `SamOnnxModel`, its final crop made traceable.
+def _any_size_decoder_class(base):
+    """`SamOnnxModel` (segment-anything's, or MobileSAM's copy: `base`), its final crop made traceable.
 
     Its `mask_postprocessing` crops the padding with `int(...)` of a tensor, which the tracer
     records as the export's constant: masks for an image of another size than the example's come
@@ -40,10 +43,9 @@ def _any_size_decoder_class():
     the whole frame and every crop of paper mode.
     """
     import torch  # noqa: PLC0415
-    from segment_anything.utils.onnx import SamOnnxModel  # noqa: PLC0415
     from torch.nn import functional as F  # noqa: PLC0415, N812
 
-    class AnySizeDecoder(SamOnnxModel):
+    class AnySizeDecoder(base):
         def mask_postprocessing(self, masks, orig_im_size):
             masks = F.interpolate(masks, size=(self.img_size, self.img_size), mode="bilinear", align_corners=False)
             pre = self.resize_longest_image_size(orig_im_size, self.img_size).to(torch.int64)
@@ -58,7 +60,13 @@ def _any_size_decoder_class():
 def main(argv: list[str]) -> int:
     args = parse_args(argv)
     import torch  # noqa: PLC0415
-    from segment_anything import sam_model_registry  # noqa: PLC0415
+
+    if args.model_type == "vit_t":
+        from mobile_sam import sam_model_registry  # noqa: PLC0415
+        from mobile_sam.utils.onnx import SamOnnxModel  # noqa: PLC0415
+    else:
+        from segment_anything import sam_model_registry  # noqa: PLC0415
+        from segment_anything.utils.onnx import SamOnnxModel  # noqa: PLC0415
 
     if args.checkpoint is not None and not args.checkpoint.is_file():
         print(f"--checkpoint {args.checkpoint}: no such file", file=sys.stderr)
@@ -87,7 +95,7 @@ def main(argv: list[str]) -> int:
 
     t0 = time.time()
     decoder = args.out / "decoder.onnx"
-    model = _any_size_decoder_class()(sam, return_single_mask=False)
+    model = _any_size_decoder_class(SamOnnxModel)(sam, return_single_mask=False)
     embed_dim = sam.prompt_encoder.embed_dim
     embed_size = sam.prompt_encoder.image_embedding_size
     mask_size = [4 * x for x in embed_size]

@@ -186,7 +186,7 @@ struct FciPlantSim {
 
 impl FciPlantSim {
     fn start() -> Self {
-        let address = common::fake_robot_address();
+        let address = robochop_hil::fci_robot::private_loopback_address();
         let sim = PlantSim::start("conformance-fci", Some(address));
         let config = ControllerConfig::default();
         let settings = FrankaSettings::new(

@@ -288,7 +288,7 @@ fn sigterm_mid_cut_lifts_the_blade_and_exits_cleanly() {
 #[test]
 fn sigterm_mid_cut_over_fci_lifts_the_blade_and_ends_the_robots_motion() {
     let instance = unique_instance("fcisigterm");
-    let link = Link::Fci(common::fake_robot_address());
+    let link = Link::Fci(robochop_hil::fci_robot::private_loopback_address());
     let sim = sigterm_mid_cut(&instance, "fcisigterm", link);
     // Well past the robot's missed-command limit: had the motion not been
     // ended, the robot would be in its communication reflex.
@@ -300,7 +300,7 @@ fn sigterm_mid_cut_over_fci_lifts_the_blade_and_ends_the_robots_motion() {
 #[test]
 fn a_cut_over_fci_reaches_the_board() {
     let instance = unique_instance("fcicut");
-    let link = Link::Fci(common::fake_robot_address());
+    let link = Link::Fci(robochop_hil::fci_robot::private_loopback_address());
     let (sim, mut ctl) = start_pair_on(&instance, "fcicut", link, &[]);
     let status = run_skill(
         &instance,
@@ -333,7 +333,7 @@ fn a_cut_over_fci_reaches_the_board() {
 #[test]
 fn lost_commands_over_fci_stop_the_arm_until_recovered() {
     let instance = unique_instance("fcilost");
-    let link = Link::Fci(common::fake_robot_address());
+    let link = Link::Fci(robochop_hil::fci_robot::private_loopback_address());
     // The robot's own rule: 20 missed commands.
     let (sim, ctl) = start_pair_on(
         &instance,
@@ -390,7 +390,7 @@ fn lost_commands_over_fci_stop_the_arm_until_recovered() {
 #[test]
 fn a_robot_of_another_protocol_version_is_named() {
     let instance = unique_instance("fciversion");
-    let link = Link::Fci(common::fake_robot_address());
+    let link = Link::Fci(robochop_hil::fci_robot::private_loopback_address());
     let _sim = start_plant(&instance, "fciversion", link, &["--fci-version", "6"]);
     let mut ctl = start_controller(&instance, "fciversion-ctl.log", link, &[]);
     let code = ctl
@@ -407,7 +407,7 @@ fn a_robot_of_another_protocol_version_is_named() {
 #[test]
 fn no_robot_at_the_address_is_a_clear_error_within_5_s() {
     let instance = unique_instance("fcinone");
-    let address = common::fake_robot_address();
+    let address = robochop_hil::fci_robot::private_loopback_address();
     let t = Instant::now();
     let mut ctl = start_controller(&instance, "fcinone-ctl.log", Link::Fci(address), &[]);
     let code = ctl

@@ -136,7 +136,7 @@ fn the_control_thread_body_over_fci_does_not_allocate() {
     plant_config.arm.missed_commands_limit = 500;
     let plant = Plant::new(plant_config, &SceneSpec::default()).expect("plant");
     let start_pose = plant.arm().o_t_ee();
-    let address = common::fake_robot_address();
+    let address = robochop_hil::fci_robot::private_loopback_address();
     let options = PlantSimOptions {
         instance: common::unique_instance("noalloc-fci"),
         duration_s: Some(120.0),

@@ -611,7 +611,7 @@ fn a_second_controller_on_an_instance_is_refused_naming_the_first() {
 fn a_reflex_mid_cut_over_fci_fails_the_cut_and_the_task_recovers() {
     let instance = unique_instance("fcireflex");
     let dir = work_dir(&instance);
-    let address = common::fake_robot_address();
+    let address = robochop_hil::fci_robot::private_loopback_address();
     let address_text = address.to_string();
     let _plant = start_plant_with(&instance, &dir, &["--fci", &address_text]);
     let t = Instant::now();

@@ -198,17 +198,7 @@ fn the_three_process_demo_cuts_a_cucumber_and_writes_the_run_folder() {
 #[test]
 fn the_three_process_demo_over_fci_cuts_a_cucumber() {
     build_programs();
-    // The FCI port on a loopback address of this process's own, as the
-    // HIL tests' `fake_robot_address` makes them: a free port on 127.0.0.1
-    // could be taken meanwhile, or met by the controller's own connection
-    // (a TCP self-connect).
-    let id = (std::process::id() & 0x1f_ffff) << 2;
-    let address = format!(
-        "127.{}.{}.{}:1337",
-        0x80 | (id >> 16) & 0x7f,
-        (id >> 8) & 0xff,
-        id & 0xff
-    );
+    let address = robochop_hil::fci_robot::private_loopback_address().to_string();
     let d = demo("fci", &["--fci", &address]);
     assert!(
         d.log

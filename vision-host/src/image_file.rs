@@ -112,34 +112,17 @@ mod tests {
     #[test]
     fn grey_rgba_and_16_bit_become_8_bit_rgb() {
         let d = dir("depths");
+        let centre = |name: &str| read_rgb(&d.join(name)).expect(name).get_pixel(1, 1).0;
         let grey = image::GrayImage::from_pixel(4, 4, Luma([90]));
         grey.save(d.join("grey.png")).expect("write");
-        assert_eq!(
-            read_rgb(&d.join("grey.png"))
-                .expect("grey")
-                .get_pixel(1, 1)
-                .0,
-            [90, 90, 90]
-        );
+        assert_eq!(centre("grey.png"), [90, 90, 90]);
         let rgba = image::RgbaImage::from_pixel(4, 4, Rgba([10, 20, 30, 0]));
         rgba.save(d.join("rgba.png")).expect("write");
-        assert_eq!(
-            read_rgb(&d.join("rgba.png"))
-                .expect("rgba")
-                .get_pixel(1, 1)
-                .0,
-            [10, 20, 30]
-        );
+        assert_eq!(centre("rgba.png"), [10, 20, 30]);
         let deep =
             image::ImageBuffer::<Rgb<u16>, Vec<u16>>::from_pixel(4, 4, Rgb([65535, 0, 32896]));
         deep.save(d.join("deep.png")).expect("write");
-        assert_eq!(
-            read_rgb(&d.join("deep.png"))
-                .expect("16-bit")
-                .get_pixel(1, 1)
-                .0,
-            [255, 0, 128]
-        );
+        assert_eq!(centre("deep.png"), [255, 0, 128]);
         let _ = std::fs::remove_dir_all(&d);
     }
 

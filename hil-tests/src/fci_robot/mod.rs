@@ -35,6 +35,24 @@ use robochop_shared::messages::{RobotMode, RobotState, TorqueCommand, robot_erro
 use self::commands::{ArmCondition, CommandPort, Requests};
 use crate::arm::ArmPlant;
 
+/// An address for a fake robot that no other process on this machine
+/// uses: the FCI command port on a loopback address of this process's own
+/// (127.128.0.0/9, from the process id and a counter), for tests and
+/// demos that run beside others. Not a free port on 127.0.0.1: a port
+/// released for the robot to take may meanwhile be taken by another
+/// process's socket, and a client connecting to 127.0.0.1 can meet its own
+/// socket (a TCP self-connect) before the robot listens. Here the port lies
+/// below the ephemeral range and connections come from 127.0.0.1, so
+/// neither can happen. Four distinct addresses a process, then they repeat.
+pub fn private_loopback_address() -> SocketAddr {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed) & 0b11;
+    let id = ((std::process::id() & 0x1f_ffff) << 2) | n;
+    let ip = std::net::Ipv4Addr::new(127, 0x80 | (id >> 16) as u8, (id >> 8) as u8, id as u8);
+    SocketAddr::from((ip, fci::COMMAND_PORT))
+}
+
 /// Counts of what went over the link.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkCounts {

@@ -93,23 +93,6 @@ pub fn unique_instance(test: &str) -> String {
     format!("t{}-{test}", std::process::id())
 }
 
-/// An address for a fake FCI robot no other test uses: the FCI command
-/// port on a loopback address of this process's own (127.128.0.0/9, from
-/// the process id and a counter). Not a free port on 127.0.0.1: a port
-/// released for the robot to take may meanwhile be taken by another
-/// test's connection, and a client connecting to 127.0.0.1 can meet its
-/// own socket (a TCP self-connect) before the robot listens. Here the
-/// port lies below the ephemeral range and connections come from
-/// 127.0.0.1, so neither can happen.
-pub fn fake_robot_address() -> std::net::SocketAddr {
-    use std::sync::atomic::{AtomicU32, Ordering};
-    static NEXT: AtomicU32 = AtomicU32::new(0);
-    let n = NEXT.fetch_add(1, Ordering::Relaxed) & 0b11;
-    let id = ((std::process::id() & 0x1f_ffff) << 2) | n;
-    let ip = std::net::Ipv4Addr::new(127, 0x80 | (id >> 16) as u8, (id >> 8) as u8, id as u8);
-    std::net::SocketAddr::from((ip, robochop_fci::COMMAND_PORT))
-}
-
 /// A free TCP port on `ip`, for a bridge's endpoint: taken from the system
 /// and released at once, so concurrent tests each get their own. Bridges
 /// use 127.0.0.3 (`robochop_bridge::link::ONE_MACHINE_ADDRESS`); their

@@ -180,6 +180,15 @@ pub enum Note {
         /// Seen.
         observed: u32,
     },
+    /// A round of pushes pressed a pushed piece against one that did not
+    /// move, and the camera reads them as one mask: the mask is split at
+    /// the resting piece's edge ([`super::push_merges`]).
+    PushMerged {
+        /// A point on the seam, board frame, m.
+        seam_board_xy_m: [f64; 2],
+        /// The seam's direction, rad.
+        seam_angle_rad: f64,
+    },
     /// More pieces than expected (a cut that did not report the board
     /// still split the piece, or a push separated stuck ones).
     CountRose {

@@ -4,7 +4,7 @@
 //! [`crate::planner::cut_judgement`].
 
 use robochop_shared::food::FoodClass;
-use robochop_shared::messages::SkillRequest;
+use robochop_shared::messages::{Detections, SkillRequest};
 
 use super::{LoopError, LoopIo, Run};
 use crate::executor::SkillResult;
@@ -15,12 +15,13 @@ use crate::planner::cut_judgement::{
     judge_after_disturbs, judge_cut, lay_beside_line, nearest_of, record_seam, seam_after,
 };
 use crate::planner::cut_plan::{
-    CutPlan, CutRefusal, pieces_by_area, plan_cut, plan_cut_at, plan_cut_on,
+    CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_at, plan_cut_on,
 };
 use crate::planner::glued::{GluedCut, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
+use crate::planner::push_merges::push_merge_seams;
 use crate::planner::push_plan::{
     PushPlan, PushReason, plan_neighbour_push, plan_target_away_push, plan_wall_push,
 };
@@ -599,9 +600,11 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             if !self.run.room_for(skills) {
                 return Ok(Cleared::Flow(Flow::Done(GoalOutcome::BudgetExhausted)));
             }
+            let before = *self.run.current();
             self.push(&checked.pushes)?;
             self.run.observe()?;
             rounds += 1;
+            self.split_push_merges(&before, &checked.pushes)?;
             self.check_target_moved(&checked.plan, &checked.pushes)?;
             if self.count() != n {
                 // A push changed the count (separated stuck pieces, merged
@@ -609,6 +612,43 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 return Ok(Cleared::Flow(Flow::Again));
             }
         }
+    }
+
+    /// Pieces do not merge on a board: for every food with fewer masks than
+    /// `before` the `pushes`, the masks joining a pushed piece with a
+    /// resting one are split at their seam ([`push_merge_seams`]) and the
+    /// two are known glued, so the next cut is not planned on both at once.
+    fn split_push_merges(
+        &mut self,
+        before: &Detections,
+        pushes: &[PushPlan],
+    ) -> Result<(), LoopError> {
+        for food in FoodClass::ALL {
+            if count_of(self.run.current(), food) >= count_of(before, food) {
+                continue;
+            }
+            let seams = push_merge_seams(before, self.run.current(), food, pushes);
+            if seams.is_empty() {
+                continue;
+            }
+            for seam in &seams {
+                self.run.note(
+                    food,
+                    Note::PushMerged {
+                        seam_board_xy_m: seam.board_xy_m,
+                        seam_angle_rad: seam.angle_rad,
+                    },
+                )?;
+            }
+            self.run.seams.extend_from_slice(&seams);
+            let view = split(&self.run.view, &seams);
+            self.run.view = view.detections;
+            for &pair in view.glued.as_slice() {
+                // At most one pair per piece: within capacity.
+                let _ = self.run.glued.push(pair);
+            }
+        }
+        Ok(())
     }
 
     /// No cut can be planned (no piece, or a piece the cut would leave too

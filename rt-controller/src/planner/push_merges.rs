@@ -1,0 +1,414 @@
+//! Pieces a push pressed together, which the camera then reads as one.
+//!
+//! Pieces do not merge on a board: when a round of pushes leaves fewer
+//! masks of a food than there were, a pushed piece was pressed against
+//! another (resting, or shoved along ahead of it) and their masks joined.
+//! Cutting that joined mask cuts both pieces, one more piece than the loop
+//! counts, and the joined mask looks like the largest piece, the one a cut
+//! is planned on first.
+//!
+//! The pieces' identities say which mask that is: the one near where the
+//! pushed piece should have gone whose area is the pushed piece's plus one
+//! other's that the camera no longer sees on its own. Two convex pieces
+//! pressed together meet at the joined outline's waist: the seam is the
+//! shortest chord that leaves each side the area its piece had, whichever
+//! way the push pressed them ([`push_merge_seams`]). The loop keeps it
+//! as a [`Seam`], so the mask splits into the two pieces for counting and
+//! planning, and they are known glued ([`super::seams`]).
+
+use robochop_shared::food::FoodClass;
+use robochop_shared::messages::{DetectedObject, Detections};
+
+use super::geometry::{
+    centroid_xy, clip_half_plane, distance, distance_to_outline, dot, object_polygon,
+    point_in_polygon, signed_area, sub, unit,
+};
+use super::push_plan::PushPlan;
+use super::seams::Seam;
+
+/// A joined mask's area may differ from the two pieces' sum by this
+/// fraction of it (either way): masks of pressed pieces lose their common
+/// edge, and a shoved piece may tilt a little.
+const SUM_AREA_FRACTION: f64 = 0.25;
+
+/// A piece still seen on its own lies within this of where it was (or of
+/// where its push should have taken it), m, with its area within
+/// [`SUM_AREA_FRACTION`].
+const SAME_PLACE_M: f64 = 0.01;
+
+/// Farthest the joined mask may lie from where the pushed piece should
+/// have gone, m: a push slips by a few centimetres.
+const NEAR_PUSH_END_M: f64 = 0.03;
+
+/// Farthest a piece met by the push may have been from the joined mask's
+/// centroid, beyond the push's own shift, m.
+const MET_WITHIN_M: f64 = 0.06;
+
+/// Bisection steps for a seam's offset (2^-30 of the mask's width).
+const SEAM_BISECTIONS: u32 = 30;
+
+/// Chords this close to the shortest are as narrow, m: a mask's outline is
+/// good to about a pixel (1 mm).
+const WAIST_TIE_M: f64 = 0.001;
+
+/// Between the seam directions tried, rad (5 degrees).
+const SEAM_ANGLE_STEP_RAD: f64 = std::f64::consts::PI / 36.0;
+
+/// The seams of the masks of `food` in `after` that join a piece moved by
+/// one of `pushes` (planned on `before`) with another piece of `before`
+/// that the camera no longer sees on its own, at most one per mask.
+pub fn push_merge_seams(
+    before: &Detections,
+    after: &Detections,
+    food: FoodClass,
+    pushes: &[PushPlan],
+) -> Vec<Seam> {
+    let ours = |d: &Detections| -> Vec<DetectedObject> {
+        d.objects()
+            .iter()
+            .copied()
+            .filter(|o| o.food_class() == Some(food))
+            .collect()
+    };
+    let now = ours(after);
+    let mut seams: Vec<Seam> = Vec::new();
+    for push in pushes {
+        let Some(pushed) = before.objects().get(push.pushed_index) else {
+            continue;
+        };
+        if pushed.food_class() != Some(food) {
+            continue;
+        }
+        let end = push.predicted_centroid_board_m();
+        let Some(joined) = joined_mask(&now, pushed, end) else {
+            continue;
+        };
+        if seams
+            .iter()
+            .any(|s| distance(s.pair_centroid_m, centroid_xy(joined)) < 1e-9)
+        {
+            continue;
+        }
+        let Some(met) = met_piece(before, &now, food, push, joined) else {
+            continue;
+        };
+        let share =
+            f64::from(pushed.area_board_m2) / f64::from(pushed.area_board_m2 + met.area_board_m2);
+        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(met)) {
+            seams.push(seam);
+        }
+    }
+    seams
+}
+
+/// The mask of `now` near `end` (inside it or within [`NEAR_PUSH_END_M`]
+/// of its outline) larger than `pushed` alone; the nearest such.
+fn joined_mask<'a>(
+    now: &'a [DetectedObject],
+    pushed: &DetectedObject,
+    end: [f64; 2],
+) -> Option<&'a DetectedObject> {
+    let alone = f64::from(pushed.area_board_m2) * (1.0 + SUM_AREA_FRACTION);
+    now.iter()
+        .filter(|o| f64::from(o.area_board_m2) > alone)
+        .map(|o| {
+            let poly = object_polygon(o);
+            let gap = if point_in_polygon(end, &poly) {
+                0.0
+            } else {
+                distance_to_outline(end, &poly)
+            };
+            (o, gap)
+        })
+        .filter(|(_, gap)| *gap <= NEAR_PUSH_END_M)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(o, _)| o)
+}
+
+/// The piece of `before` the push pressed its piece against: not pushed,
+/// near the joined mask, no longer seen on its own in `now`, and with the
+/// pushed piece summing to the joined mask's area; the best fitting such.
+fn met_piece<'a>(
+    before: &'a Detections,
+    now: &[DetectedObject],
+    food: FoodClass,
+    push: &PushPlan,
+    joined: &DetectedObject,
+) -> Option<&'a DetectedObject> {
+    let pushed = before.objects().get(push.pushed_index)?;
+    let reach = MET_WITHIN_M + push.object_shift_m.max(0.0);
+    before
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|(i, o)| *i != push.pushed_index && o.food_class() == Some(food))
+        .map(|(_, o)| o)
+        .filter(|o| distance(centroid_xy(o), centroid_xy(joined)) <= reach)
+        .filter(|o| !seen_alone(now, o, joined))
+        .map(|o| {
+            let sum = f64::from(pushed.area_board_m2 + o.area_board_m2);
+            let miss = (f64::from(joined.area_board_m2) - sum).abs() / sum;
+            (o, miss)
+        })
+        .filter(|(_, miss)| *miss <= SUM_AREA_FRACTION)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(o, _)| o)
+}
+
+/// Whether a mask of `now` other than `joined` is `piece` where it was.
+fn seen_alone(now: &[DetectedObject], piece: &DetectedObject, joined: &DetectedObject) -> bool {
+    let area = f64::from(piece.area_board_m2);
+    now.iter().filter(|o| !std::ptr::eq(*o, joined)).any(|o| {
+        distance(centroid_xy(o), centroid_xy(piece)) <= SAME_PLACE_M
+            && (f64::from(o.area_board_m2) - area).abs() <= SUM_AREA_FRACTION * area
+    })
+}
+
+/// The seam between two convex pieces pressed together: of the lines that
+/// leave the pushed piece's `share` of `joined`'s outline on one side and
+/// the met piece's on the other (either way round: where each lies now is
+/// not known), the one with the shortest chord through the mask, its
+/// waist. Lines are tried every [`SEAM_ANGLE_STEP_RAD`]; among chords
+/// within [`WAIST_TIE_M`] of the shortest, one that leaves the met piece's
+/// centroid as it was before the push on the met piece's side is taken,
+/// the shortest of those (a resting piece did not move).
+fn narrowest_seam(
+    food: FoodClass,
+    joined: &DetectedObject,
+    share: f64,
+    met_before_xy: [f64; 2],
+) -> Option<Seam> {
+    let poly = object_polygon(joined);
+    let total = signed_area(&poly).abs();
+    if total <= 0.0 || !(0.0..1.0).contains(&share) {
+        return None;
+    }
+    let steps = (std::f64::consts::PI / SEAM_ANGLE_STEP_RAD).round() as u32;
+    // (direction, point, chord, whether the met piece's old centroid lies
+    // on the side given its share).
+    let candidates: Vec<(f64, [f64; 2], f64, bool)> = (0..steps)
+        .map(|k| f64::from(k) * SEAM_ANGLE_STEP_RAD)
+        .flat_map(|along| [(along, share, false), (along, 1.0 - share, true)])
+        .map(|(along, left_share, met_left)| {
+            let point = line_with_share(&poly, total, along, left_share);
+            let d = unit(along);
+            let met_is_left = dot(sub(met_before_xy, point), [-d[1], d[0]]) > 0.0;
+            let chord = chord_length_m(&poly, point, d);
+            (along, point, chord, met_is_left == met_left)
+        })
+        .collect();
+    let shortest = candidates.iter().map(|c| c.2).fold(f64::INFINITY, f64::min);
+    let (along_rad, point, _, _) = candidates
+        .iter()
+        .filter(|c| c.3 && c.2 <= shortest + WAIST_TIE_M)
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+        .or_else(|| candidates.iter().find(|c| c.2 == shortest))
+        .copied()?;
+    Some(Seam {
+        food,
+        board_xy_m: point,
+        angle_rad: along_rad,
+        pair_area_m2: f64::from(joined.area_board_m2),
+        pair_centroid_m: centroid_xy(joined),
+    })
+}
+
+/// A point on the line along `along_rad` that leaves `share` of `poly`'s
+/// area (`total`) on its left, found by bisection across the outline.
+fn line_with_share(poly: &[[f64; 2]], total: f64, along_rad: f64, share: f64) -> [f64; 2] {
+    let along = unit(along_rad);
+    let left = [-along[1], along[0]];
+    let (lo, hi) = poly
+        .iter()
+        .map(|p| dot(*p, left))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
+            (lo.min(s), hi.max(s))
+        });
+    let at = |s: f64| [left[0] * s, left[1] * s];
+    // The area left of the line at offset `s` shrinks as `s` grows.
+    let left_share = |s: f64| signed_area(&clip_half_plane(poly, at(s), left)).abs() / total;
+    let (mut a, mut b) = (lo, hi);
+    for _ in 0..SEAM_BISECTIONS {
+        let mid = 0.5 * (a + b);
+        if left_share(mid) > share {
+            a = mid;
+        } else {
+            b = mid;
+        }
+    }
+    at(0.5 * (a + b))
+}
+
+/// Length of the line through `point` along unit `along` inside `poly`, m
+/// (every inside stretch, for a polygon the line crosses more than twice).
+fn chord_length_m(poly: &[[f64; 2]], point: [f64; 2], along: [f64; 2]) -> f64 {
+    let normal = [-along[1], along[0]];
+    let mut crossings: Vec<f64> = Vec::new();
+    for (i, &a) in poly.iter().enumerate() {
+        let b = poly[(i + 1) % poly.len()];
+        let (da, db) = (dot(sub(a, point), normal), dot(sub(b, point), normal));
+        if (da < 0.0) != (db < 0.0) {
+            let t = da / (da - db);
+            let x = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+            crossings.push(dot(sub(x, point), along));
+        }
+    }
+    crossings.sort_by(f64::total_cmp);
+    crossings.chunks_exact(2).map(|c| c[1] - c[0]).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::PI;
+
+    use super::*;
+    use crate::planner::cut_plan::count_of;
+    use crate::planner::push_plan::PushReason;
+    use crate::planner::seams::{split, with_outline};
+    use crate::planner::test_support::{bar, scene};
+
+    const FOOD: FoodClass = FoodClass::Cucumber;
+
+    /// A push of piece `index` (centroid `from`) along `direction_rad` by
+    /// `shift_m`.
+    fn push(index: usize, from: [f64; 2], direction_rad: f64, shift_m: f64) -> PushPlan {
+        PushPlan {
+            reason: PushReason::Neighbour,
+            pushed_index: index,
+            object_centroid_board_m: from,
+            direction_rad,
+            deviation_rad: 0.0,
+            start_board_m: from,
+            end_board_m: from,
+            standoff_m: 0.01,
+            object_shift_m: shift_m,
+            clears: true,
+        }
+    }
+
+    /// A 4 x 3 cm piece resting at the origin and a 4 x 3 cm piece 10 cm
+    /// along +x (index 1), pushed 6 cm towards it.
+    fn before() -> Detections {
+        scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [0.10, 0.0], 0.0, 0.04, 0.03),
+        ])
+    }
+
+    fn towards_the_resting_piece() -> [PushPlan; 1] {
+        [push(1, [0.10, 0.0], PI, 0.06)]
+    }
+
+    /// The pushed piece pressed against the resting one along x = 0.02:
+    /// one 8 x 3 cm mask centred at x = 0.02.
+    fn pressed_together() -> Detections {
+        scene(&[bar(FOOD, [0.02, 0.0], 0.0, 0.08, 0.03)])
+    }
+
+    #[test]
+    fn a_pushed_piece_pressed_against_a_resting_one_is_split_at_their_seam() {
+        let seams = push_merge_seams(
+            &before(),
+            &pressed_together(),
+            FOOD,
+            &towards_the_resting_piece(),
+        );
+        assert_eq!(seams.len(), 1, "{seams:?}");
+        let seam = seams[0];
+        // The seam is the resting piece's edge at x = 0.02, square to x.
+        assert!((seam.board_xy_m[0] - 0.02).abs() < 1e-6, "{seam:?}");
+        assert!(seam.board_xy_m[1].abs() < 1e-9);
+        assert!(seam.angle_rad.cos().abs() < 1e-9, "{seam:?}");
+        let view = split(&pressed_together(), &seams);
+        assert_eq!(count_of(&view.detections, FOOD), 2);
+        assert_eq!(view.glued.len(), 1);
+    }
+
+    #[test]
+    fn the_seam_leaves_each_piece_its_own_area() {
+        // A 2 x 3 cm resting piece and a 6 x 3 cm pushed one pressed
+        // against it: the seam is at the small one's edge (x = 0.01), not
+        // halfway between the centroids.
+        let before = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.02, 0.03),
+            bar(FOOD, [0.10, 0.0], 0.0, 0.06, 0.03),
+        ]);
+        let after = scene(&[bar(FOOD, [0.03, 0.0], 0.0, 0.08, 0.03)]);
+        let seams = push_merge_seams(&before, &after, FOOD, &[push(1, [0.10, 0.0], PI, 0.06)]);
+        assert_eq!(seams.len(), 1);
+        assert!((seams[0].board_xy_m[0] - 0.01).abs() < 1e-6, "{seams:?}");
+    }
+
+    #[test]
+    fn a_piece_shoved_along_ahead_of_the_pushed_one_is_found_too() {
+        // The pushed piece (index 1, at x = -0.16) meets the one at
+        // x = -0.10 and shoves it on: both end up as one mask around
+        // x = -0.05, away from where the met piece was.
+        let before = scene(&[
+            bar(FOOD, [-0.10, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [-0.16, 0.0], 0.0, 0.04, 0.03),
+        ]);
+        let after = scene(&[bar(FOOD, [-0.05, 0.0], 0.0, 0.08, 0.03)]);
+        let seams = push_merge_seams(&before, &after, FOOD, &[push(1, [-0.16, 0.0], 0.0, 0.09)]);
+        assert_eq!(seams.len(), 1, "{seams:?}");
+        assert!((seams[0].board_xy_m[0] + 0.05).abs() < 1e-6, "{seams:?}");
+        assert_eq!(count_of(&split(&after, &seams).detections, FOOD), 2);
+    }
+
+    #[test]
+    fn a_glancing_push_is_split_at_the_waist_along_the_push() {
+        // The pushed piece slid along the resting one's side: they touch
+        // along y = 0 for 2 cm, offset by half a piece along the push (+x).
+        // The seam is that contact, parallel to the push, not square to it.
+        let resting = bar(FOOD, [0.0, -0.015], 0.0, 0.04, 0.03);
+        let before = scene(&[resting, bar(FOOD, [-0.10, 0.015], 0.0, 0.04, 0.03)]);
+        let outline = [
+            [-0.02, -0.03],
+            [0.02, -0.03],
+            [0.02, 0.0],
+            [0.04, 0.0],
+            [0.04, 0.03],
+            [0.0, 0.03],
+            [0.0, 0.0],
+            [-0.02, 0.0],
+        ];
+        let after = scene(&[with_outline(&resting, &outline, 24e-4)]);
+        let seams = push_merge_seams(&before, &after, FOOD, &[push(1, [-0.10, 0.015], 0.0, 0.12)]);
+        assert_eq!(seams.len(), 1, "{seams:?}");
+        let seam = seams[0];
+        // Within a step of the contact's direction, through the contact.
+        assert!(seam.angle_rad.sin().abs() < 0.1, "{seam:?}");
+        assert!(seam.board_xy_m[1].abs() < 0.002, "{seam:?}");
+        let view = split(&after, &seams).detections;
+        assert_eq!(count_of(&view, FOOD), 2);
+        for piece in view.objects() {
+            assert!((piece.area_board_m2 - 12e-4).abs() < 0.5e-4, "{piece:?}");
+        }
+    }
+
+    #[test]
+    fn masks_that_are_no_merge_give_no_seam() {
+        let pushes = towards_the_resting_piece();
+        // The push moved the piece without meeting anything.
+        let apart = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [0.05, 0.0], 0.0, 0.04, 0.03),
+        ]);
+        assert!(push_merge_seams(&before(), &apart, FOOD, &pushes).is_empty());
+        // Nothing was pushed: a large mask is not explained by a push.
+        assert!(push_merge_seams(&before(), &pressed_together(), FOOD, &[]).is_empty());
+        // A mask far larger than the two pieces is not them.
+        let huge = scene(&[bar(FOOD, [0.03, 0.0], 0.0, 0.14, 0.03)]);
+        assert!(push_merge_seams(&before(), &huge, FOOD, &pushes).is_empty());
+        // The resting piece still seen on its own was not met.
+        let beside = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [0.04, 0.0], 0.0, 0.08, 0.03),
+        ]);
+        assert!(push_merge_seams(&before(), &beside, FOOD, &pushes).is_empty());
+        // Another food's masks are not looked at.
+        assert!(
+            push_merge_seams(&before(), &pressed_together(), FoodClass::Apple, &pushes).is_empty()
+        );
+    }
+}

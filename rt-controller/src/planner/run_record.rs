@@ -180,14 +180,27 @@ pub enum Note {
         /// Seen.
         observed: u32,
     },
-    /// A round of pushes pressed a pushed piece against one that did not
-    /// move, and the camera reads them as one mask: the mask is split at
-    /// the resting piece's edge ([`super::push_merges`]).
+    /// A round of pushes pressed a pushed piece against another, and the
+    /// camera reads them as one mask: the mask is split at the waist of
+    /// the joined outline ([`super::push_outcome`]).
     PushMerged {
         /// A point on the seam, board frame, m.
         seam_board_xy_m: [f64; 2],
         /// The seam's direction, rad.
         seam_angle_rad: f64,
+    },
+    /// A push did not move its piece (it is held, or is part of the piece
+    /// beside it): it is not pushed again this goal, and, when of the
+    /// goal's food and against the target, is cut through with it.
+    PushDidNotMove {
+        /// Where the piece lies, board frame, m.
+        board_xy_m: [f64; 2],
+    },
+    /// The target's path could not be cleared (pushes spent, or none
+    /// helps), and another piece of the food is planned on instead.
+    TryAnotherPiece {
+        /// Where the blocked piece lies, board frame, m.
+        blocked_board_xy_m: [f64; 2],
     },
     /// More pieces than expected (a cut that did not report the board
     /// still split the piece, or a push separated stuck ones).

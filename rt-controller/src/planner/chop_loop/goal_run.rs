@@ -21,16 +21,21 @@ use crate::planner::glued::{GluedCut, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
-use crate::planner::push_merges::push_merge_seams;
+use crate::planner::push_outcome::{is_unmoved, push_merge_seams, unmoved_pieces};
 use crate::planner::push_plan::{
     PushPlan, PushReason, plan_neighbour_push, plan_target_away_push, plan_wall_push,
 };
 use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
-use crate::planner::seams::{glued_to, split};
+use crate::planner::seams::{GluedPair, glued_to, split};
 
 /// Between the lines tried when a round target's cut is turned to find a
 /// clear path, rad (15 degrees).
 const TURN_STEP_RAD: f64 = std::f64::consts::PI / 12.0;
+
+/// A piece within this of where a piece whose path could not be cleared
+/// lay is that piece, m (pushes move pieces by centimetres, and a piece
+/// that was pushed without effect stayed put).
+const TRIED_PLACE_M: f64 = 0.01;
 
 /// What the loop does after a branch.
 enum Flow {
@@ -135,6 +140,9 @@ pub(super) struct GoalRun<'g, 'a, I: ?Sized, S: ?Sized> {
     /// Whether the piece lay beside the last cut's line on the first look
     /// after it ([`lay_beside_line`]); unset until that look.
     beside_after_cut: Option<bool>,
+    /// Where pieces lie that a push did not move ([`unmoved_pieces`]): not
+    /// pushed again in this goal.
+    unmoved: Vec<[f64; 2]>,
 }
 
 impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
@@ -160,6 +168,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             last_cut: None,
             last_round: false,
             beside_after_cut: None,
+            unmoved: Vec::new(),
         }
     }
 
@@ -543,11 +552,14 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     /// size is cut instead before any push.
     fn clear_path(&mut self, n: u32) -> Result<Cleared, LoopError> {
         let mut rounds = 0;
+        // Where the pieces lie whose path could not be cleared.
+        let mut tried: Vec<[f64; 2]> = Vec::new();
         loop {
-            let plan = match plan_cut(self.run.current(), self.food, self.goal.style, &self.cfg) {
+            let plan = match self.plan_untried(&tried) {
                 Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
                 Err(refusal) => return self.refused(refusal).map(Cleared::Flow),
             };
+            self.glue_unmoved(plan.target_index);
             let checked = self.check(plan, n);
             let blocked = checked.blocked();
             // Every push risks shoving pieces together, which the camera
@@ -593,7 +605,20 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                         through_glued,
                     }));
                 }
-                Decision::GiveUp => return self.give_up(checked, rounds),
+                Decision::GiveUp => {
+                    let target_xy = self.target_xy(&checked.plan);
+                    match self.give_up(checked, rounds, &tried)? {
+                        Some(cleared) => return Ok(cleared),
+                        None => {
+                            self.note(Note::TryAnotherPiece {
+                                blocked_board_xy_m: target_xy,
+                            })?;
+                            tried.push(target_xy);
+                            rounds = 0;
+                            continue;
+                        }
+                    }
+                }
                 Decision::Push => {}
             }
             let skills = u32::try_from(checked.pushes.len()).unwrap_or(u32::MAX);
@@ -605,6 +630,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             self.run.observe()?;
             rounds += 1;
             self.split_push_merges(&before, &checked.pushes)?;
+            self.note_unmoved(&before, &checked.pushes)?;
             self.check_target_moved(&checked.plan, &checked.pushes)?;
             if self.count() != n {
                 // A push changed the count (separated stuck pieces, merged
@@ -651,6 +677,51 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         Ok(())
     }
 
+    /// Keeps where the pieces lie that `pushes` did not move, with a note.
+    fn note_unmoved(&mut self, before: &Detections, pushes: &[PushPlan]) -> Result<(), LoopError> {
+        for xy in unmoved_pieces(before, self.run.current(), pushes) {
+            self.note(Note::PushDidNotMove { board_xy_m: xy })?;
+            self.unmoved.push(xy);
+        }
+        Ok(())
+    }
+
+    /// Pieces of the goal's food a push did not move are held to the
+    /// target or part of it, as far as the loop can tell: known glued to
+    /// `target`, so a cut whose blade meets them goes through them with it
+    /// when [`through_cut`] allows ([`Self::across_glued`]).
+    fn glue_unmoved(&mut self, target: usize) {
+        if self.unmoved.is_empty() {
+            return;
+        }
+        let view = self.run.current();
+        let Some(t) = view.objects().get(target) else {
+            return;
+        };
+        let t_xy = crate::planner::geometry::centroid_xy(t);
+        let pairs: Vec<GluedPair> = view
+            .objects()
+            .iter()
+            .enumerate()
+            .filter(|&(i, o)| {
+                i != target && o.food_class() == Some(self.food) && is_unmoved(o, &self.unmoved)
+            })
+            .filter(|&(i, _)| !glued_to(self.run.glued.as_slice(), target).contains(&i))
+            .map(|(i, o)| {
+                let xy = crate::planner::geometry::centroid_xy(o);
+                GluedPair {
+                    pieces: [target, i],
+                    seam_angle_rad: (xy[1] - t_xy[1]).atan2(xy[0] - t_xy[0])
+                        + std::f64::consts::FRAC_PI_2,
+                }
+            })
+            .collect();
+        for pair in pairs {
+            // Within capacity: at most one pair per piece of the view.
+            let _ = self.run.glued.push(pair);
+        }
+    }
+
     /// No cut can be planned (no piece, or a piece the cut would leave too
     /// small to count): the goal cannot be reached.
     fn refused(&mut self, refusal: CutRefusal) -> Result<Flow, LoopError> {
@@ -675,7 +746,24 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let pushes = match wall {
             WallCheck::TooLarge => Vec::new(),
             WallCheck::Shift { shift_board_m } => self.wall_push(&plan, &footprint, shift_board_m),
-            WallCheck::Clear => self.neighbour_pushes(&plan, &footprint, &colliding),
+            WallCheck::Clear => {
+                // A piece a push did not move is not pushed again.
+                let view = self.run.current();
+                let movable: Vec<usize> = colliding
+                    .iter()
+                    .copied()
+                    .filter(|&i| {
+                        view.objects()
+                            .get(i)
+                            .is_some_and(|o| !is_unmoved(o, &self.unmoved))
+                    })
+                    .collect();
+                if movable.len() < colliding.len() {
+                    Vec::new()
+                } else {
+                    self.neighbour_pushes(&plan, &footprint, &movable)
+                }
+            }
         };
         Checked {
             plan,
@@ -784,8 +872,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
 
     /// The path cannot be cleared (no push helps, the rounds are spent, or
     /// the blade does not fit between the walls): cut another piece whose
-    /// path is clear, of any size, else the goal cannot be reached.
-    fn give_up(&mut self, checked: Checked, rounds: u32) -> Result<Cleared, LoopError> {
+    /// path is clear, of any size; else `None` while a piece of the food
+    /// not in `tried` (where pieces lay whose paths could not be cleared)
+    /// remains, to be planned on and cleared in turn; else the goal cannot
+    /// be reached.
+    fn give_up(
+        &mut self,
+        checked: Checked,
+        rounds: u32,
+        tried: &[[f64; 2]],
+    ) -> Result<Option<Cleared>, LoopError> {
+        let target_xy = self.target_xy(&checked.plan);
         let Checked {
             plan,
             wall,
@@ -794,13 +891,18 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         } = checked;
         if let Some((turned, footprint)) = self.turned_clear(&plan) {
             self.cut_turned(&plan, &turned, footprint)?;
-            return Ok(Cleared::Plan(Planned::alone(turned)));
+            return Ok(Some(Cleared::Plan(Planned::alone(turned))));
         }
         if wall != WallCheck::TooLarge
             && let Some((alt, alt_footprint)) = self.clear_alternative(plan.target_index, 0.0)
         {
             self.cut_elsewhere(&plan, &alt, alt_footprint)?;
-            return Ok(Cleared::Plan(Planned::alone(alt)));
+            return Ok(Some(Cleared::Plan(Planned::alone(alt))));
+        }
+        let mut tried = tried.to_vec();
+        tried.push(target_xy);
+        if wall != WallCheck::TooLarge && self.untried_piece(&tried).is_some() {
+            return Ok(None);
         }
         let reason = if wall == WallCheck::TooLarge {
             Unreachable::FootprintTooLarge
@@ -811,7 +913,43 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 at_wall: wall != WallCheck::Clear,
             }
         };
-        Ok(Cleared::Flow(unreachable(reason)))
+        Ok(Some(Cleared::Flow(unreachable(reason))))
+    }
+
+    /// The cut on the largest piece of the food not lying where a piece
+    /// whose path could not be cleared lay (`tried`).
+    fn plan_untried(&self, tried: &[[f64; 2]]) -> Result<CutPlan, CutRefusal> {
+        let view = self.run.current();
+        if tried.is_empty() {
+            return plan_cut(view, self.food, self.goal.style, &self.cfg);
+        }
+        match self.untried_piece(tried) {
+            Some(i) => plan_cut_on(view, i, self.goal.style, &self.cfg),
+            None => plan_cut(view, self.food, self.goal.style, &self.cfg),
+        }
+    }
+
+    /// The largest piece of the food not within [`TRIED_PLACE_M`] of a
+    /// place in `tried`.
+    fn untried_piece(&self, tried: &[[f64; 2]]) -> Option<usize> {
+        let view = self.run.current();
+        pieces_by_area(view, self.food).into_iter().find(|&i| {
+            view.objects().get(i).is_some_and(|o| {
+                let xy = crate::planner::geometry::centroid_xy(o);
+                tried
+                    .iter()
+                    .all(|&t| crate::planner::geometry::distance(xy, t) > TRIED_PLACE_M)
+            })
+        })
+    }
+
+    /// Where `plan`'s target lies in the current view, board frame, m.
+    fn target_xy(&self, plan: &CutPlan) -> [f64; 2] {
+        self.run
+            .current()
+            .objects()
+            .get(plan.target_index)
+            .map_or(plan.cut_board_xy_m, crate::planner::geometry::centroid_xy)
     }
 
     /// Runs one round of pushes.

@@ -1,4 +1,6 @@
-//! Pieces a push pressed together, which the camera then reads as one.
+//! What a round of pushes did, read from the views before and after it:
+//! pieces it pressed together, which the camera then reads as one
+//! ([`push_merge_seams`]), and pieces it did not move ([`unmoved_pieces`]).
 //!
 //! Pieces do not merge on a board: when a round of pushes leaves fewer
 //! masks of a food than there were, a pushed piece was pressed against
@@ -257,6 +259,46 @@ fn chord_length_m(poly: &[[f64; 2]], point: [f64; 2], along: [f64; 2]) -> f64 {
     crossings.chunks_exact(2).map(|c| c[1] - c[0]).sum()
 }
 
+/// A push meant to move its piece at least this far, m, and the piece
+/// still lies within [`SAME_PLACE_M`] of where it was: it did not move.
+const MEANT_TO_MOVE_M: f64 = 0.01;
+
+/// Where the pieces pushed by `pushes` (planned on `before`) lie that are
+/// still where they were in `after` (a mask of the same food within
+/// [`SAME_PLACE_M`], its area within [`SUM_AREA_FRACTION`]): the push met
+/// something that holds them (the target they stick to, a wall) or the
+/// mask is part of the piece beside it. Pushing them again the same way
+/// would do the same.
+pub fn unmoved_pieces(
+    before: &Detections,
+    after: &Detections,
+    pushes: &[PushPlan],
+) -> Vec<[f64; 2]> {
+    pushes
+        .iter()
+        .filter(|p| p.object_shift_m >= MEANT_TO_MOVE_M)
+        .filter_map(|p| before.objects().get(p.pushed_index))
+        .filter(|piece| {
+            let food = piece.food_class();
+            let area = f64::from(piece.area_board_m2);
+            after.objects().iter().any(|o| {
+                o.food_class() == food
+                    && distance(centroid_xy(o), centroid_xy(piece)) <= SAME_PLACE_M
+                    && (f64::from(o.area_board_m2) - area).abs() <= SUM_AREA_FRACTION * area
+            })
+        })
+        .map(centroid_xy)
+        .collect()
+}
+
+/// Whether `piece` lies where one of the `unmoved` pieces lay
+/// ([`unmoved_pieces`]), within [`SAME_PLACE_M`].
+pub fn is_unmoved(piece: &DetectedObject, unmoved: &[[f64; 2]]) -> bool {
+    unmoved
+        .iter()
+        .any(|&xy| distance(centroid_xy(piece), xy) <= SAME_PLACE_M)
+}
+
 #[cfg(test)]
 mod tests {
     use std::f64::consts::PI;
@@ -384,6 +426,28 @@ mod tests {
         for piece in view.objects() {
             assert!((piece.area_board_m2 - 12e-4).abs() < 0.5e-4, "{piece:?}");
         }
+    }
+
+    #[test]
+    fn a_piece_still_where_it_was_after_its_push_did_not_move() {
+        let pushes = towards_the_resting_piece();
+        let held = before();
+        let unmoved = unmoved_pieces(&before(), &held, &pushes);
+        assert_eq!(unmoved.len(), 1);
+        assert!(distance(unmoved[0], [0.10, 0.0]) < 1e-6, "{unmoved:?}");
+        assert!(is_unmoved(&held.objects()[1], &unmoved));
+        assert!(!is_unmoved(&held.objects()[0], &unmoved));
+        let moved = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [0.05, 0.0], 0.0, 0.04, 0.03),
+        ]);
+        assert!(unmoved_pieces(&before(), &moved, &pushes).is_empty());
+        // A mask of another size where the piece was is something else.
+        let other = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [0.10, 0.0], 0.0, 0.08, 0.03),
+        ]);
+        assert!(unmoved_pieces(&before(), &other, &pushes).is_empty());
     }
 
     #[test]

@@ -42,6 +42,8 @@ struct Piece {
     /// Counter-clockwise, convex.
     polygon: Vec<[f64; 2]>,
     stuck_group: Option<u32>,
+    /// Held to the board: a push does not move it.
+    anchored: bool,
 }
 
 fn ellipse(food: FoodClass, c: [f64; 2], yaw: f64, a: f64, b: f64, n: usize) -> Piece {
@@ -56,6 +58,7 @@ fn ellipse(food: FoodClass, c: [f64; 2], yaw: f64, a: f64, b: f64, n: usize) -> 
         food,
         polygon,
         stuck_group: None,
+        anchored: false,
     }
 }
 
@@ -290,6 +293,7 @@ impl FakeBoard {
                     food: piece.food,
                     polygon,
                     stuck_group: group,
+                    anchored: piece.anchored,
                 });
             }
         }
@@ -308,7 +312,11 @@ impl FakeBoard {
             let (alo, ahi) = project(&self.pieces[i].polygon, across);
             let in_span =
                 ahi >= lateral - BLADE_HALF_LENGTH_M && alo <= lateral + BLADE_HALF_LENGTH_M;
-            if in_span && lo >= s0 - 1e-9 && lo < s1 + BLADE_HALF_THICKNESS_M {
+            if in_span
+                && !self.pieces[i].anchored
+                && lo >= s0 - 1e-9
+                && lo < s1 + BLADE_HALF_THICKNESS_M
+            {
                 let shift = s1 + BLADE_HALF_THICKNESS_M - lo;
                 translate(&mut self.pieces[i].polygon, [d[0] * shift, d[1] * shift]);
             }
@@ -620,6 +628,46 @@ fn a_blocked_largest_piece_gives_way_to_a_clear_one() {
         "{:?}",
         cut.target_board_m
     );
+}
+
+/// The cucumber in the big apple piece's path is held to the board: one
+/// push does not move it, and it is not pushed again. A smaller apple
+/// whose own path a push can clear is cut instead.
+#[test]
+fn a_neighbour_a_push_cannot_move_gives_way_to_another_piece() {
+    let mut held = cucumber([0.0, 0.07], 0.0);
+    held.anchored = true;
+    let small = ellipse(FoodClass::Apple, [0.1, -0.15], 0.0, 0.03, 0.025, 24);
+    let in_its_way = cucumber([0.13, -0.085], 0.0);
+    let pieces = vec![apple_wedge([0.0, 0.0]), held, small, in_its_way];
+    let mut board = FakeBoard::new(pieces, Script::default());
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 3, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Apple), 3);
+    assert_eq!(
+        board.true_count(FoodClass::Cucumber),
+        2,
+        "a cucumber was cut"
+    );
+    let notes = notes(&events);
+    assert!(
+        notes
+            .iter()
+            .any(|n| matches!(n, Note::PushDidNotMove { .. })),
+        "{notes:#?}"
+    );
+    assert!(
+        notes
+            .iter()
+            .any(|n| matches!(n, Note::TryAnotherPiece { .. })),
+        "{notes:#?}"
+    );
+    // The held cucumber was pushed once, not once a round.
+    let at_held = requests_of(&board, SkillKind::Push)
+        .iter()
+        .filter(|r| r.target_board_m[1] > 0.03)
+        .count();
+    assert_eq!(at_held, 1, "{:?}", board.requests);
 }
 
 #[test]
@@ -1285,6 +1333,7 @@ fn crumb(food: FoodClass, c: [f64; 2]) -> Piece {
             [c[0] - h, c[1] + h],
         ],
         stuck_group: None,
+        anchored: false,
     }
 }
 

@@ -1104,6 +1104,33 @@ fn a_cut_that_misses_the_board_is_retried_not_counted() {
     assert_eq!(report.actions.cut, 3);
 }
 
+/// The blade stops above the board on the largest piece (on something
+/// under it): the same cut would stop there again, so the next cut is on
+/// the other piece.
+#[test]
+fn a_cut_that_missed_the_board_is_followed_by_one_on_another_piece() {
+    let other = ellipse(FoodClass::Apple, [0.1, -0.12], 0.0, 0.03, 0.025, 24);
+    let pieces = vec![apple_wedge([-0.05, 0.05]), other];
+    let script = Script {
+        board_misses: 1,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(pieces, script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 3, CutStyle::Even)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Apple), 3);
+    let cuts = requests_of(&board, SkillKind::Cut);
+    assert_eq!(cuts.len(), 2, "{cuts:?}");
+    assert!(
+        cuts[0].target_board_m[1] > 0.0,
+        "the largest first: {cuts:?}"
+    );
+    assert!(
+        cuts[1].target_board_m[1] < -0.05,
+        "then the other: {cuts:?}"
+    );
+}
+
 #[test]
 fn a_target_below_the_board_count_is_an_error_before_acting() {
     let pieces = vec![apple([-0.08, 0.0]), apple([0.08, 0.0]), apple([0.0, 0.12])];

@@ -143,6 +143,9 @@ pub(super) struct GoalRun<'g, 'a, I: ?Sized, S: ?Sized> {
     /// Where pieces lie that a push did not move ([`unmoved_pieces`]): not
     /// pushed again in this goal.
     unmoved: Vec<[f64; 2]>,
+    /// Where the targets lay of the cuts in a row that did not reach the
+    /// board: planned on last.
+    missed_at: Vec<[f64; 2]>,
 }
 
 impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
@@ -169,6 +172,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             last_round: false,
             beside_after_cut: None,
             unmoved: Vec::new(),
+            missed_at: Vec::new(),
         }
     }
 
@@ -477,6 +481,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             .objects()
             .get(plan.target_index)
             .is_some_and(is_round);
+        let target_xy = self.target_xy(&plan);
         let result = self
             .run
             .act(plan.request(id, self.cfg.cut_force_n), purpose)?;
@@ -485,9 +490,10 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         self.run.observe()?;
         self.note_count_above_cuts()?;
         if !result.board_reached {
-            return self.board_missed(&result);
+            return self.board_missed(&result, target_xy);
         }
         self.cut_failures = 0;
+        self.missed_at.clear();
         let verdict = judge_cut(
             self.run.current(),
             self.food,
@@ -514,9 +520,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
 
     /// The blade did not reach the board (it stopped on the piece, or on
     /// something else), so nothing is known to be cut: not counted, planned
-    /// again, at most [`LoopConfig::max_cut_retries`] times in a row.
-    fn board_missed(&mut self, result: &SkillResult) -> Result<Flow, LoopError> {
+    /// again, at most [`LoopConfig::max_cut_retries`] times in a row. The
+    /// same cut would stop on the same thing: while another piece of the
+    /// food remains, the next plan is on another piece (the target at
+    /// `target_xy` is kept in [`Self::missed_at`]).
+    fn board_missed(
+        &mut self,
+        result: &SkillResult,
+        target_xy: [f64; 2],
+    ) -> Result<Flow, LoopError> {
         self.cut_failures += 1;
+        self.missed_at.push(target_xy);
         self.note(Note::CutNotCounted {
             reason: format!("{:?}: {}", result.failure, result.detail),
         })?;
@@ -552,8 +566,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     /// size is cut instead before any push.
     fn clear_path(&mut self, n: u32) -> Result<Cleared, LoopError> {
         let mut rounds = 0;
-        // Where the pieces lie whose path could not be cleared.
-        let mut tried: Vec<[f64; 2]> = Vec::new();
+        // Where the pieces lie whose path could not be cleared, or whose
+        // last cut did not reach the board.
+        let mut tried: Vec<[f64; 2]> = self.missed_at.clone();
         loop {
             let plan = match self.plan_untried(&tried) {
                 Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
@@ -917,7 +932,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// The cut on the largest piece of the food not lying where a piece
-    /// whose path could not be cleared lay (`tried`).
+    /// in `tried` lay; on the largest piece when every piece is in it.
     fn plan_untried(&self, tried: &[[f64; 2]]) -> Result<CutPlan, CutRefusal> {
         let view = self.run.current();
         if tried.is_empty() {

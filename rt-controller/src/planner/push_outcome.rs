@@ -46,6 +46,10 @@ const NEAR_PUSH_END_M: f64 = 0.03;
 /// centroid, beyond the push's own shift, m.
 const MET_WITHIN_M: f64 = 0.06;
 
+/// A push meant to move its piece at least this far, m, and the piece
+/// still lies within [`SAME_PLACE_M`] of where it was: it did not move.
+const MEANT_TO_MOVE_M: f64 = 0.01;
+
 /// Bisection steps for a seam's offset (2^-30 of the mask's width).
 const SEAM_BISECTIONS: u32 = 30;
 
@@ -259,12 +263,9 @@ fn chord_length_m(poly: &[[f64; 2]], point: [f64; 2], along: [f64; 2]) -> f64 {
     crossings.chunks_exact(2).map(|c| c[1] - c[0]).sum()
 }
 
-/// A push meant to move its piece at least this far, m, and the piece
-/// still lies within [`SAME_PLACE_M`] of where it was: it did not move.
-const MEANT_TO_MOVE_M: f64 = 0.01;
-
-/// Where the pieces pushed by `pushes` (planned on `before`) lie that are
-/// still where they were in `after` (a mask of the same food within
+/// Where the pieces pushed by `pushes` (planned on `before`, those meant
+/// to move their piece at least [`MEANT_TO_MOVE_M`]) lie that are still
+/// where they were in `after` (a mask of the same food within
 /// [`SAME_PLACE_M`], its area within [`SUM_AREA_FRACTION`]): the push met
 /// something that holds them (the target they stick to, a wall) or the
 /// mask is part of the piece beside it. Pushing them again the same way

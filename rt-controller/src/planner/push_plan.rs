@@ -347,6 +347,13 @@ pub fn plan_neighbour_push(
     })
 }
 
+/// A push planned to move its piece less than this, m, is not run: a best
+/// effort with no room left at all moves nothing, and repeating it finds
+/// the same. (A push that clears moves its piece at least
+/// [`LoopConfig::push_clearance_m`], 1 cm by default; a shorter best effort
+/// can still make room for the next round.)
+pub const MIN_PUSH_SHIFT_M: f64 = 0.002;
+
 /// Shifts of the target tried when it is pushed away from a neighbour, m:
 /// the least that takes the footprint clear is used.
 const AWAY_SHIFTS_M: [f64; 6] = [0.01, 0.015, 0.02, 0.03, 0.04, 0.05];

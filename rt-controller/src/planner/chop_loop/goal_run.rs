@@ -23,7 +23,8 @@ use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
 use crate::planner::push_outcome::{is_unmoved, push_merge_seams, unmoved_pieces};
 use crate::planner::push_plan::{
-    PushPlan, PushReason, plan_neighbour_push, plan_target_away_push, plan_wall_push,
+    MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
+    plan_wall_push,
 };
 use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
 use crate::planner::seams::{GluedPair, glued_to, split};
@@ -758,7 +759,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 .into_iter()
                 .filter(|i| !through.contains(i))
                 .collect();
-        let pushes = match wall {
+        let mut pushes = match wall {
             WallCheck::TooLarge => Vec::new(),
             WallCheck::Shift { shift_board_m } => self.wall_push(&plan, &footprint, shift_board_m),
             WallCheck::Clear => {
@@ -780,6 +781,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 }
             }
         };
+        pushes.retain(|p| p.object_shift_m >= MIN_PUSH_SHIFT_M);
         Checked {
             plan,
             footprint,

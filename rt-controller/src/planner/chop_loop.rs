@@ -75,13 +75,24 @@
 //!    blade cannot go down on a wall), or each colliding neighbour out of
 //!    the way (the blade would cut it too); then look and plan again, since
 //!    the target may have moved, at most [`LoopConfig::max_clear_rounds`]
-//!    rounds. A push that changes the count starts the look over. When no
-//!    push helps, the rounds are spent or the blade does not fit between
-//!    the walls, cut any other piece whose path is clear, else the goal is
-//!    unreachable.
+//!    rounds. A push planned to move its piece by nothing (no room at all)
+//!    is not run. After each round the loop reads what the pushes did
+//!    ([`super::push_outcome`]): a mask that now joins a pushed piece with
+//!    another it met (its area their sum, the other no longer seen alone)
+//!    is two pieces pressed together, split at the joined outline's waist
+//!    and known glued, since cutting it would cut both; a pushed piece
+//!    still where it was is held (or is part of the piece beside it): it is
+//!    not pushed again in the goal and, when of the goal's food, is glued
+//!    to the target as above. A push that changes the count starts the
+//!    look over. When no push helps, the rounds are spent or the blade does
+//!    not fit between the walls, cut any other piece whose path is clear;
+//!    else plan on the next largest piece not yet given up on and clear
+//!    its path in turn; else the goal is unreachable.
 //! 5. *Cut and look.* A cut that does not reach the board is not counted
 //!    and is planned again, at most [`LoopConfig::max_cut_retries`] times
-//!    in a row. One that reached it is judged on the next look
+//!    in a row, on another piece while one remains (the blade stopped on
+//!    something under or beside the target, and would again). One that
+//!    reached it is judged on the next look
 //!    ([`super::cut_judgement::judge_cut`]): split or held together, it
 //!    counts (held together, the next look disturbs); rolled away (a piece
 //!    that can roll, off the cut), it is not counted and is planned again,

@@ -31,12 +31,12 @@ use super::seams::Seam;
 /// A joined mask's area may differ from the two pieces' sum by this
 /// fraction of it (either way): masks of pressed pieces lose their common
 /// edge, and a shoved piece may tilt a little.
-const SUM_AREA_FRACTION: f64 = 0.25;
+pub const SUM_AREA_FRACTION: f64 = 0.25;
 
 /// A piece still seen on its own lies within this of where it was (or of
 /// where its push should have taken it), m, with its area within
 /// [`SUM_AREA_FRACTION`].
-const SAME_PLACE_M: f64 = 0.01;
+pub const SAME_PLACE_M: f64 = 0.01;
 
 /// Farthest the joined mask may lie from where the pushed piece should
 /// have gone, m: a push slips by a few centimetres.
@@ -48,7 +48,7 @@ const MET_WITHIN_M: f64 = 0.06;
 
 /// A push meant to move its piece at least this far, m, and the piece
 /// still lies within [`SAME_PLACE_M`] of where it was: it did not move.
-const MEANT_TO_MOVE_M: f64 = 0.01;
+pub const MEANT_TO_MOVE_M: f64 = 0.01;
 
 /// Bisection steps for a seam's offset (2^-30 of the mask's width).
 const SEAM_BISECTIONS: u32 = 30;

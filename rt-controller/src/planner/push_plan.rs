@@ -356,7 +356,7 @@ pub const MIN_PUSH_SHIFT_M: f64 = 0.002;
 
 /// Shifts of the target tried when it is pushed away from a neighbour, m:
 /// the least that takes the footprint clear is used.
-const AWAY_SHIFTS_M: [f64; 6] = [0.01, 0.015, 0.02, 0.03, 0.04, 0.05];
+pub const AWAY_SHIFTS_M: [f64; 6] = [0.01, 0.015, 0.02, 0.03, 0.04, 0.05];
 
 /// Plans the push of the target `target_index` straight away from the
 /// neighbour `neighbour_index` (centroid to centroid) by the least of

@@ -479,7 +479,7 @@ fn an_apple_into_four_even_pieces() {
     let mut board = FakeBoard::new(vec![apple([0.0, 0.0])], Script::default());
     let (report, events) = run(&mut board, &[goal(FoodClass::Apple, 4, CutStyle::Even)]);
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
-    assert_eq!(board.true_count(FoodClass::Apple), 4);
+    assert_eq!(board.true_count(FoodClass::Apple), 4, "{events:#?}");
     assert_eq!(report.goals[0].cuts_counted, 3);
     let cuts = requests_of(&board, SkillKind::Cut);
     assert_eq!(cuts.len(), 3);
@@ -498,7 +498,7 @@ fn an_apple_into_four_even_pieces() {
     assert!(report.actions.push >= 1);
     // Every cut was made with a clear path: no piece of the fake was
     // crossed by a blade other than the one planned (4 pieces, not more).
-    assert_eq!(report.observed_counts[0].count, 4);
+    assert_eq!(report.observed_counts[0].count, 4, "{events:#?}");
     // One observation per action round, at least one per skill.
     assert!(report.actions.observe >= report.actions.cut + report.actions.push / 2);
     assert!(matches!(events.last(), Some(RunEvent::Finished { .. })));

@@ -23,6 +23,12 @@
 //! **Each look at the board** (one pass of a goal's loop, on the newest
 //! observation with the kept seams splitting their masks):
 //!
+//! Pieces do not merge on a board: a mask of the newest observation that
+//! holds the centroids of two pieces of the look before, with their area
+//! summed, is those two lying against each other, which the camera now
+//! reads as one; it is split at the joined outline's waist and the two are
+//! known glued ([`super::piece_tracking`]).
+//!
 //! 1. *Stuck pieces.* Fewer pieces than the last counted cut should have
 //!    left means the camera reads its pieces as one. A cut whose pieces
 //!    were all seen on the look after it is done with: a later drop in the
@@ -77,7 +83,7 @@
 //!    the target may have moved, at most [`LoopConfig::max_clear_rounds`]
 //!    rounds. A push planned to move its piece by nothing (no room at all)
 //!    is not run. After each round the loop reads what the pushes did
-//!    ([`super::push_outcome`]): a mask that now joins a pushed piece with
+//!    ([`super::piece_tracking`]): a mask that now joins a pushed piece with
 //!    another it met (its area their sum, the other no longer seen alone)
 //!    is two pieces pressed together, split at the joined outline's waist
 //!    and known glued, since cutting it would cut both; a pushed piece
@@ -111,6 +117,7 @@ use super::cut_plan::plan_cut;
 use super::goals::Goal;
 use super::loop_config::{ConfigError, LoopConfig};
 use super::loop_report::food_counts;
+use super::piece_tracking::resting_merge_seams;
 use super::run_record::{
     ActionRecord, Note, NoteRecord, ObservationRecord, RECORD_VERSION, RecordError, RecordSink,
     RunEvent, SkillOutcome, kind_name,
@@ -419,7 +426,21 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                             },
                         )?;
                     }
-                    let view = split(&d, &self.seams);
+                    let mut view = split(&d, &self.seams);
+                    let merged = resting_merge_seams(&self.view, &view.detections);
+                    if !merged.is_empty() {
+                        for seam in &merged {
+                            self.note(
+                                seam.food,
+                                Note::RestingMerged {
+                                    seam_board_xy_m: seam.board_xy_m,
+                                    seam_angle_rad: seam.angle_rad,
+                                },
+                            )?;
+                        }
+                        self.seams.extend_from_slice(&merged);
+                        view = split(&d, &self.seams);
+                    }
                     (self.view, self.glued) = (view.detections, view.glued);
                     return Ok(d);
                 }

@@ -13,8 +13,9 @@
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
 //! - [`seams`]: cuts whose pieces the camera reads as one, kept as lines
 //!   that split the mask for counting and planning.
-//! - [`push_outcome`]: what a round of pushes did: pieces it pressed
-//!   together (split at their waist) and pieces it did not move.
+//! - [`piece_tracking`]: pieces followed from look to look: masks joining
+//!   pieces seen apart before (split at their waist), pieces a push did
+//!   not move.
 //! - [`glued`]: the two sides of a seam cut through as one piece.
 //! - [`run_record`]: every step as JSON-lines events, and their reader.
 //! - [`loop_config`]: the loop's settings.
@@ -30,7 +31,7 @@ pub mod glued;
 pub mod goals;
 pub mod loop_config;
 pub mod loop_report;
-pub mod push_outcome;
+pub mod piece_tracking;
 pub mod push_plan;
 pub mod run_record;
 pub mod seams;

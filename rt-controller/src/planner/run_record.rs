@@ -182,8 +182,17 @@ pub enum Note {
     },
     /// A round of pushes pressed a pushed piece against another, and the
     /// camera reads them as one mask: the mask is split at the waist of
-    /// the joined outline ([`super::push_outcome`]).
+    /// the joined outline ([`super::piece_tracking`]).
     PushMerged {
+        /// A point on the seam, board frame, m.
+        seam_board_xy_m: [f64; 2],
+        /// The seam's direction, rad.
+        seam_angle_rad: f64,
+    },
+    /// Two pieces of the look before, lying against each other, read as
+    /// one mask now: the mask is split at its waist
+    /// ([`super::piece_tracking::resting_merge_seams`]).
+    RestingMerged {
         /// A point on the seam, board frame, m.
         seam_board_xy_m: [f64; 2],
         /// The seam's direction, rad.

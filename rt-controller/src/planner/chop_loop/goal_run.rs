@@ -21,7 +21,7 @@ use crate::planner::glued::{GluedCut, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
-use crate::planner::push_outcome::{is_unmoved, push_merge_seams, unmoved_pieces};
+use crate::planner::piece_tracking::{is_unmoved, push_merge_seams, unmoved_pieces};
 use crate::planner::push_plan::{
     MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
     plan_wall_push,

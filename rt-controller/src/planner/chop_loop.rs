@@ -23,12 +23,6 @@
 //! **Each look at the board** (one pass of a goal's loop, on the newest
 //! observation with the kept seams splitting their masks):
 //!
-//! Pieces do not merge on a board: a mask of the newest observation that
-//! holds the centroids of two pieces of the look before, with their area
-//! summed, is those two lying against each other, which the camera now
-//! reads as one; it is split at the joined outline's waist and the two are
-//! known glued ([`super::piece_tracking`]).
-//!
 //! 1. *Stuck pieces.* Fewer pieces than the last counted cut should have
 //!    left means the camera reads its pieces as one. A cut whose pieces
 //!    were all seen on the look after it is done with: a later drop in the
@@ -117,7 +111,6 @@ use super::cut_plan::plan_cut;
 use super::goals::Goal;
 use super::loop_config::{ConfigError, LoopConfig};
 use super::loop_report::food_counts;
-use super::piece_tracking::resting_merge_seams;
 use super::run_record::{
     ActionRecord, Note, NoteRecord, ObservationRecord, RECORD_VERSION, RecordError, RecordSink,
     RunEvent, SkillOutcome, kind_name,
@@ -426,21 +419,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                             },
                         )?;
                     }
-                    let mut view = split(&d, &self.seams);
-                    let merged = resting_merge_seams(&self.view, &view.detections);
-                    if !merged.is_empty() {
-                        for seam in &merged {
-                            self.note(
-                                seam.food,
-                                Note::RestingMerged {
-                                    seam_board_xy_m: seam.board_xy_m,
-                                    seam_angle_rad: seam.angle_rad,
-                                },
-                            )?;
-                        }
-                        self.seams.extend_from_slice(&merged);
-                        view = split(&d, &self.seams);
-                    }
+                    let view = split(&d, &self.seams);
                     (self.view, self.glued) = (view.detections, view.glued);
                     return Ok(d);
                 }

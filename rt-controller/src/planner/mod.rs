@@ -13,9 +13,8 @@
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
 //! - [`seams`]: cuts whose pieces the camera reads as one, kept as lines
 //!   that split the mask for counting and planning.
-//! - [`piece_tracking`]: pieces followed from look to look: masks joining
-//!   pieces seen apart before (split at their waist), pieces a push did
-//!   not move.
+//! - [`piece_tracking`]: pieces followed across a round of pushes: those
+//!   it pressed together (split at their waist), those it did not move.
 //! - [`glued`]: the two sides of a seam cut through as one piece.
 //! - [`run_record`]: every step as JSON-lines events, and their reader.
 //! - [`loop_config`]: the loop's settings.

@@ -1,22 +1,18 @@
-//! Pieces followed from one look to the next. Pieces do not merge on a
-//! board, so a mask that joins pieces seen apart before is those pieces,
-//! which the camera reads as one: pressed together by a push
-//! ([`push_merge_seams`]) or lying against each other and merged by the
-//! camera in one frame but not the last ([`resting_merge_seams`]). And a
-//! pushed piece still where it was did not move ([`unmoved_pieces`]).
+//! Pieces followed across a round of pushes. Pieces do not merge on a
+//! board, so a mask that joins a pushed piece with one seen apart before
+//! is those two pressed together, which the camera reads as one
+//! ([`push_merge_seams`]). And a pushed piece still where it was did not
+//! move ([`unmoved_pieces`]).
 //!
 //! Cutting a joined mask cuts both pieces, one more piece than the loop
 //! counts, and the joined mask looks like the largest piece, the one a cut
-//! is planned on first; a cut planned on its centre may also run down the
-//! gap between the two and cut neither.
+//! is planned on first.
 //!
-//! The pieces' identities say which mask that is: for a push, the one near
-//! where the pushed piece should have gone whose area is the pushed
-//! piece's plus one other's that the camera no longer sees on its own; at
-//! rest, one that holds the centroids of two pieces of the last look and
-//! their summed area. Two convex pieces pressed together meet at the joined
-//! outline's waist: the seam is the shortest chord that leaves each side
-//! the area its piece had. The loop keeps it as a [`Seam`], so the mask
+//! The pieces' identities say which mask that is: the one near where the
+//! pushed piece should have gone whose area is the pushed piece's plus one
+//! other's that the camera no longer sees on its own. Two convex pieces
+//! pressed together meet at the joined outline's waist: the seam is the
+//! shortest chord that leaves each side the area its piece had. The loop keeps it as a [`Seam`], so the mask
 //! splits into the two pieces for counting and planning, and they are
 //! known glued ([`super::seams`]).
 
@@ -107,57 +103,6 @@ pub fn push_merge_seams(
         }
     }
     seams
-}
-
-/// The seams of the masks in `after` that each hold the centroids of
-/// exactly two pieces of one food in `before` (the look before), with an
-/// area within [`SUM_AREA_FRACTION`] of theirs summed and their joint
-/// centroid, neither still seen on its own: two pieces lying against each
-/// other that the camera saw apart and now reads as one.
-pub fn resting_merge_seams(before: &Detections, after: &Detections) -> Vec<Seam> {
-    after
-        .objects()
-        .iter()
-        .filter_map(|joined| {
-            let food = joined.food_class()?;
-            let poly = object_polygon(joined);
-            let inside: Vec<&DetectedObject> = before
-                .objects()
-                .iter()
-                .filter(|o| o.food_class() == Some(food))
-                .filter(|o| point_in_polygon(centroid_xy(o), &poly))
-                .collect();
-            let [a, b] = inside.as_slice() else {
-                return None;
-            };
-            let gone = |p: &DetectedObject| !seen_alone(after.objects(), p, joined);
-            if !sums_to(joined, a, b) || !centred_on(joined, a, b) || !gone(a) || !gone(b) {
-                return None;
-            }
-            let share = f64::from(a.area_board_m2) / f64::from(a.area_board_m2 + b.area_board_m2);
-            narrowest_seam(food, joined, share, centroid_xy(b))
-        })
-        .collect()
-}
-
-/// Whether `joined`'s centroid is within [`SAME_PLACE_M`] of `a`'s and
-/// `b`'s, weighted by their areas: the centroid of the two where they lay
-/// (a piece moved there from elsewhere is not them).
-fn centred_on(joined: &DetectedObject, a: &DetectedObject, b: &DetectedObject) -> bool {
-    let (wa, wb) = (f64::from(a.area_board_m2), f64::from(b.area_board_m2));
-    let (ca, cb) = (centroid_xy(a), centroid_xy(b));
-    let both = [
-        (wa * ca[0] + wb * cb[0]) / (wa + wb),
-        (wa * ca[1] + wb * cb[1]) / (wa + wb),
-    ];
-    distance(centroid_xy(joined), both) <= SAME_PLACE_M
-}
-
-/// Whether `joined`'s area is `a`'s and `b`'s summed, within
-/// [`SUM_AREA_FRACTION`].
-fn sums_to(joined: &DetectedObject, a: &DetectedObject, b: &DetectedObject) -> bool {
-    let sum = f64::from(a.area_board_m2 + b.area_board_m2);
-    (f64::from(joined.area_board_m2) - sum).abs() <= SUM_AREA_FRACTION * sum
 }
 
 /// The mask of `now` near `end` (inside it or within [`NEAR_PUSH_END_M`]
@@ -503,43 +448,6 @@ mod tests {
             bar(FOOD, [0.10, 0.0], 0.0, 0.08, 0.03),
         ]);
         assert!(unmoved_pieces(&before(), &other, &pushes).is_empty());
-    }
-
-    #[test]
-    fn two_resting_pieces_the_camera_now_reads_as_one_are_split_again() {
-        // The two 4 x 3 cm pieces lay against each other along x = 0.02,
-        // seen apart; now one 8 x 3 cm mask.
-        let apart = scene(&[
-            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
-            bar(FOOD, [0.04, 0.0], 0.0, 0.04, 0.03),
-        ]);
-        let seams = resting_merge_seams(&apart, &pressed_together());
-        assert_eq!(seams.len(), 1, "{seams:?}");
-        assert!((seams[0].board_xy_m[0] - 0.02).abs() < 1e-6, "{seams:?}");
-        assert_eq!(
-            count_of(&split(&pressed_together(), &seams).detections, FOOD),
-            2
-        );
-        // Seen apart again, or one piece seen as one: nothing to split.
-        assert!(resting_merge_seams(&apart, &apart).is_empty());
-        let one = pressed_together();
-        assert!(resting_merge_seams(&one, &one).is_empty());
-        // A piece of their summed size that came from elsewhere and lies
-        // over both their centroids, off their joint centroid, is not them.
-        let moved_in = scene(&[bar(FOOD, [0.035, 0.0], 0.0, 0.09, 0.027)]);
-        assert!(resting_merge_seams(&apart, &moved_in).is_empty());
-        // The two still seen where they were: a third mask over them is
-        // not them.
-        let mut over = apart;
-        over.push(bar(FOOD, [0.02, 0.0], 0.0, 0.08, 0.03))
-            .expect("fits");
-        assert!(resting_merge_seams(&apart, &over).is_empty());
-        // A mask over two pieces of another food is not theirs.
-        let other = scene(&[
-            bar(FoodClass::Apple, [0.0, 0.0], 0.0, 0.04, 0.03),
-            bar(FoodClass::Apple, [0.04, 0.0], 0.0, 0.04, 0.03),
-        ]);
-        assert!(resting_merge_seams(&other, &pressed_together()).is_empty());
     }
 
     #[test]

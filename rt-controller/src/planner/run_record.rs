@@ -189,15 +189,6 @@ pub enum Note {
         /// The seam's direction, rad.
         seam_angle_rad: f64,
     },
-    /// Two pieces of the look before, lying against each other, read as
-    /// one mask now: the mask is split at its waist
-    /// ([`super::piece_tracking::resting_merge_seams`]).
-    RestingMerged {
-        /// A point on the seam, board frame, m.
-        seam_board_xy_m: [f64; 2],
-        /// The seam's direction, rad.
-        seam_angle_rad: f64,
-    },
     /// A push did not move its piece (it is held, or is part of the piece
     /// beside it): it is not pushed again this goal, and, when of the
     /// goal's food and against the target, is cut through with it.

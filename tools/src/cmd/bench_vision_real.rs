@@ -160,7 +160,7 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
     let mut ms = tally.detect_ms.clone();
     ms.sort_by(f64::total_cmp);
     Ok(RealPhotoReport {
-        what: "the shipped detector on real labelled photographs; the whole pipeline on a board photograph"
+        what: "the configured detector (the shipped one unless --config names another) on real labelled photographs; the whole pipeline on a board photograph"
             .to_string(),
         dataset: options.dataset.display().to_string(),
         split: options.split.clone(),

@@ -17,6 +17,7 @@ use crate::planner::cut_judgement::{
 use crate::planner::cut_plan::{
     CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_at, plan_cut_on,
 };
+use crate::planner::geometry::{centroid_xy, distance};
 use crate::planner::glued::{GluedCut, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
@@ -656,10 +657,11 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         }
     }
 
-    /// Pieces do not merge on a board: for every food with fewer masks than
-    /// `before` the `pushes`, the masks joining a pushed piece with a
-    /// resting one are split at their seam ([`push_merge_seams`]) and the
-    /// two are known glued, so the next cut is not planned on both at once.
+    /// Pieces do not merge on a board: for every food seen in fewer masks
+    /// after the `pushes` than `before` them, the masks joining a pushed
+    /// piece with another it met are split at their seam
+    /// ([`push_merge_seams`]) and the two are known glued, so the next cut
+    /// is not planned on both at once.
     fn split_push_merges(
         &mut self,
         before: &Detections,
@@ -714,7 +716,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let Some(t) = view.objects().get(target) else {
             return;
         };
-        let t_xy = crate::planner::geometry::centroid_xy(t);
+        let t_xy = centroid_xy(t);
         let pairs: Vec<GluedPair> = view
             .objects()
             .iter()
@@ -724,7 +726,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             })
             .filter(|&(i, _)| !glued_to(self.run.glued.as_slice(), target).contains(&i))
             .map(|(i, o)| {
-                let xy = crate::planner::geometry::centroid_xy(o);
+                let xy = centroid_xy(o);
                 GluedPair {
                     pieces: [target, i],
                     seam_angle_rad: (xy[1] - t_xy[1]).atan2(xy[0] - t_xy[0])
@@ -763,7 +765,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             WallCheck::TooLarge => Vec::new(),
             WallCheck::Shift { shift_board_m } => self.wall_push(&plan, &footprint, shift_board_m),
             WallCheck::Clear => {
-                // A piece a push did not move is not pushed again.
+                // A piece a push did not move is not pushed again; while
+                // it stays in the footprint, pushing the others cannot
+                // clear the path, so none is pushed.
                 let view = self.run.current();
                 let movable: Vec<usize> = colliding
                     .iter()
@@ -952,10 +956,8 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let view = self.run.current();
         pieces_by_area(view, self.food).into_iter().find(|&i| {
             view.objects().get(i).is_some_and(|o| {
-                let xy = crate::planner::geometry::centroid_xy(o);
-                tried
-                    .iter()
-                    .all(|&t| crate::planner::geometry::distance(xy, t) > TRIED_PLACE_M)
+                let xy = centroid_xy(o);
+                tried.iter().all(|&t| distance(xy, t) > TRIED_PLACE_M)
             })
         })
     }
@@ -966,7 +968,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             .current()
             .objects()
             .get(plan.target_index)
-            .map_or(plan.cut_board_xy_m, crate::planner::geometry::centroid_xy)
+            .map_or(plan.cut_board_xy_m, centroid_xy)
     }
 
     /// Runs one round of pushes.

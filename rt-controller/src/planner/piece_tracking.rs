@@ -31,9 +31,8 @@ use super::seams::Seam;
 /// edge, and a shoved piece may tilt a little.
 pub const SUM_AREA_FRACTION: f64 = 0.25;
 
-/// A piece still seen on its own lies within this of where it was (or of
-/// where its push should have taken it), m, with its area within
-/// [`SUM_AREA_FRACTION`].
+/// A piece still seen on its own, or not moved by its push, lies within
+/// this of where it was, m, with its area within [`SUM_AREA_FRACTION`].
 pub const SAME_PLACE_M: f64 = 0.01;
 
 /// Farthest the joined mask may lie from where the pushed piece should

@@ -119,18 +119,57 @@ fn a_roboflow_photo_set_is_merged_with_our_class_ids_and_other_fruit_as_negative
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Runs the merge on `set` into `out`; the process's output.
+fn merge(set: &Path, out: &Path) -> std::process::Output {
+    Command::new(root().join(".venv/bin/python"))
+        .arg(root().join("tools/training/finetune_detector.py"))
+        .args(["--photos".as_ref(), set.as_os_str()])
+        .args(["--out".as_ref(), out.as_os_str()])
+        .arg("--merge-only")
+        .output()
+        .expect("python runs")
+}
+
+#[test]
+fn an_ultralytics_layout_is_merged_and_a_bad_label_row_is_named() {
+    let dir = temp_dir("finetune-ultralytics");
+    std::fs::write(dir.join("data.yaml"), "names: {0: apple}\n").expect("data.yaml");
+    for (split, rows) in [
+        ("train", "0 0.5 0.5 0.2 0.2\n"),
+        ("val", "0 0.4 0.4 0.2 0.2\n"),
+    ] {
+        for sub in ["images", "labels"] {
+            std::fs::create_dir_all(dir.join(sub).join(split)).expect("folders");
+        }
+        std::fs::write(dir.join("images").join(split).join("a.png"), b"png").expect("image");
+        std::fs::write(dir.join("labels").join(split).join("a.txt"), rows).expect("labels");
+    }
+    let out = merge(&dir, &dir.join("run"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let merge_json: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("run/merge.json")).expect("merge.json"),
+    )
+    .expect("JSON");
+    assert_eq!(merge_json["splits"]["train"]["boxes"], 1, "{merge_json}");
+    assert_eq!(merge_json["splits"]["val"]["boxes"], 1, "{merge_json}");
+    std::fs::write(dir.join("labels/train/a.txt"), "0 0.5 0.5 wide 0.2\n").expect("labels");
+    let out = merge(&dir, &dir.join("run2"));
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("a.txt:1: not a YOLO box"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_photo_set_without_any_of_our_foods_is_refused() {
     let dir = temp_dir("finetune-none");
     std::fs::write(dir.join("data.yaml"), "names: ['Lime', 'Guava']\n").expect("data.yaml");
     photo(&dir, "train", "lime", "0 0.5 0.5 0.2 0.2\n");
-    let out = Command::new(root().join(".venv/bin/python"))
-        .arg(root().join("tools/training/finetune_detector.py"))
-        .args(["--photos".as_ref(), dir.as_os_str()])
-        .args(["--out".as_ref(), dir.join("run").as_os_str()])
-        .arg("--merge-only")
-        .output()
-        .expect("python runs");
+    let out = merge(&dir, &dir.join("run"));
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("none of the classes"), "{stderr}");

@@ -2,13 +2,14 @@
 """Train the food detector on labelled photographs together with rendered
 scenes, in one command: merge, train, export, and write the run's summary.
 
-The photographs are a YOLO data set in Roboflow's or Ultralytics' layout
-(``data.yaml`` naming the classes, ``{train,valid,val}/images`` and
-``labels``). Classes are matched to ours by name, case-insensitively
-(``apple``, ``cucumber``, ``carrot``; plurals too); boxes of every other
-class are dropped, so those images teach the detector what is *not* food of
-ours (oranges, tomatoes, limes: the red and orange blobs a colour-led
-detector calls apple or carrot). The rendered set (``make_dataset`` output)
+The photographs are a YOLO data set in Roboflow's layout (``data.yaml``
+naming the classes, ``{train,valid,val}/images`` and ``.../labels``) or
+Ultralytics' (``images/{train,val}``, ``labels/{train,val}``). Classes are
+matched to ours by name, case-insensitively (``apple``, ``cucumber``,
+``carrot``; plurals too); boxes of every other class are dropped, so
+those images teach the detector what is *not* food of ours (oranges,
+tomatoes, limes: the red and orange blobs a colour-led detector calls
+apple or carrot). The rendered set (``make_dataset`` output)
 keeps every food the photographs lack. The test split, when there is one,
 is never read here: ``robochop bench vision-real`` measures on it.
 
@@ -84,33 +85,57 @@ def our_id(name: str) -> int | None:
     return None
 
 
-def split_dirs(photos: Path, names: tuple[str, ...]) -> list[Path]:
-    """The first existing split folder among `names`, as a one-element list."""
+def split_dirs(photos: Path, names: tuple[str, ...]) -> list[tuple[str, Path, Path]]:
+    """The first split among `names` that exists, as (name, images folder,
+    labels folder), in Roboflow's layout (`<split>/images`) or
+    Ultralytics' (`images/<split>`); an empty list when none does."""
     for n in names:
-        if (photos / n / "images").is_dir():
-            return [photos / n]
+        layouts = (
+            (photos / n / "images", photos / n / "labels"),
+            (photos / "images" / n, photos / "labels" / n),
+        )
+        for images, labels in layouts:
+            if images.is_dir():
+                return [(n, images, labels)]
     return []
 
 
-def merge_split(split: Path, mapping: dict[int, int], dest: Path, args, rng) -> dict[str, int]:
-    """Links the images of one split into `dest` with labels in our ids;
-    keeps a sample of the photos without any of our foods."""
+def label_lines(label: Path, mapping: dict[int, int]) -> list[str]:
+    """The rows of a YOLO label file whose class is ours, in our ids; a row
+    that is not `class cx cy w h` is an error naming the file and line."""
+    lines = []
+    if not label.exists():
+        return lines
+    for number, row in enumerate(label.read_text().splitlines(), start=1):
+        parts = row.split()
+        if not parts:
+            continue
+        try:
+            if len(parts) != 5:
+                raise ValueError(f"{len(parts)} fields")
+            cls = int(float(parts[0]))
+            for x in parts[1:]:
+                float(x)
+        except ValueError as e:
+            raise SystemExit(f"{label}:{number}: not a YOLO box `class cx cy w h` ({e})") from None
+        ours = mapping.get(cls)
+        if ours is not None:
+            lines.append(" ".join([str(ours), *parts[1:]]))
+    return lines
+
+
+def merge_split(split: tuple[str, Path, Path], mapping: dict[int, int], dest: Path, args, rng) -> dict[str, int]:
+    """Links the images of one split (name, images, labels) into `dest`
+    with labels in our ids; keeps a sample of the photos without any of
+    our foods."""
+    name, images, labels = split
     (dest / "images").mkdir(parents=True, exist_ok=True)
     (dest / "labels").mkdir(parents=True, exist_ok=True)
     positives, negatives = [], []
-    for image in sorted((split / "images").iterdir()):
+    for image in sorted(images.iterdir()):
         if image.suffix.lower() not in IMAGE_SUFFIXES:
             continue
-        label = split / "labels" / (image.stem + ".txt")
-        lines = []
-        if label.exists():
-            for row in label.read_text().splitlines():
-                parts = row.split()
-                if len(parts) != 5:
-                    continue
-                ours = mapping.get(int(float(parts[0])))
-                if ours is not None:
-                    lines.append(" ".join([str(ours), *parts[1:]]))
+        lines = label_lines(labels / (image.stem + ".txt"), mapping)
         (positives if lines else negatives).append((image, lines))
     if args.negatives_per_positive >= 0:
         keep = int(round(args.negatives_per_positive * max(len(positives), 1)))
@@ -119,7 +144,7 @@ def merge_split(split: Path, mapping: dict[int, int], dest: Path, args, rng) -> 
     boxes = 0
     for index, (image, lines) in enumerate(positives + negatives):
         # Short, safe names: Roboflow names carry spaces and brackets.
-        stem = f"{split.name}_{index:06d}"
+        stem = f"{name}_{index:06d}"
         link = dest / "images" / (stem + image.suffix.lower())
         if link.exists() or link.is_symlink():
             link.unlink()
@@ -150,7 +175,7 @@ def main(argv: list[str]) -> int:
             report["splits"][role] = merge_split(split, mapping, data / role, args, rng)
             dirs.append((data / role / "images").resolve())
     if not train_dirs:
-        raise SystemExit(f"{args.photos}: no train/images folder")
+        raise SystemExit(f"{args.photos}: no train/images (or images/train) folder")
     if args.renders:
         for role, dirs in (("train", train_dirs), ("val", val_dirs)):
             images = args.renders / "images" / role

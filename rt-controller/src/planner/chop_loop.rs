@@ -350,6 +350,18 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         Ok(report)
     }
 
+    /// Keeps `seams` from now on and splits the current view at them; the
+    /// pieces each splits are known glued.
+    fn keep_seams(&mut self, seams: &[Seam]) {
+        self.seams.extend_from_slice(seams);
+        let view = split(&self.view, seams);
+        self.view = view.detections;
+        for &pair in view.glued.as_slice() {
+            // At most one pair per piece: within capacity.
+            let _ = self.glued.push(pair);
+        }
+    }
+
     /// The newest observation with the kept seams splitting their masks.
     fn current(&self) -> &Detections {
         &self.view

@@ -161,11 +161,18 @@ fn met_piece<'a>(
 /// Whether a mask of `now` other than `joined` (an element of `now`) is
 /// `piece` where it was.
 fn seen_alone(now: &[DetectedObject], piece: &DetectedObject, joined: &DetectedObject) -> bool {
+    now.iter()
+        .filter(|o| !std::ptr::eq(*o, joined))
+        .any(|o| still_there(o, piece))
+}
+
+/// Whether mask `o` is `piece` where it was: the same food, within
+/// [`SAME_PLACE_M`], its area within [`SUM_AREA_FRACTION`].
+fn still_there(o: &DetectedObject, piece: &DetectedObject) -> bool {
     let area = f64::from(piece.area_board_m2);
-    now.iter().filter(|o| !std::ptr::eq(*o, joined)).any(|o| {
-        distance(centroid_xy(o), centroid_xy(piece)) <= SAME_PLACE_M
-            && (f64::from(o.area_board_m2) - area).abs() <= SUM_AREA_FRACTION * area
-    })
+    o.food_class() == piece.food_class()
+        && distance(centroid_xy(o), centroid_xy(piece)) <= SAME_PLACE_M
+        && (f64::from(o.area_board_m2) - area).abs() <= SUM_AREA_FRACTION * area
 }
 
 /// The seam between two convex pieces pressed together: of the lines that
@@ -277,23 +284,15 @@ pub fn unmoved_pieces(
         .iter()
         .filter(|p| p.object_shift_m >= MEANT_TO_MOVE_M)
         .filter_map(|p| before.objects().get(p.pushed_index))
-        .filter(|piece| {
-            let food = piece.food_class();
-            let area = f64::from(piece.area_board_m2);
-            after.objects().iter().any(|o| {
-                o.food_class() == food
-                    && distance(centroid_xy(o), centroid_xy(piece)) <= SAME_PLACE_M
-                    && (f64::from(o.area_board_m2) - area).abs() <= SUM_AREA_FRACTION * area
-            })
-        })
+        .filter(|piece| after.objects().iter().any(|o| still_there(o, piece)))
         .map(centroid_xy)
         .collect()
 }
 
-/// Whether `piece` lies where one of the `unmoved` pieces lay
-/// ([`unmoved_pieces`]), within [`SAME_PLACE_M`].
-pub fn is_unmoved(piece: &DetectedObject, unmoved: &[[f64; 2]]) -> bool {
-    unmoved
+/// Whether `piece` lies at one of `places` (where pieces lay that the loop
+/// keeps, such as [`unmoved_pieces`]), within [`SAME_PLACE_M`].
+pub fn lies_at(piece: &DetectedObject, places: &[[f64; 2]]) -> bool {
+    places
         .iter()
         .any(|&xy| distance(centroid_xy(piece), xy) <= SAME_PLACE_M)
 }
@@ -434,8 +433,8 @@ mod tests {
         let unmoved = unmoved_pieces(&before(), &held, &pushes);
         assert_eq!(unmoved.len(), 1);
         assert!(distance(unmoved[0], [0.10, 0.0]) < 1e-6, "{unmoved:?}");
-        assert!(is_unmoved(&held.objects()[1], &unmoved));
-        assert!(!is_unmoved(&held.objects()[0], &unmoved));
+        assert!(lies_at(&held.objects()[1], &unmoved));
+        assert!(!lies_at(&held.objects()[0], &unmoved));
         let moved = scene(&[
             bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
             bar(FOOD, [0.05, 0.0], 0.0, 0.04, 0.03),

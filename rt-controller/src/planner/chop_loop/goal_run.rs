@@ -17,27 +17,22 @@ use crate::planner::cut_judgement::{
 use crate::planner::cut_plan::{
     CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_at, plan_cut_on,
 };
-use crate::planner::geometry::{centroid_xy, distance};
+use crate::planner::geometry::centroid_xy;
 use crate::planner::glued::{GluedCut, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
-use crate::planner::piece_tracking::{is_unmoved, push_merge_seams, unmoved_pieces};
+use crate::planner::piece_tracking::{lies_at, push_merge_seams, unmoved_pieces};
 use crate::planner::push_plan::{
     MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
     plan_wall_push,
 };
 use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
-use crate::planner::seams::{GluedPair, glued_to, split};
+use crate::planner::seams::{GluedPair, glued_to};
 
 /// Between the lines tried when a round target's cut is turned to find a
 /// clear path, rad (15 degrees).
 const TURN_STEP_RAD: f64 = std::f64::consts::PI / 12.0;
-
-/// A piece within this of where a piece whose path could not be cleared
-/// lay is that piece, m (pushes move pieces by centimetres, and a piece
-/// that was pushed without effect stayed put).
-const TRIED_PLACE_M: f64 = 0.01;
 
 /// What the loop does after a branch.
 enum Flow {
@@ -419,13 +414,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             seam_angle_rad: cut.angle_rad,
         })?;
         if let Some(seam) = seam {
-            self.run.seams.push(seam);
-            let view = split(&self.run.view, &[seam]);
-            self.run.view = view.detections;
-            for &pair in view.glued.as_slice() {
-                // At most one pair per piece: within capacity.
-                let _ = self.run.glued.push(pair);
-            }
+            self.run.keep_seams(&[seam]);
         }
         self.last_cut = None;
         self.disturbs = 0;
@@ -684,13 +673,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                     },
                 )?;
             }
-            self.run.seams.extend_from_slice(&seams);
-            let view = split(&self.run.view, &seams);
-            self.run.view = view.detections;
-            for &pair in view.glued.as_slice() {
-                // At most one pair per piece: within capacity.
-                let _ = self.run.glued.push(pair);
-            }
+            self.run.keep_seams(&seams);
         }
         Ok(())
     }
@@ -717,14 +700,15 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             return;
         };
         let t_xy = centroid_xy(t);
+        let already = glued_to(self.run.glued.as_slice(), target);
         let pairs: Vec<GluedPair> = view
             .objects()
             .iter()
             .enumerate()
             .filter(|&(i, o)| {
-                i != target && o.food_class() == Some(self.food) && is_unmoved(o, &self.unmoved)
+                i != target && o.food_class() == Some(self.food) && lies_at(o, &self.unmoved)
             })
-            .filter(|&(i, _)| !glued_to(self.run.glued.as_slice(), target).contains(&i))
+            .filter(|(i, _)| !already.contains(i))
             .map(|(i, o)| {
                 let xy = centroid_xy(o);
                 GluedPair {
@@ -769,19 +753,15 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 // it stays in the footprint, pushing the others cannot
                 // clear the path, so none is pushed.
                 let view = self.run.current();
-                let movable: Vec<usize> = colliding
-                    .iter()
-                    .copied()
-                    .filter(|&i| {
-                        view.objects()
-                            .get(i)
-                            .is_some_and(|o| !is_unmoved(o, &self.unmoved))
-                    })
-                    .collect();
-                if movable.len() < colliding.len() {
+                let held = colliding.iter().any(|&i| {
+                    view.objects()
+                        .get(i)
+                        .is_some_and(|o| lies_at(o, &self.unmoved))
+                });
+                if held {
                     Vec::new()
                 } else {
-                    self.neighbour_pushes(&plan, &footprint, &movable)
+                    self.neighbour_pushes(&plan, &footprint, &colliding)
                 }
             }
         };
@@ -950,16 +930,13 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         }
     }
 
-    /// The largest piece of the food not within [`TRIED_PLACE_M`] of a
-    /// place in `tried`.
+    /// The largest piece of the food not lying at a place in `tried`
+    /// ([`lies_at`]).
     fn untried_piece(&self, tried: &[[f64; 2]]) -> Option<usize> {
         let view = self.run.current();
-        pieces_by_area(view, self.food).into_iter().find(|&i| {
-            view.objects().get(i).is_some_and(|o| {
-                let xy = centroid_xy(o);
-                tried.iter().all(|&t| distance(xy, t) > TRIED_PLACE_M)
-            })
-        })
+        pieces_by_area(view, self.food)
+            .into_iter()
+            .find(|&i| view.objects().get(i).is_some_and(|o| !lies_at(o, tried)))
     }
 
     /// Where `plan`'s target lies in the current view, board frame, m.

@@ -90,6 +90,21 @@ fn polygon_centroid(p: &[[f64; 2]]) -> [f64; 2] {
     [cx / (6.0 * a), cy / (6.0 * a)]
 }
 
+/// The polygon's second moments of area about the origin: the integrals
+/// of x^2, y^2 and xy over it (positive whatever the winding).
+fn second_moments(p: &[[f64; 2]]) -> [f64; 3] {
+    let mut m = [0.0; 3];
+    for (i, a) in p.iter().enumerate() {
+        let b = p[(i + 1) % p.len()];
+        let k = a[0] * b[1] - b[0] * a[1];
+        m[0] += k * (a[0] * a[0] + a[0] * b[0] + b[0] * b[0]) / 12.0;
+        m[1] += k * (a[1] * a[1] + a[1] * b[1] + b[1] * b[1]) / 12.0;
+        m[2] += k * (a[0] * b[1] + 2.0 * a[0] * a[1] + 2.0 * b[0] * b[1] + b[0] * a[1]) / 24.0;
+    }
+    let sign = signed_area(p).signum();
+    m.map(|v| v * sign)
+}
+
 fn distance_to_outline(x: [f64; 2], p: &[[f64; 2]]) -> f64 {
     (0..p.len())
         .map(|i| {
@@ -171,6 +186,7 @@ impl FakeBoard {
                 done[j] = true;
             }
             let (mut area, mut cx, mut cy) = (0.0, 0.0, 0.0);
+            let mut moments = [0.0; 3];
             let mut points = Vec::new();
             for &j in &members {
                 let p = &self.pieces[j].polygon;
@@ -179,8 +195,18 @@ impl FakeBoard {
                 area += a;
                 cx += a * c[0];
                 cy += a * c[1];
+                for (m, v) in moments.iter_mut().zip(second_moments(p)) {
+                    *m += v;
+                }
                 points.extend_from_slice(p);
             }
+            // The principal axis from the pieces' second moments, as vision
+            // takes it from the mask's.
+            let (mx, my) = (cx / area, cy / area);
+            let mu_xx = moments[0] / area - mx * mx;
+            let mu_yy = moments[1] / area - my * my;
+            let mu_xy = moments[2] / area - mx * my;
+            let axis = 0.5 * (2.0 * mu_xy).atan2(mu_xx - mu_yy);
             let outline = if members.len() == 1 {
                 points.clone()
             } else {
@@ -199,7 +225,6 @@ impl FakeBoard {
             }
             let f = |p: [f64; 2]| [p[0] as f32, p[1] as f32];
             let contour: Vec<[f32; 2]> = outline.iter().map(|p| f(*p)).collect();
-            let axis = (ends[1][1] - ends[0][1]).atan2(ends[1][0] - ends[0][0]);
             let mut o = DetectedObject {
                 confidence: 0.9,
                 centroid_board_m: [(cx / area) as f32, (cy / area) as f32, 0.02],
@@ -865,6 +890,63 @@ fn a_glued_pair_whose_next_cut_crosses_the_seam_is_cut_through_as_one() {
     assert!((turn - FRAC_PI_2).abs() < 0.05, "{turn}");
     let line_offset = dot(unit(cuts[1].angle_rad + FRAC_PI_2), cuts[1].target_board_m);
     assert!(line_offset.abs() < 0.003, "{line_offset}");
+    assert!(
+        !events.iter().any(|e| matches!(
+            e,
+            RunEvent::Action(a) if a.purpose.contains("out of the blade's way")
+        )),
+        "{events:#?}"
+    );
+}
+
+/// A cucumber whose first long cut leaves its halves side by side, glued
+/// for good (disturbs part nothing, pushes move nothing), asked for three
+/// long pieces. The next cut runs along one half's middle, parallel to the
+/// seam: the footprint's margin (1.5 cm here) reaches the other half, but
+/// the blade itself passes clear of it, so it is cut, not pushed.
+#[test]
+fn glued_halves_side_by_side_are_cut_each_along_its_own_middle() {
+    // 14 x 4.4 cm, long along x, held to the board.
+    let cucumber = Piece {
+        food: FoodClass::Cucumber,
+        polygon: vec![
+            [-0.07, -0.022],
+            [0.07, -0.022],
+            [0.07, 0.022],
+            [-0.07, 0.022],
+        ],
+        stuck_group: None,
+        anchored: true,
+    };
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut glued = GlueAfterDisturb {
+        board: FakeBoard::new(vec![cucumber], script),
+    };
+    let config = LoopConfig {
+        max_disturbs: 2,
+        trust_cut_record: true,
+        footprint_margin_m: 0.015,
+        ..LoopConfig::default()
+    };
+    let chop = ChopLoop::new(config, BoardGeometry::default()).expect("valid config");
+    let mut events: Vec<RunEvent> = Vec::new();
+    let report = chop
+        .run(
+            &[goal(FoodClass::Cucumber, 3, CutStyle::Long)],
+            &mut glued,
+            &mut events,
+        )
+        .expect("runs");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(
+        glued.board.true_count(FoodClass::Cucumber),
+        3,
+        "{events:#?}"
+    );
+    assert_eq!(report.actions.cut, 2, "{events:#?}");
     assert!(
         !events.iter().any(|e| matches!(
             e,

@@ -36,8 +36,10 @@
 //!    they are spent, the pieces are stuck for good (goal unreachable)
 //!    unless [`LoopConfig::trust_cut_record`]; with it, the cut counts by
 //!    the robot's record and its line is kept as a seam that splits the
-//!    mask ([`super::seams`]), except where the piece lay beside the line:
-//!    then it rolled a little and the cut split nothing.
+//!    mask ([`super::seams`]; turned as far as the mask's axis turned since
+//!    the cut, since a disturb can turn a stuck pair), except where the
+//!    piece lay beside the line: then it rolled a little and the cut split
+//!    nothing.
 //! 2. *Uncut.* A cut found that way not to have split its piece, or one
 //!    whose disturb met a whole piece in the cut line (it stopped on the
 //!    reflex after a cut that could roll its piece), is no longer counted
@@ -57,7 +59,11 @@
 //!    footprint against the walls and the other pieces' contours. A piece
 //!    glued to the target (the other side of a kept seam) under the
 //!    footprint is no neighbour to push away, since pushing one moves
-//!    both: when the cut's line already crosses the seam steeply (within
+//!    both. When the blade's own edge, grown by
+//!    [`super::glued::SEAM_MARGIN_M`] instead of the footprint's margin for
+//!    the camera's error, passes clear of it, it is not in the way (two
+//!    long halves side by side are each cut along its own middle). When
+//!    the cut's line already crosses the seam steeply (within
 //!    45 degrees of square), the pair is cut as one piece, square across
 //!    the seam through its joint centroid (which quarters a pair of
 //!    halves), if every piece it cuts stays above the minimum size, the

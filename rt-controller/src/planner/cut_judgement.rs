@@ -328,8 +328,9 @@ pub fn count_with_record(
 }
 
 /// The seam to keep when `cut` counts by the record: at [`seam_after`] on
-/// `view`, along the cut, on the mask of `food` within `tolerance_m`
-/// ([`Seam::on`]); `None` when no mask lies there (only the count is kept).
+/// `view`, along the cut, on the mask of `food` within `tolerance_m`, turned
+/// as far as that mask turned since the cut was planned ([`Seam::on`]);
+/// `None` when no mask lies there (only the count is kept).
 pub fn record_seam(
     view: &Detections,
     food: FoodClass,
@@ -337,7 +338,14 @@ pub fn record_seam(
     tolerance_m: f64,
 ) -> Option<Seam> {
     let xy = seam_after(cut, view, food);
-    Seam::on(view, food, xy, cut.angle_rad, tolerance_m)
+    Seam::on(
+        view,
+        food,
+        xy,
+        cut.angle_rad,
+        tolerance_m,
+        cut.target_axis_rad,
+    )
 }
 
 #[cfg(test)]

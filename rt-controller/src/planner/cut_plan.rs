@@ -105,6 +105,11 @@ pub struct CutPlan {
     pub target_index: usize,
     /// The target's mask area, m^2.
     pub target_area_m2: f64,
+    /// The target's principal axis when planned, board frame, rad: how far
+    /// its pieces turned since shows in their mask's axis
+    /// ([`super::seams::turn_rad`]).
+    #[serde(default)]
+    pub target_axis_rad: f64,
     /// The point the cut goes through: the target's centroid, board frame, m.
     pub cut_board_xy_m: [f64; 2],
     /// Where the blade's edge centre goes down, m: on the cut line, moved
@@ -332,6 +337,7 @@ pub fn plan_cut_at(
         food,
         target_index: index,
         target_area_m2: mask_area,
+        target_axis_rad: f64::from(object.principal_axis_rad),
         cut_board_xy_m: centre,
         blade_centre_board_m: centre,
         angle_rad,

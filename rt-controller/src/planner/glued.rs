@@ -8,21 +8,28 @@
 //! crosses the seam steeply anyway, the pair is cut as one piece: square
 //! across the seam through the pair's joint centroid, which cuts a pair of
 //! halves into even quarters, counted as one more piece per glued piece cut
-//! ([`through_cut`]). Each reason not to is a [`NotThrough`].
+//! ([`through_cut`]). Each reason not to is a [`NotThrough`]. A glued piece
+//! the blade itself passes clear of is not in the way at all
+//! ([`in_the_way`]).
 
 use robochop_shared::messages::{DetectedObject, Detections};
 
 use super::blade_placement::place_blade;
+use super::collision::{BladeFootprint, colliding_objects};
 use super::cut_plan::{CutPlan, plan_cut_at};
 use super::geometry::{centroid_xy, convex_hull, object_polygon};
 use super::loop_config::LoopConfig;
-use super::seams::{GluedPair, smaller_side_m2, with_outline};
+use super::seams::{GluedPair, glued_to, smaller_side_m2, with_outline};
 use robochop_shared::cell::BoardGeometry;
 
 /// A cut through glued pieces goes square across their seam only when the
 /// style's own line is within this of that direction, rad: further off, the
 /// pieces would not be the style's.
 pub const THROUGH_MAX_TURN_RAD: f64 = std::f64::consts::FRAC_PI_4;
+
+/// How far the blade's own edge must pass from a piece glued to its
+/// target, m: the arm's placement precision, not the camera's.
+pub const SEAM_MARGIN_M: f64 = 0.003;
 
 /// Why the pair is not cut through as one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,6 +80,38 @@ pub fn joint_piece(pieces: &[&DetectedObject]) -> Option<DetectedObject> {
     let points: Vec<[f64; 2]> = pieces.iter().flat_map(|o| object_polygon(o)).collect();
     let area_m2: f64 = pieces.iter().map(|o| f64::from(o.area_board_m2)).sum();
     Some(with_outline(first, &convex_hull(&points), area_m2))
+}
+
+/// `colliding`, the pieces under `plan`'s footprint, less those glued to
+/// its target that the blade itself, grown by [`SEAM_MARGIN_M`] rather than
+/// the footprint's margin, passes clear of. The footprint's margin allows
+/// for the camera's error on a neighbour's outline; a glued piece's side
+/// toward the target is the seam between them, and a push against it
+/// would move the target too. Two long halves lying side by side are cut
+/// each along its own middle that way.
+pub fn in_the_way(
+    view: &Detections,
+    glued: &[GluedPair],
+    plan: &CutPlan,
+    config: &LoopConfig,
+    colliding: Vec<usize>,
+) -> Vec<usize> {
+    let partners = glued_to(glued, plan.target_index);
+    if partners.is_empty() {
+        return colliding;
+    }
+    let blade = BladeFootprint::new(
+        plan.blade_centre_board_m,
+        plan.angle_rad,
+        config.blade_length_m,
+        config.blade_thickness_m,
+        SEAM_MARGIN_M,
+    );
+    let met = colliding_objects(&blade, view, plan.target_index);
+    colliding
+        .into_iter()
+        .filter(|i| !partners.contains(i) || met.contains(i))
+        .collect()
 }
 
 /// The cut through `plan`'s target and the glued pieces `hits` (under its
@@ -233,6 +272,36 @@ mod tests {
             let got = through_cut(&ctx, &plan, &[1]).map(|_| ());
             assert_eq!(got, expected, "{situation}");
         }
+    }
+
+    #[test]
+    fn a_glued_piece_the_blade_passes_clear_of_is_not_in_the_way() {
+        // Two 2.2 cm wide halves side by side, the cut along the target's
+        // middle, parallel to the seam: the blade passes 1.1 cm from the
+        // partner, inside the footprint's (here 1.5 cm) margin.
+        let config = LoopConfig {
+            footprint_margin_m: 0.015,
+            ..LoopConfig::default()
+        };
+        let view = halves(0.022);
+        let along = plan_cut_at(&view, 0, CutStyle::Long, FRAC_PI_2, &config).expect("plans");
+        let footprint = BladeFootprint::for_cut(&along, &config);
+        let under = colliding_objects(&footprint, &view, 0);
+        assert_eq!(under, vec![1]);
+        assert_eq!(
+            in_the_way(&view, &pair(), &along, &config, under.clone()),
+            Vec::<usize>::new(),
+            "glued, clear of the blade"
+        );
+        assert_eq!(
+            in_the_way(&view, &[], &along, &config, under),
+            vec![1],
+            "not glued: a neighbour like any other"
+        );
+        // Across the seam the blade itself meets the partner.
+        let across = plan_at(&view, 0.0);
+        let under = colliding_objects(&BladeFootprint::for_cut(&across, &config), &view, 0);
+        assert_eq!(in_the_way(&view, &pair(), &across, &config, under), vec![1]);
     }
 
     #[test]

@@ -221,6 +221,7 @@ fn narrowest_seam(
         angle_rad: along_rad,
         pair_area_m2: f64::from(joined.area_board_m2),
         pair_centroid_m: centroid_xy(joined),
+        pair_axis_rad: f64::from(joined.principal_axis_rad),
     })
 }
 

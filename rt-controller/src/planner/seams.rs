@@ -14,7 +14,9 @@
 //! [`super::chop_loop`]).
 //!
 //! A seam follows its pieces when a push or disturb moves them (the mask of
-//! about the same area that lies nearest), and is dropped when the camera
+//! about the same area that lies nearest), turning with them when their
+//! mask's axis turns ([`turn_rad`]: a disturb turns its blade in the cut,
+//! and can turn a stuck pair with it), and is dropped when the camera
 //! sees the pieces apart (the mask around the seam is much smaller than the
 //! pair was) or when nothing of that size is near any more.
 
@@ -44,6 +46,32 @@ const MAX_FOLLOW_M: f64 = 0.06;
 /// mask; a line that leaves less does not run through the pair any more.
 const MIN_SIDE_FRACTION: f64 = 0.15;
 
+/// A mask at least this elongated (its longest diameter squared over its
+/// area: a disc is 1.27, a 3:2 ellipse 1.9) has a principal axis that
+/// shows how it turned; a rounder one's axis is the camera's noise.
+const MIN_TURN_ELONGATION: f64 = 1.9;
+
+/// A change of a mask's axis below this is taken for the camera's noise,
+/// rad (10 degrees).
+const MIN_TURN_RAD: f64 = 0.1745;
+
+/// How far a pair whose mask's principal axis was `axis_before_rad` has
+/// turned, seen in its mask `now`: the change of the axis, in
+/// `(-pi/2, pi/2]`, when the mask is elongated enough for its axis to mean
+/// something ([`MIN_TURN_ELONGATION`]) and the change is above
+/// [`MIN_TURN_RAD`]; else 0.
+pub fn turn_rad(axis_before_rad: f64, now: &DetectedObject) -> f64 {
+    let area_m2 = f64::from(now.area_board_m2);
+    let length_m = f64::from(now.longest_diameter_m());
+    if area_m2 <= EPS_M * EPS_M || length_m * length_m / area_m2 < MIN_TURN_ELONGATION {
+        return 0.0;
+    }
+    let pi = std::f64::consts::PI;
+    let turn = (f64::from(now.principal_axis_rad) - axis_before_rad + pi / 2.0).rem_euclid(pi)
+        - pi / 2.0;
+    if turn.abs() < MIN_TURN_RAD { 0.0 } else { turn }
+}
+
 /// The line of a cut whose pieces the camera reads as one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Seam {
@@ -57,6 +85,9 @@ pub struct Seam {
     pub pair_area_m2: f64,
     /// Mask centroid of the pair when last seen, board frame, m.
     pub pair_centroid_m: [f64; 2],
+    /// Principal axis of the pair's mask when the seam last turned with
+    /// it (or was taken), board frame, rad: a slow turn adds up.
+    pub pair_axis_rad: f64,
 }
 
 impl Seam {
@@ -64,12 +95,16 @@ impl Seam {
     /// largest mask of `food` whose outline contains that point or passes
     /// within `tolerance_m` of it (`None` when there is none). The seam of
     /// a pair that slid with the blade may fall just outside its outline.
+    /// `axis_at_cut_rad` is the cut piece's principal axis when the cut was
+    /// planned: when the mask's axis has turned from it since, the pair
+    /// turned, and the seam is turned with it about the mask's centroid.
     pub fn on(
         detections: &Detections,
         food: FoodClass,
         board_xy_m: [f64; 2],
         angle_rad: f64,
         tolerance_m: f64,
+        axis_at_cut_rad: f64,
     ) -> Option<Self> {
         let owner = detections
             .objects()
@@ -81,13 +116,38 @@ impl Seam {
                     || distance_to_outline(board_xy_m, &poly) <= tolerance_m
             })
             .max_by(|a, b| a.area_board_m2.total_cmp(&b.area_board_m2))?;
+        let centroid = centroid_xy(owner);
+        let turn = turn_rad(axis_at_cut_rad, owner);
+        // A pair that turned has moved too; the cut went through the
+        // piece's centroid, so the seam now runs through its mask's.
+        let (board_xy_m, pair_axis_rad) = if turn == 0.0 {
+            (board_xy_m, axis_at_cut_rad)
+        } else {
+            (centroid, f64::from(owner.principal_axis_rad))
+        };
         Some(Self {
             food,
             board_xy_m,
-            angle_rad,
+            angle_rad: (angle_rad + turn).rem_euclid(std::f64::consts::PI),
             pair_area_m2: f64::from(owner.area_board_m2),
-            pair_centroid_m: centroid_xy(owner),
+            pair_centroid_m: centroid,
+            pair_axis_rad,
         })
+    }
+
+    /// Turns the seam about its pair's centroid (already moved to `pair`'s)
+    /// as far as the pair's mask `pair` has turned ([`turn_rad`]).
+    fn turn_with(&mut self, pair: &DetectedObject) {
+        let turn = turn_rad(self.pair_axis_rad, pair);
+        if turn == 0.0 {
+            return;
+        }
+        let c = self.pair_centroid_m;
+        let (s, k) = turn.sin_cos();
+        let v = sub(self.board_xy_m, c);
+        self.board_xy_m = [c[0] + k * v[0] - s * v[1], c[1] + s * v[0] + k * v[1]];
+        self.angle_rad = (self.angle_rad + turn).rem_euclid(std::f64::consts::PI);
+        self.pair_axis_rad = f64::from(pair.principal_axis_rad);
     }
 }
 
@@ -124,6 +184,7 @@ pub fn follow(seams: &mut Vec<Seam>, detections: &Detections) -> Vec<Seam> {
         let shift = sub(c, seam.pair_centroid_m);
         seam.board_xy_m = [seam.board_xy_m[0] + shift[0], seam.board_xy_m[1] + shift[1]];
         seam.pair_centroid_m = c;
+        seam.turn_with(pair);
         true
     });
     dropped
@@ -229,6 +290,7 @@ pub fn smaller_side_m2(object: &DetectedObject, point: [f64; 2], angle_rad: f64)
         angle_rad,
         pair_area_m2: 0.0,
         pair_centroid_m: point,
+        pair_axis_rad: 0.0,
     };
     let [a, b] = split_object(object, &probe)?;
     Some(f64::from(a.area_board_m2.min(b.area_board_m2)))
@@ -303,6 +365,7 @@ pub fn reachable_pieces(
             angle_rad: plan.angle_rad,
             pair_area_m2: f64::from(target.area_board_m2),
             pair_centroid_m: centroid_xy(target),
+            pair_axis_rad: f64::from(target.principal_axis_rad),
         };
         let next = split_view(&view, &[seam]);
         let n = count_of(&next, food);
@@ -362,6 +425,7 @@ mod tests {
             [0.0, 0.0],
             std::f64::consts::FRAC_PI_2,
             0.006,
+            0.0,
         )
         .expect("the cut point is on the mask");
         let split = split(&d, &[seam]);
@@ -422,6 +486,7 @@ mod tests {
                 [0.0, 0.0],
                 std::f64::consts::FRAC_PI_2,
                 0.006,
+                0.0,
             )
             .expect("on the mask")
         };
@@ -432,7 +497,7 @@ mod tests {
     fn a_seam_follows_its_pair_and_is_dropped_once_the_pieces_read_apart() {
         let d = pair();
         let mut seams =
-            vec![Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.5, 0.006).expect("on the mask")];
+            vec![Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.5, 0.006, 0.0).expect("on the mask")];
         let moved = scene(&[bar(FoodClass::Apple, [0.03, 0.01], 0.0, 0.08, 0.03)]);
         assert!(follow(&mut seams, &moved).is_empty());
         assert!((seams[0].board_xy_m[0] - 0.03).abs() < 1e-6);
@@ -443,6 +508,50 @@ mod tests {
         ]);
         assert_eq!(follow(&mut seams, &apart).len(), 1);
         assert!(seams.is_empty());
+    }
+
+    /// Two 10 x 2 cm halves side by side along a lengthwise seam (the x
+    /// axis), the pair's mask 10 x 4 cm, turned by `turn_rad` about `c`.
+    fn long_pair(c: [f64; 2], turn_rad: f64) -> Detections {
+        scene(&[bar(FoodClass::Cucumber, c, turn_rad, 0.10, 0.04)])
+    }
+
+    #[test]
+    fn a_seam_turns_with_a_long_pair_a_disturb_turned() {
+        // Cut lengthwise along x through the centroid; since, a disturb
+        // turned the stuck pair by 50 degrees and moved it 1 cm.
+        let turn = 50f64.to_radians();
+        let d = long_pair([0.01, 0.0], turn);
+        let seam =
+            Seam::on(&d, FoodClass::Cucumber, [0.0, 0.0], 0.0, 0.006, 0.0).expect("on the mask");
+        assert!((seam.angle_rad - turn).abs() < 1e-3, "{seam:?}");
+        assert!(distance(seam.board_xy_m, [0.01, 0.0]) < 1e-6, "{seam:?}");
+        // Each piece is one half: its centroid 1 cm off the pair's, square
+        // to the turned seam.
+        let normal = unit(turn + std::f64::consts::FRAC_PI_2);
+        let split = split_view(&d, &[seam]);
+        assert_eq!(split.objects().len(), 2);
+        for o in split.objects() {
+            let off = dot(sub(centroid_xy(o), [0.01, 0.0]), normal);
+            assert!((off.abs() - 0.01).abs() < 1e-3, "{off}");
+        }
+    }
+
+    #[test]
+    fn a_seam_follows_a_turn_over_looks_and_not_a_round_pairs_noise() {
+        let d = long_pair([0.0, 0.0], 0.0);
+        let mut seams =
+            vec![Seam::on(&d, FoodClass::Cucumber, [0.0, 0.0], 0.0, 0.006, 0.0).expect("seam")];
+        // 6 degrees a look: noise alone, then a turn once it adds up.
+        follow(&mut seams, &long_pair([0.0, 0.0], 6f64.to_radians()));
+        assert_eq!(seams[0].angle_rad, 0.0);
+        follow(&mut seams, &long_pair([0.0, 0.0], 12f64.to_radians()));
+        assert!((seams[0].angle_rad - 12f64.to_radians()).abs() < 1e-3);
+        // A round pair's axis says nothing: the seam keeps its direction.
+        let round = scene(&[bar(FoodClass::Apple, [0.0, 0.0], 0.9, 0.05, 0.045)]);
+        let seam = Seam::on(&round, FoodClass::Apple, [0.0, 0.0], 0.3, 0.006, 0.0).expect("seam");
+        assert_eq!(seam.angle_rad, 0.3);
+        assert_eq!(seam.board_xy_m, [0.0, 0.0]);
     }
 
     #[test]
@@ -473,7 +582,7 @@ mod tests {
         let d = pair();
         let seam = Seam {
             food: FoodClass::Cucumber,
-            ..Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.0, 0.006).expect("on the mask")
+            ..Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.0, 0.006, 0.0).expect("on the mask")
         };
         assert_eq!(split_view(&d, &[seam]).objects().len(), 1);
     }

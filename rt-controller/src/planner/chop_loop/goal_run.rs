@@ -18,7 +18,7 @@ use crate::planner::cut_plan::{
     CutPlan, CutRefusal, count_of, pieces_by_area, plan_cut, plan_cut_at, plan_cut_on,
 };
 use crate::planner::geometry::centroid_xy;
-use crate::planner::glued::{GluedCut, through_cut};
+use crate::planner::glued::{GluedCut, in_the_way, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
@@ -740,11 +740,11 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let (plan, through) = self.across_glued(plan, n);
         let footprint = BladeFootprint::for_cut(&plan, &self.cfg);
         let wall = wall_check(&footprint, self.run.board, self.cfg.wall_clearance_m);
-        let colliding: Vec<usize> =
-            colliding_objects(&footprint, self.run.current(), plan.target_index)
-                .into_iter()
-                .filter(|i| !through.contains(i))
-                .collect();
+        let colliding: Vec<usize> = self
+            .in_the_way(&plan, &footprint)
+            .into_iter()
+            .filter(|i| !through.contains(i))
+            .collect();
         let mut pushes = match wall {
             WallCheck::TooLarge => Vec::new(),
             WallCheck::Shift { shift_board_m } => self.wall_push(&plan, &footprint, shift_board_m),
@@ -774,6 +774,19 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             through,
             pushes,
         }
+    }
+
+    /// The other pieces under `plan`'s footprint that are in its way: all
+    /// but glued ones the blade itself passes clear of ([`in_the_way`]).
+    fn in_the_way(&self, plan: &CutPlan, footprint: &BladeFootprint) -> Vec<usize> {
+        let view = self.run.current();
+        in_the_way(
+            view,
+            self.run.glued.as_slice(),
+            plan,
+            &self.cfg,
+            colliding_objects(footprint, view, plan.target_index),
+        )
     }
 
     /// The pieces glued to `plan`'s target (a seam's other side) under its
@@ -1006,7 +1019,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 let plan = place_blade(&plan, detections, board, cfg);
                 let footprint = BladeFootprint::for_cut(&plan, cfg);
                 let clear = wall_check(&footprint, board, cfg.wall_clearance_m) == WallCheck::Clear
-                    && colliding_objects(&footprint, detections, i).is_empty();
+                    && self.in_the_way(&plan, &footprint).is_empty();
                 clear.then_some((plan, footprint))
             })
     }
@@ -1028,7 +1041,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             let turned = place_blade(&turned, view, board, cfg);
             let footprint = BladeFootprint::for_cut(&turned, cfg);
             let clear = wall_check(&footprint, board, cfg.wall_clearance_m) == WallCheck::Clear
-                && colliding_objects(&footprint, view, plan.target_index).is_empty();
+                && self.in_the_way(&turned, &footprint).is_empty();
             clear.then_some((turned, footprint))
         })
     }

@@ -67,8 +67,8 @@ pub fn turn_rad(axis_before_rad: f64, now: &DetectedObject) -> f64 {
         return 0.0;
     }
     let pi = std::f64::consts::PI;
-    let turn = (f64::from(now.principal_axis_rad) - axis_before_rad + pi / 2.0).rem_euclid(pi)
-        - pi / 2.0;
+    let turn =
+        (f64::from(now.principal_axis_rad) - axis_before_rad + pi / 2.0).rem_euclid(pi) - pi / 2.0;
     if turn.abs() < MIN_TURN_RAD { 0.0 } else { turn }
 }
 

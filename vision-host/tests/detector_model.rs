@@ -1,7 +1,8 @@
 //! The detector against real ONNX files: a corrupt model is refused with
-//! its path in the error, and the shipped model reproduces Ultralytics'
-//! own predictions (letterbox, decode and NMS as Python does them) and
-//! finds the pieces of a held-out rendered scene.
+//! its path in the error, and each shipped model (the default, trained on
+//! renders, and the one trained on photographs too) reproduces
+//! Ultralytics' own predictions (letterbox, decode and NMS as Python does
+//! them) and finds the pieces of a held-out rendered scene.
 //!
 //! Needs the ONNX Runtime library (`tools/scripts/setup-python`, which the
 //! test command runs); without it, or without the model file, the tests
@@ -30,8 +31,8 @@ fn ort_present() -> bool {
     }
 }
 
-fn shipped_model() -> Option<PathBuf> {
-    let p = repo_root().join("models/detector/yolov8n-food.onnx");
+fn shipped_model(file: &str) -> Option<PathBuf> {
+    let p = repo_root().join("models/detector").join(file);
     if p.is_file() {
         Some(p)
     } else {
@@ -89,10 +90,40 @@ fn labels(path: &Path, w: f32, h: f32) -> Vec<(u32, [f32; 4])> {
 
 #[test]
 fn shipped_model_matches_ultralytics_and_finds_the_pieces() {
+    matches_ultralytics_and_finds_the_pieces("yolov8n-food.onnx", "reference_detections.json");
+}
+
+#[test]
+fn photo_trained_model_matches_ultralytics_and_finds_the_pieces() {
+    matches_ultralytics_and_finds_the_pieces(
+        "yolov8n-food-photos.onnx",
+        "reference_detections_photos.json",
+    );
+}
+
+#[test]
+fn the_photos_configuration_names_the_photo_trained_model() {
+    let path = repo_root().join("models/detector/photos.toml");
+    let config = robochop_vision::config::VisionHostConfig::load(&path).expect("parses");
+    config.validate().expect("valid");
+    config.check_model_files().expect("every model file is there");
+    assert!(
+        config
+            .models
+            .detector
+            .ends_with("models/detector/yolov8n-food-photos.onnx"),
+        "{:?}",
+        config.models.detector
+    );
+}
+
+/// `file` (in `models/detector/`) against Ultralytics' predictions in the
+/// fixture `reference`, and against the held-out scene's labels.
+fn matches_ultralytics_and_finds_the_pieces(file: &str, reference: &str) {
     if !ort_present() {
         return;
     }
-    let Some(model) = shipped_model() else {
+    let Some(model) = shipped_model(file) else {
         return;
     };
     let config = DetectorConfig {
@@ -131,10 +162,9 @@ fn shipped_model_matches_ultralytics_and_finds_the_pieces() {
     );
 
     // Parity with Ultralytics' predictor on the same file.
-    let reference: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(fixture("reference_detections.json")).expect("reference file"),
-    )
-    .expect("json");
+    let reference: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fixture(reference)).expect("reference file"))
+            .expect("json");
     let refs = reference["images"]["heldout_s9001_000006.png"]
         .as_array()
         .expect("boxes");

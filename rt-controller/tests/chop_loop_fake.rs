@@ -430,14 +430,14 @@ fn goal(food: FoodClass, pieces: u32, style: CutStyle) -> Goal {
     }
 }
 
-fn run_with(
-    board: &mut FakeBoard,
+fn run_with<I: LoopIo>(
+    io: &mut I,
     goals: &[Goal],
     config: LoopConfig,
 ) -> (Result<LoopReport, LoopError>, Vec<RunEvent>) {
     let chop = ChopLoop::new(config, BoardGeometry::default()).expect("valid config");
     let mut events: Vec<RunEvent> = Vec::new();
-    let r = chop.run(goals, board, &mut events);
+    let r = chop.run(goals, io, &mut events);
     (r, events)
 }
 
@@ -931,15 +931,12 @@ fn glued_halves_side_by_side_are_cut_each_along_its_own_middle() {
         footprint_margin_m: 0.015,
         ..LoopConfig::default()
     };
-    let chop = ChopLoop::new(config, BoardGeometry::default()).expect("valid config");
-    let mut events: Vec<RunEvent> = Vec::new();
-    let report = chop
-        .run(
-            &[goal(FoodClass::Cucumber, 3, CutStyle::Long)],
-            &mut glued,
-            &mut events,
-        )
-        .expect("runs");
+    let (report, events) = run_with(
+        &mut glued,
+        &[goal(FoodClass::Cucumber, 3, CutStyle::Long)],
+        config,
+    );
+    let report = report.expect("runs");
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
     assert_eq!(
         glued.board.true_count(FoodClass::Cucumber),

@@ -106,7 +106,9 @@ fn the_photos_configuration_names_the_photo_trained_model() {
     let path = repo_root().join("models/detector/photos.toml");
     let config = robochop_vision::config::VisionHostConfig::load(&path).expect("parses");
     config.validate().expect("valid");
-    config.check_model_files().expect("every model file is there");
+    config
+        .check_model_files()
+        .expect("every model file is there");
     assert!(
         config
             .models

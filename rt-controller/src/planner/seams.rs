@@ -57,7 +57,7 @@ const MIN_TURN_RAD: f64 = 0.1745;
 
 /// How far a pair whose mask's principal axis was `axis_before_rad` has
 /// turned, seen in its mask `now`: the change of the axis, in
-/// `(-pi/2, pi/2]`, when the mask is elongated enough for its axis to mean
+/// `[-pi/2, pi/2)`, when the mask is elongated enough for its axis to mean
 /// something ([`MIN_TURN_ELONGATION`]) and the change is above
 /// [`MIN_TURN_RAD`]; else 0.
 pub fn turn_rad(axis_before_rad: f64, now: &DetectedObject) -> f64 {
@@ -97,7 +97,8 @@ impl Seam {
     /// a pair that slid with the blade may fall just outside its outline.
     /// `axis_at_cut_rad` is the cut piece's principal axis when the cut was
     /// planned: when the mask's axis has turned from it since, the pair
-    /// turned, and the seam is turned with it about the mask's centroid.
+    /// turned, and the seam turns with it and runs through the mask's
+    /// centroid.
     pub fn on(
         detections: &Detections,
         food: FoodClass,

@@ -117,31 +117,29 @@ impl Seam {
                     || distance_to_outline(board_xy_m, &poly) <= tolerance_m
             })
             .max_by(|a, b| a.area_board_m2.total_cmp(&b.area_board_m2))?;
-        let centroid = centroid_xy(owner);
-        let turn = turn_rad(axis_at_cut_rad, owner);
-        // A pair that turned has moved too; the cut went through the
-        // piece's centroid, so the seam now runs through its mask's.
-        let (board_xy_m, pair_axis_rad) = if turn == 0.0 {
-            (board_xy_m, axis_at_cut_rad)
-        } else {
-            (centroid, f64::from(owner.principal_axis_rad))
-        };
-        Some(Self {
+        let mut seam = Self {
             food,
             board_xy_m,
-            angle_rad: (angle_rad + turn).rem_euclid(std::f64::consts::PI),
+            angle_rad,
             pair_area_m2: f64::from(owner.area_board_m2),
-            pair_centroid_m: centroid,
-            pair_axis_rad,
-        })
+            pair_centroid_m: centroid_xy(owner),
+            pair_axis_rad: axis_at_cut_rad,
+        };
+        if seam.turn_with(owner) {
+            // A pair that turned has moved too; the cut went through the
+            // piece's centroid, so the seam now runs through its mask's.
+            seam.board_xy_m = seam.pair_centroid_m;
+        }
+        Some(seam)
     }
 
     /// Turns the seam about its pair's centroid (already moved to `pair`'s)
-    /// as far as the pair's mask `pair` has turned ([`turn_rad`]).
-    fn turn_with(&mut self, pair: &DetectedObject) {
+    /// as far as the pair's mask `pair` has turned ([`turn_rad`]); whether
+    /// it turned.
+    fn turn_with(&mut self, pair: &DetectedObject) -> bool {
         let turn = turn_rad(self.pair_axis_rad, pair);
         if turn == 0.0 {
-            return;
+            return false;
         }
         let c = self.pair_centroid_m;
         let (s, k) = turn.sin_cos();
@@ -149,6 +147,7 @@ impl Seam {
         self.board_xy_m = [c[0] + k * v[0] - s * v[1], c[1] + s * v[0] + k * v[1]];
         self.angle_rad = (self.angle_rad + turn).rem_euclid(std::f64::consts::PI);
         self.pair_axis_rad = f64::from(pair.principal_axis_rad);
+        true
     }
 }
 

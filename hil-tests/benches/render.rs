@@ -45,6 +45,7 @@ fn scene() -> RenderScene {
     RenderScene {
         geometry: BoardGeometry::default(),
         pieces,
+        others: Vec::new(),
     }
 }
 

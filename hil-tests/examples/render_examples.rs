@@ -4,7 +4,12 @@
 //!   some touching;
 //! - `render_cut_pieces.png`: cut pieces seen from the side (the wrist
 //!   tilted), their flat faces turned towards the camera;
-//! - `render_instance_mask.png`: the instance mask of the cluttered scene.
+//! - `render_instance_mask.png`: the instance mask of the cluttered scene;
+//! - `render_randomised.jpg`: six training images of the cluttered scene
+//!   under the data set's domain randomisation (`DatasetOptions::randomised`,
+//!   the paper's augmentations too), as `make_dataset --randomise` writes
+//!   them: other boards and benches, light, camera poses, JPEG artefacts,
+//!   unlabelled fruit that is not ours.
 //!
 //! `cargo run -p robochop-hil --example render_examples --release [OUT_DIR]`
 
@@ -14,6 +19,7 @@ use std::process::ExitCode;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use robochop_hil::camera::{RenderPiece, RenderScene, Renderer, Variation};
+use robochop_hil::dataset::{DatasetOptions, write_dataset};
 use robochop_hil::produce::{FoodDimensions, HalfPlane, PieceShape, fraction_piece};
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::cell::{PinholeIntrinsics, WristCamera, default_observe_flange_pose_base};
@@ -190,7 +196,11 @@ fn main() -> ExitCode {
         ("render_cut_pieces.png", cut_pieces(), side),
     ];
     for (name, pieces, pose) in scenes {
-        let scene = RenderScene { geometry, pieces };
+        let scene = RenderScene {
+            geometry,
+            pieces,
+            others: Vec::new(),
+        };
         let frame = renderer.render(&scene, &pose, &k, &variation);
         let path = out_dir.join(name);
         if let Err(e) = frame.save_rgb_png(&path) {
@@ -207,5 +217,59 @@ fn main() -> ExitCode {
             eprintln!("wrote {}", path.display());
         }
     }
+    match randomised_sheet(&out_dir) {
+        Ok(path) => eprintln!("wrote {}", path.display()),
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::FAILURE;
+        }
+    }
     ExitCode::SUCCESS
+}
+
+/// Six images of the cluttered scene as the randomised data set writes them
+/// (half resolution), tiled 3 x 2 into one JPEG.
+fn randomised_sheet(out_dir: &std::path::Path) -> Result<PathBuf, String> {
+    const COLS: u32 = 3;
+    const ROWS: u32 = 2;
+    let tmp = std::env::temp_dir().join(format!("robochop-randomised-{}", std::process::id()));
+    let mut options = DatasetOptions {
+        val_fraction: 0.0,
+        ..DatasetOptions::randomised()
+    };
+    options.camera.intrinsics = PinholeIntrinsics {
+        width: 320,
+        height: 240,
+        fx: 307.5,
+        fy: 307.5,
+        cx: 160.0,
+        cy: 120.0,
+    };
+    let count = (COLS * ROWS) as usize;
+    write_dataset(&tmp, count, 7, &options, |_, _| cluttered(), |_, _| {})
+        .map_err(|e| e.to_string())?;
+    let (w, h) = (
+        options.camera.intrinsics.width,
+        options.camera.intrinsics.height,
+    );
+    let mut sheet = image::RgbImage::new(COLS * w, ROWS * h);
+    for i in 0..count as u32 {
+        let path = tmp.join(format!("images/train/{i:06}.png"));
+        let tile = image::open(&path)
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .to_rgb8();
+        image::imageops::replace(
+            &mut sheet,
+            &tile,
+            ((i % COLS) * w).into(),
+            ((i / COLS) * h).into(),
+        );
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    let path = out_dir.join("render_randomised.jpg");
+    let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    image::codecs::jpeg::JpegEncoder::new_with_quality(std::io::BufWriter::new(file), 88)
+        .encode_image(&sheet)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
 }

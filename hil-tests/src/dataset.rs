@@ -12,7 +12,10 @@
 //! masks/{train,val}/NNNNNN.txt   one `instance_id class_id area_px` line per visible piece
 //! ```
 //! The label lines and the mask lines list the same pieces in the same
-//! order. Scenes come from the caller (the scene generator lives elsewhere),
+//! order. [`Randomisation`] (off by default) adds what the plant's own look
+//! lacks for a detector meant for real cameras: other boards and benches,
+//! harsher light, a wandering camera, JPEG artefacts and unlabelled fruit
+//! that is not ours. Scenes come from the caller (the scene generator lives elsewhere),
 //! so this module only renders, augments and writes.
 
 use std::fmt::Write as _;
@@ -26,7 +29,7 @@ use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{
-    CameraError, RenderPiece, RenderScene, Renderer, Variation, instance_stats,
+    CameraError, Distractor, RenderPiece, RenderScene, Renderer, Variation, instance_stats,
     save_instance_u16_png, save_rgb_png,
 };
 use robochop_shared::cell::BoardGeometry;
@@ -74,6 +77,55 @@ impl AugmentOptions {
     }
 }
 
+/// Domain randomisation: what a data set varies beyond the plant's own
+/// look, so that a detector trained on it meets real boards, benches,
+/// light and cameras less surprised. Drawn from a stream of its own, so a
+/// data set without it is the same image for image whatever it holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Randomisation {
+    /// Each image's look from [`Variation::randomised`] (boards of other
+    /// woods and plastic, benches from white to black, harsher light, white
+    /// balance, more sensor noise) instead of [`Variation::random`].
+    pub look: bool,
+    /// Up to this many fruit that are not ours on the board
+    /// ([`Distractor`]), never labelled.
+    pub max_distractors: usize,
+    /// Least gap between a distractor and anything else on the board, metres.
+    pub distractor_gap_m: f64,
+    /// Probability that an image goes through JPEG compression (a phone's
+    /// or a webcam's blocks and ringing), after the other augmentations.
+    pub jpeg_prob: f64,
+    /// Range of the JPEG quality, 1-100.
+    pub jpeg_quality: (u8, u8),
+}
+
+impl Default for Randomisation {
+    /// None: the plant's look only.
+    fn default() -> Self {
+        Self {
+            look: false,
+            max_distractors: 0,
+            distractor_gap_m: 0.01,
+            jpeg_prob: 0.0,
+            jpeg_quality: (30, 95),
+        }
+    }
+}
+
+impl Randomisation {
+    /// Everything on: randomised looks, up to three distractors, JPEG on
+    /// half the images at quality 30-95.
+    pub fn full() -> Self {
+        Self {
+            look: true,
+            max_distractors: 3,
+            jpeg_prob: 0.5,
+            ..Self::default()
+        }
+    }
+}
+
 /// How to render and split the data set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DatasetOptions {
@@ -94,6 +146,8 @@ pub struct DatasetOptions {
     pub min_visible_px: u32,
     /// Augmentations.
     pub augment: AugmentOptions,
+    /// Domain randomisation (none by default).
+    pub randomisation: Randomisation,
 }
 
 impl Default for DatasetOptions {
@@ -109,6 +163,21 @@ impl Default for DatasetOptions {
             jitter_rotation_rad: 1f64.to_radians(),
             min_visible_px: 30,
             augment: AugmentOptions::default(),
+            randomisation: Randomisation::default(),
+        }
+    }
+}
+
+impl DatasetOptions {
+    /// The defaults with full domain randomisation ([`Randomisation::full`])
+    /// and a camera that wanders: 3 cm per axis (its height too) and up to
+    /// 6 degrees of tilt about the observe pose.
+    pub fn randomised() -> Self {
+        Self {
+            jitter_translation_m: 0.03,
+            jitter_rotation_rad: 6f64.to_radians(),
+            randomisation: Randomisation::full(),
+            ..Self::default()
         }
     }
 }
@@ -124,6 +193,8 @@ pub struct DatasetSummary {
     pub val_images: usize,
     /// Labelled boxes per class id.
     pub boxes_per_class: [usize; 3],
+    /// Distractors drawn (fruit that is not ours, never labelled).
+    pub distractors: usize,
 }
 
 /// What can go wrong writing a data set.
@@ -144,6 +215,9 @@ pub enum DatasetError {
     /// An image could not be written.
     #[error(transparent)]
     Image(#[from] CameraError),
+    /// The JPEG round trip of the randomisation failed.
+    #[error("JPEG compression: {0}")]
+    Jpeg(String),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
@@ -200,16 +274,29 @@ where
         train_images: 0,
         val_images: 0,
         boxes_per_class: [0; FoodClass::ALL.len()],
+        distractors: 0,
     };
     for index in 0..count {
         let iseed = image_seed(seed, index);
         let mut rng = ChaCha8Rng::seed_from_u64(iseed);
+        let mut dr_rng = ChaCha8Rng::seed_from_u64(iseed ^ RANDOMISATION_STREAM);
+        let dr = &options.randomisation;
+        let pieces = scene_for(index, iseed);
+        let others = if dr.max_distractors > 0 {
+            let (max, gap) = (dr.max_distractors, dr.distractor_gap_m);
+            Distractor::scatter(&mut dr_rng, &options.geometry, &pieces, max, gap)
+        } else {
+            Vec::new()
+        };
+        summary.distractors += others.len();
         let scene = RenderScene {
             geometry: options.geometry,
-            pieces: scene_for(index, iseed),
+            pieces,
+            others,
         };
         let mut image = render_image(&mut renderer, &scene, options, &mut rng);
         image.augment(&options.augment, &mut rng);
+        image.compress(dr, &mut dr_rng)?;
         let split = if is_val(index, options.val_fraction) {
             "val"
         } else {
@@ -233,6 +320,18 @@ fn validate(options: &DatasetOptions) -> Result<(), DatasetError> {
         return Err(DatasetError::InvalidOptions(format!(
             "val_fraction {} is not in [0, 1]",
             options.val_fraction
+        )));
+    }
+    let r = &options.randomisation;
+    let (q0, q1) = r.jpeg_quality;
+    if !(0.0..=1.0).contains(&r.jpeg_prob)
+        || q0 == 0
+        || q1 > 100
+        || q0 > q1
+        || !(0.0..=0.5).contains(&r.distractor_gap_m)
+    {
+        return Err(DatasetError::InvalidOptions(format!(
+            "randomisation out of range (jpeg_prob 0-1, jpeg_quality 1-100 low to high, distractor_gap_m 0-0.5): {r:?}"
         )));
     }
     let a = &options.augment;
@@ -297,6 +396,9 @@ struct Labels {
     masks: String,
 }
 
+/// Seed offset of the domain randomisation's own stream.
+const RANDOMISATION_STREAM: u64 = 0x6472_5f73_7472_6561;
+
 /// Renders `scene` from the observe pose with a jitter and a lighting drawn
 /// from `rng` (in that order).
 fn render_image(
@@ -310,7 +412,12 @@ fn render_image(
     let board_t_camera = options
         .camera
         .board_t_camera(&options.geometry, &base_t_flange);
-    let variation = Variation::random(rng.random());
+    let look_seed = rng.random();
+    let variation = if options.randomisation.look {
+        Variation::randomised(look_seed)
+    } else {
+        Variation::random(look_seed)
+    };
     let frame = renderer.render(scene, &board_t_camera, &k, &variation);
     Image {
         width: k.width,
@@ -351,6 +458,19 @@ impl Image {
         if a.noise_max_fraction > 0.0 {
             salt_noise(rgb, noise * a.noise_max_fraction, rng);
         }
+    }
+
+    /// Puts the image through JPEG compression with the randomisation's
+    /// probability and quality (drawn from `rng` whatever the options).
+    fn compress(&mut self, dr: &Randomisation, rng: &mut ChaCha8Rng) -> Result<(), DatasetError> {
+        let (roll, q) = (rng.random::<f64>(), rng.random::<f64>());
+        if roll >= dr.jpeg_prob {
+            return Ok(());
+        }
+        let (q0, q1) = dr.jpeg_quality;
+        let quality = (q0 as f64 + q * (q1 - q0) as f64).round() as u8;
+        self.rgb = jpeg_round_trip(&self.rgb, self.width, self.height, quality)?;
+        Ok(())
     }
 
     /// The label and mask lines of every piece showing at least
@@ -457,6 +577,24 @@ fn random_jitter(rng: &mut ChaCha8Rng, o: &DatasetOptions) -> Isometry3<f64> {
         0.0
     };
     Isometry3::from_parts(tr, UnitQuaternion::from_scaled_axis(axis * angle))
+}
+
+/// An RGB8 image after JPEG compression at `quality` (1-100) and back.
+pub fn jpeg_round_trip(
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+    quality: u8,
+) -> Result<Vec<u8>, DatasetError> {
+    use image::codecs::jpeg::JpegEncoder;
+    let fail = |e: image::ImageError| DatasetError::Jpeg(e.to_string());
+    let mut bytes = Vec::new();
+    JpegEncoder::new_with_quality(&mut bytes, quality.clamp(1, 100))
+        .encode(rgb, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(fail)?;
+    let decoded =
+        image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg).map_err(fail)?;
+    Ok(decoded.to_rgb8().into_raw())
 }
 
 /// Mirrors an image left-right in place (`channels` values per pixel).

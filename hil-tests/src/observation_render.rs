@@ -46,7 +46,11 @@ pub fn render_observation(
             pose_board,
         });
     }
-    let scene = RenderScene { geometry, pieces };
+    let scene = RenderScene {
+        geometry,
+        pieces,
+        others: Vec::new(),
+    };
     let k = camera.intrinsics;
     let board_t_camera = camera.board_t_camera(&geometry, &base_t_flange);
     let output = renderer

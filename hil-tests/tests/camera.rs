@@ -150,6 +150,7 @@ fn an_apple_is_red_and_its_mask_matches_its_footprint() {
     let scene = RenderScene {
         geometry,
         pieces: vec![apple.clone()],
+        others: Vec::new(),
     };
     let mut r = Renderer::new();
     let frame = r.render(&scene, &board_t_camera, &k, &Variation::default());
@@ -219,6 +220,7 @@ fn a_half_apple_turned_to_the_camera_shows_cream_flesh() {
     let facing = RenderScene {
         geometry,
         pieces: vec![piece(1, FoodClass::Apple, 0.5, [x, y, yaw_facing])],
+        others: Vec::new(),
     };
     let cream_facing = cream_count(r.render(&facing, &board_t_camera, &k, &var), 0);
     let away = RenderScene {
@@ -229,6 +231,7 @@ fn a_half_apple_turned_to_the_camera_shows_cream_flesh() {
             0.5,
             [x, y, yaw_facing + core::f64::consts::PI],
         )],
+        others: Vec::new(),
     };
     let cream_away = cream_count(r.render(&away, &board_t_camera, &k, &var), 0);
     assert!(
@@ -253,6 +256,7 @@ fn touching_pieces_get_two_instances() {
             // A cucumber lying against the second apple.
             piece(3, FoodClass::Cucumber, 1.0, [-r_m - 0.02, r_m, 0.0]),
         ],
+        others: Vec::new(),
     };
     let mut r = Renderer::new();
     let frame = r.render(&scene, &board_t_camera, &k, &Variation::default());
@@ -280,6 +284,7 @@ fn depth_at_the_board_centre_is_the_camera_height() {
         &RenderScene {
             geometry,
             pieces: vec![],
+            others: Vec::new(),
         },
         &board_t_camera,
         &k,
@@ -300,6 +305,7 @@ fn depth_at_the_board_centre_is_the_camera_height() {
         &RenderScene {
             geometry,
             pieces: vec![apple],
+            others: Vec::new(),
         },
         &board_t_camera,
         &k,
@@ -325,6 +331,7 @@ fn cluttered(geometry: BoardGeometry) -> RenderScene {
             piece(5, Cucumber, 0.5, [-0.11, 0.17, 2.9]),
             piece(6, Carrot, 0.25, [0.12, -0.05, 1.6]),
         ],
+        others: Vec::new(),
     }
 }
 
@@ -367,6 +374,7 @@ fn a_second_frame_allocates_nothing() {
                 ..p.clone()
             })
             .collect(),
+        others: Vec::new(),
     };
     let var2 = Variation::random(5);
     let before = allocations();

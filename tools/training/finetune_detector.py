@@ -42,7 +42,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     """Command-line options; everything after them goes to train_detector."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--photos", required=True, type=Path, help="labelled photographs (data.yaml + splits)")
-    p.add_argument("--renders", type=Path, default=None, help="a make_dataset folder to train on as well")
+    p.add_argument(
+        "--renders",
+        type=Path,
+        action="append",
+        default=[],
+        help="a make_dataset folder to train on as well (repeat for several: plain and --randomise sets)",
+    )
     p.add_argument("--out", required=True, type=Path, help="run folder (created)")
     p.add_argument(
         "--negatives-per-positive",
@@ -176,9 +182,9 @@ def main(argv: list[str]) -> int:
             dirs.append((data / role / "images").resolve())
     if not train_dirs:
         raise SystemExit(f"{args.photos}: no train/images (or images/train) folder")
-    if args.renders:
+    for renders in args.renders:
         for role, dirs in (("train", train_dirs), ("val", val_dirs)):
-            images = args.renders / "images" / role
+            images = renders / "images" / role
             if images.is_dir():
                 dirs.extend([images.resolve()] * (max(args.renders_weight, 1) if role == "train" else 1))
     if not val_dirs:

@@ -111,7 +111,13 @@ def main(argv: list[str]) -> int:
     from ultralytics import YOLO, settings  # noqa: PLC0415
 
     settings.update({"sync": False})
-    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    threads = max(1, os.cpu_count() or 1)
+    torch.set_num_threads(threads)
+    # Ultralytics resets torch to cpu_count - 1 threads when it picks the CPU
+    # (one thread on a 2-core machine, half its speed); keep them all.
+    import ultralytics.utils.torch_utils as torch_utils  # noqa: PLC0415
+
+    torch_utils.NUM_THREADS = threads
     log(f"args: {json.dumps({k: str(v) for k, v in vars(args).items()})}")
     log(f"torch {torch.__version__}, threads {torch.get_num_threads()}")
 

@@ -3,14 +3,16 @@
 //!
 //! ```text
 //! cargo run -p robochop-vision --release --example make_dataset -- \
-//!     --out DIR --count N --seed S [--val-fraction F] [--no-augment]
+//!     --out DIR --count N --seed S [--val-fraction F] [--no-augment] [--randomise]
 //! ```
 //!
 //! Scenes: `SceneSpec::random` (1-10 objects by default, every food and
 //! fraction), a share of them with no gap between pieces so that touching
 //! pieces are in the data. Images: `robochop_hil::dataset::write_dataset`
 //! (observe pose with jitter, random lighting, the paper's augmentations
-//! unless `--no-augment`). Distinct `--seed`s give independent images, so a
+//! unless `--no-augment`; with `--randomise`, the domain randomisation of
+//! `DatasetOptions::randomised`: other boards and benches, harsher light,
+//! a wandering camera, JPEG artefacts, fruit that is not ours). Distinct `--seed`s give independent images, so a
 //! held-out set is simply another seed (see `models/*/MODEL.md`).
 //!
 //! Besides `write_dataset`'s layout it writes `meta/{train,val}/NNNNNN.txt`
@@ -63,6 +65,13 @@ struct Args {
     /// after a cut (random placement never produces that).
     #[arg(long, default_value_t = 0.0)]
     just_cut_fraction: f64,
+    /// Domain randomisation (`DatasetOptions::randomised`): boards of other
+    /// woods and plastics, benches from white to black, harsher light and
+    /// white balance, more sensor noise, a camera 3 cm and 6 degrees off the
+    /// observe pose, JPEG artefacts, and up to three unlabelled fruit that
+    /// are not ours (oranges, limes, tomatoes, guavas).
+    #[arg(long)]
+    randomise: bool,
 }
 
 /// Cuts up to three random pieces of `scene` in the plant's board world
@@ -121,9 +130,14 @@ fn main() -> Result<()> {
         args.min_objects,
         args.max_objects
     );
+    let base_options = if args.randomise {
+        DatasetOptions::randomised()
+    } else {
+        DatasetOptions::default()
+    };
     let mut options = DatasetOptions {
         val_fraction: args.val_fraction,
-        ..DatasetOptions::default()
+        ..base_options
     };
     if args.no_augment {
         options.augment = AugmentOptions::none();
@@ -177,10 +191,11 @@ fn main() -> Result<()> {
         return Err(e);
     }
     eprintln!(
-        "make_dataset: {} train + {} val images, boxes per class (apple, cucumber, carrot) {:?}, {:.0} s",
+        "make_dataset: {} train + {} val images, boxes per class (apple, cucumber, carrot) {:?}, {} distractors, {:.0} s",
         summary.train_images,
         summary.val_images,
         summary.boxes_per_class,
+        summary.distractors,
         started.elapsed().as_secs_f64()
     );
     Ok(())

@@ -114,6 +114,7 @@ fn run(seeds: std::ops::Range<u64>) -> Errors {
         let scene = RenderScene {
             geometry,
             pieces: pieces.iter().map(|p| p.0.clone()).collect(),
+            others: Vec::new(),
         };
         let frame = renderer.render(&scene, &board_t_camera, &k, &Variation::default());
         for (index, (piece, truth_xy, height_m)) in pieces.iter().enumerate() {

@@ -3,6 +3,8 @@
 //!
 //! - [`render`]: the analytic ray-casting [`Renderer`] and its inputs and
 //!   outputs ([`RenderScene`], [`Variation`], [`RenderOutput`]).
+//! - [`distractor`]: fruit that is not ours ([`Distractor`]), drawn but never
+//!   an instance.
 //! - [`image_io`]: PNG writers for colour, instance masks and depth.
 //!
 //! The camera's intrinsics, its mount and the observe pose are the work
@@ -13,12 +15,14 @@
 //! OpenCV (x right, y down, z along the optical axis). `board_t_camera` is
 //! the camera's pose in the board frame.
 
+pub mod distractor;
 pub mod image_io;
 mod noise;
 mod raycast;
 pub mod render;
 mod shading;
 
+pub use distractor::{Distractor, DistractorKind};
 pub use image_io::{
     CameraError, instance_colour, instance_overlay, save_instance_u16_png, save_rgb_png,
 };

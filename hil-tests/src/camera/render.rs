@@ -33,6 +33,7 @@ use rand_chacha::ChaCha8Rng;
 use robochop_shared::food::FoodClass;
 use serde::{Deserialize, Serialize};
 
+use super::distractor::{Distractor, DistractorKind};
 use super::raycast::{BOARD_MARGIN_M, Background};
 use super::shading::Palette;
 use crate::produce::PieceShape;
@@ -67,6 +68,10 @@ pub struct RenderScene {
     pub geometry: BoardGeometry,
     /// The produce; instance id `k + 1` in the output is `pieces[k]`.
     pub pieces: Vec<RenderPiece>,
+    /// Fruit that is not ours, drawn but never an instance (its pixels read
+    /// 0 in the instance image).
+    #[serde(default)]
+    pub others: Vec<Distractor>,
 }
 
 impl RenderScene {
@@ -84,6 +89,7 @@ impl RenderScene {
                     pose_board: p.pose_board,
                 })
                 .collect(),
+            others: Vec::new(),
         }
     }
 }
@@ -114,6 +120,14 @@ pub struct Variation {
     pub noise_sigma_levels: f64,
     /// Relative darkening at the image corners (lens vignetting), 0..1.
     pub vignetting: f64,
+    /// Gain on the wooden board's colour, per linear RGB channel (1 = the
+    /// palette's wood).
+    pub board_tint: [f64; 3],
+    /// A board of one colour instead of wood (a plastic board), sRGB 0..1;
+    /// the wood's grain shows through it only faintly.
+    pub board_plain_srgb: Option<[f64; 3]>,
+    /// Colour of the bench around the board, sRGB 0..1.
+    pub bench_srgb: [f64; 3],
 }
 
 impl Default for Variation {
@@ -130,9 +144,15 @@ impl Default for Variation {
             white_balance: [1.0, 1.0, 1.0],
             noise_sigma_levels: 2.0,
             vignetting: 0.12,
+            board_tint: [1.0; 3],
+            board_plain_srgb: None,
+            bench_srgb: BENCH_SRGB,
         }
     }
 }
+
+/// The lab bench's colour in the default look, sRGB (a dark grey worktop).
+pub const BENCH_SRGB: [f64; 3] = [0.24, 0.25, 0.28];
 
 impl Variation {
     /// A random, plausible lab lighting and sensor setting, reproducible from
@@ -154,6 +174,51 @@ impl Variation {
             ],
             noise_sigma_levels: rng.random_range(1.0..4.0),
             vignetting: rng.random_range(0.05..0.25),
+            ..Variation::default()
+        }
+    }
+
+    /// A look drawn far wider than [`Variation::random`], for training a
+    /// detector that has to hold up off the renders (domain randomisation):
+    /// harsher and dimmer light, white balance from tungsten to shade, more
+    /// sensor noise, wooden boards of other tones, plastic boards of one
+    /// colour, benches from white to black. Reproducible from the seed.
+    pub fn randomised(seed: u64) -> Variation {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x646f_6d61_696e_7261);
+        // Plastic boards as sold: white, grey, green, blue, black, red.
+        const PLAIN_BOARDS: [[f64; 3]; 6] = [
+            [0.92, 0.92, 0.90],
+            [0.62, 0.63, 0.62],
+            [0.30, 0.55, 0.32],
+            [0.25, 0.40, 0.65],
+            [0.12, 0.12, 0.13],
+            [0.70, 0.18, 0.16],
+        ];
+        let wood_gain = rng.random_range(0.55..1.5);
+        let board_tint = [
+            wood_gain * rng.random_range(0.85..1.15),
+            wood_gain * rng.random_range(0.85..1.15),
+            wood_gain * rng.random_range(0.8..1.2),
+        ];
+        let board_plain_srgb = (rng.random::<f64>() < 0.35)
+            .then(|| PLAIN_BOARDS[rng.random_range(0..PLAIN_BOARDS.len())]);
+        let bench_grey: f64 = rng.random_range(0.05..0.95);
+        let bench_srgb: [f64; 3] =
+            std::array::from_fn(|_| (bench_grey * rng.random_range(0.8..1.2)).min(1.0));
+        Variation {
+            seed,
+            light_azimuth_rad: rng.random_range(0.0..core::f64::consts::TAU),
+            light_elevation_rad: rng.random_range(30f64.to_radians()..85f64.to_radians()),
+            light_intensity: rng.random_range(0.45..1.4),
+            ambient_intensity: rng.random_range(0.12..0.7),
+            light_softness_rad: rng.random_range(0.02..0.25),
+            exposure: rng.random_range(0.7..1.35),
+            white_balance: [rng.random_range(0.8..1.2), 1.0, rng.random_range(0.8..1.2)],
+            noise_sigma_levels: rng.random_range(1.0..8.0),
+            vignetting: rng.random_range(0.0..0.4),
+            board_tint,
+            board_plain_srgb,
+            bench_srgb,
         }
     }
 
@@ -259,6 +324,11 @@ pub struct Renderer {
     normal: Vec<[f32; 3]>,
     point: Vec<[f32; 3]>,
     prepared: Vec<Prepared>,
+    /// The frame's solids when it has distractors: its pieces, then the
+    /// distractors' spheres (empty otherwise: the pieces are used as they are).
+    solids: Vec<RenderPiece>,
+    /// The distractors' kinds, in the order their solids follow the pieces.
+    others: Vec<DistractorKind>,
     bg_key: Option<BackgroundKey>,
     bg_depth: Vec<f32>,
     bg_kind: Vec<u8>,
@@ -286,6 +356,8 @@ impl Renderer {
             normal: Vec::new(),
             point: Vec::new(),
             prepared: Vec::new(),
+            solids: Vec::new(),
+            others: Vec::new(),
             bg_key: None,
             bg_depth: Vec::new(),
             bg_kind: Vec::new(),
@@ -362,6 +434,21 @@ impl Renderer {
             c2 + c0 * a + c1 * b
         };
         let background = Background::new(&scene.geometry);
+        // Distractors are cast, shadowed and shaded as solids after the
+        // pieces, then taken out of the instance image.
+        let mut solids = std::mem::take(&mut self.solids);
+        self.others.clear();
+        if !scene.others.is_empty() {
+            solids.clear();
+            solids.extend(scene.pieces.iter().cloned());
+            solids.extend(scene.others.iter().map(Distractor::solid));
+            self.others.extend(scene.others.iter().map(|d| d.kind));
+        }
+        let all: &[RenderPiece] = if scene.others.is_empty() {
+            &scene.pieces
+        } else {
+            &solids
+        };
 
         // Pass 1: background. It depends on the camera and the board only, so
         // it is kept from the last frame with the same pose (the usual case:
@@ -375,13 +462,30 @@ impl Renderer {
 
         // Pass 2: produce, inside each piece's projected box.
         let light = variation.light_direction_board();
-        self.produce_pass(scene, board_t_camera, intrinsics, &light, variation, &ray);
+        self.produce_pass(all, board_t_camera, intrinsics, &light, variation, &ray);
 
         // Pass 3: the board's shadow and occlusion map.
-        self.shadow_pass(scene, &background, &light, variation.light_softness_rad);
+        self.shadow_pass(all, &background, &light, variation.light_softness_rad);
 
         // Pass 4: shading.
-        self.shade_pass(scene, &ray, &light, intrinsics, variation);
+        self.shade_pass(all, &ray, &light, intrinsics, variation);
+        self.drop_distractor_instances(scene.pieces.len());
+        self.solids = solids;
         &self.out
+    }
+
+    /// After shading, a distractor's pixels read "no produce", and the
+    /// output lists the `pieces` produce pieces only.
+    fn drop_distractor_instances(&mut self, pieces: usize) {
+        if self.others.is_empty() {
+            return;
+        }
+        for id in &mut self.out.instance {
+            if *id as usize > pieces {
+                *id = 0;
+            }
+        }
+        self.out.classes.truncate(pieces);
+        self.out.piece_ids.truncate(pieces);
     }
 }

@@ -9,6 +9,7 @@
 
 use nalgebra::Vector3;
 
+use super::distractor::DistractorKind;
 use super::noise::{fbm3, floor, hash2, hash3, smoothstep, unit, value2, value3};
 use crate::produce::WholeShape;
 
@@ -29,7 +30,8 @@ fn scale(a: Rgb, s: f32) -> Rgb {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
-fn srgb(r: f32, g: f32, b: f32) -> Rgb {
+/// An sRGB colour (0..1 a channel) in linear light.
+pub(crate) fn srgb(r: f32, g: f32, b: f32) -> Rgb {
     let f = |c: f32| {
         if c <= 0.04045 {
             c / 12.92
@@ -110,6 +112,18 @@ impl Palette {
             carrot_core: srgb(1.00, 0.72, 0.26),
             carrot_ring: srgb(0.90, 0.48, 0.10),
         }
+    }
+}
+
+impl Palette {
+    /// The wood's mean colour: what a board of one colour is compared with.
+    pub(crate) fn wood_mean(&self) -> Rgb {
+        mix(self.wood_light, self.wood_dark, 0.5)
+    }
+
+    /// The bench's colour.
+    pub(crate) fn bench(&self) -> Rgb {
+        self.table
     }
 }
 
@@ -538,5 +552,87 @@ pub(crate) fn carrot_flesh(
         normal: *n,
         ks: 0.15,
         shininess: 20,
+    }
+}
+
+/// The skin of a fruit that is not ours (see [`DistractorKind`]), at local
+/// point `p` of a sphere of `radius_m` resting on the board (centre at
+/// z = radius). Colours are from photographs of each fruit.
+pub(crate) fn distractor_skin(
+    kind: DistractorKind,
+    p: &Vector3<f32>,
+    n: &Vector3<f32>,
+    radius_m: f32,
+    seed: u32,
+) -> Material {
+    let q = Vector3::new(p.x, p.y, p.z - radius_m) / radius_m;
+    let off = unit(seed) * 40.0;
+    let tone = fbm3(q.x * 2.0 + off, q.y * 2.0, q.z * 2.0, seed);
+    // Dimples (citrus oil glands): fine value noise bends the normal.
+    let dimpled = |strength: f32, freq: f32| -> Vector3<f32> {
+        let f = |x: f32, y: f32, z: f32| value3(x * freq, y * freq, z * freq, seed ^ 0xd1);
+        // Central differences half a noise cell wide.
+        let e = 0.5 / freq;
+        let gradient = Vector3::new(
+            f(q.x + e, q.y, q.z) - f(q.x - e, q.y, q.z),
+            f(q.x, q.y + e, q.z) - f(q.x, q.y - e, q.z),
+            f(q.x, q.y, q.z + e) - f(q.x, q.y, q.z - e),
+        );
+        (n - gradient * strength).normalize()
+    };
+    let (base, dark, ks, shininess, normal) = match kind {
+        DistractorKind::Orange => (
+            srgb(0.96, 0.52, 0.06),
+            srgb(0.85, 0.38, 0.03),
+            0.25,
+            28,
+            dimpled(0.35, 60.0),
+        ),
+        DistractorKind::Lime => (
+            srgb(0.42, 0.66, 0.14),
+            srgb(0.22, 0.45, 0.08),
+            0.35,
+            36,
+            dimpled(0.3, 70.0),
+        ),
+        DistractorKind::Tomato => (srgb(0.86, 0.13, 0.06), srgb(0.65, 0.06, 0.04), 0.6, 70, *n),
+        DistractorKind::Guava => (
+            srgb(0.72, 0.78, 0.36),
+            srgb(0.52, 0.62, 0.22),
+            0.08,
+            12,
+            dimpled(0.12, 25.0),
+        ),
+    };
+    let mut c = mix(base, dark, smoothstep(0.3, 0.8, tone));
+    match kind {
+        DistractorKind::Tomato if q.z > 0.9 => {
+            // The calyx: a green star round the stem.
+            let angle = q.y.atan2(q.x);
+            let star = 0.5 + 0.5 * (5.0 * angle + off).cos();
+            if q.z > 0.985 - 0.06 * star {
+                c = srgb(0.25, 0.42, 0.12);
+            }
+        }
+        DistractorKind::Guava => {
+            // Dark speckles.
+            let g = q * 30.0;
+            let h = hash3(
+                floor(g.x) as i32,
+                floor(g.y) as i32,
+                floor(g.z) as i32,
+                seed ^ 0x9a,
+            );
+            if unit(h) < 0.12 {
+                c = scale(c, 0.6);
+            }
+        }
+        _ => {}
+    }
+    Material {
+        albedo: c,
+        normal,
+        ks,
+        shininess,
     }
 }

@@ -1,6 +1,7 @@
 //! `robochop dataset`: a YOLO-format detection data set (images, labels,
 //! data.yaml) plus instance masks, from seeded random scenes rendered by the
-//! plant's camera, with the paper's augmentations.
+//! plant's camera, with the paper's augmentations (and, with `--randomise`,
+//! the data set's domain randomisation).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,6 +31,12 @@ pub struct DatasetArgs {
     /// Share of the images kept for validation.
     #[arg(long, default_value_t = 0.1)]
     val_fraction: f64,
+    /// Domain randomisation: boards of other woods and plastics, benches
+    /// from white to black, harsher light, a camera 3 cm and 6 degrees off
+    /// the observe pose, JPEG artefacts, and unlabelled fruit that is not
+    /// ours (oranges, limes, tomatoes, guavas).
+    #[arg(long)]
+    randomise: bool,
 }
 
 /// Write the data set.
@@ -46,7 +53,11 @@ pub fn run(args: &DatasetArgs) -> Result<ExitCode> {
     }
     let options = DatasetOptions {
         val_fraction: args.val_fraction,
-        ..DatasetOptions::default()
+        ..if args.randomise {
+            DatasetOptions::randomised()
+        } else {
+            DatasetOptions::default()
+        }
     };
     let scene_config = RandomSceneConfig::default();
     let bar = ProgressBar::new(args.count as u64);
@@ -76,13 +87,14 @@ pub fn run(args: &DatasetArgs) -> Result<ExitCode> {
     )?;
     bar.finish_with_message("done");
     eprintln!(
-        "wrote {}: {} train + {} val images; boxes apple {}, cucumber {}, carrot {}",
+        "wrote {}: {} train + {} val images; boxes apple {}, cucumber {}, carrot {}; {} distractors",
         summary.out_dir.display(),
         summary.train_images,
         summary.val_images,
         summary.boxes_per_class[0],
         summary.boxes_per_class[1],
-        summary.boxes_per_class[2]
+        summary.boxes_per_class[2],
+        summary.distractors
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -12,7 +12,7 @@ use super::super::shading::{self, Material, Palette, Rgb};
 use super::background::code_normal;
 use super::sensor::Exposure;
 use super::shadows::soft_shadow;
-use super::{K_BOARD, K_PIECE, K_SKY, K_WALL, RenderPiece, RenderScene, Renderer, Variation};
+use super::{K_BOARD, K_PIECE, K_SKY, K_TABLE, K_WALL, RenderPiece, Renderer, Variation};
 use robochop_shared::cell::PinholeIntrinsics;
 use robochop_shared::food::FoodClass;
 
@@ -44,13 +44,52 @@ impl Lights {
     }
 }
 
+/// The frame's look of the board and the bench ([`Variation`]'s board and
+/// bench fields), as gains on the static albedo the background pass keeps.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Surfaces {
+    /// Gain on the wood, per linear channel (used when `plain` is `None`).
+    wood_gain: Rgb,
+    /// A board of one colour, linear, and the wood's mean it replaces.
+    plain: Option<(Rgb, Rgb)>,
+    /// Gain on the bench's albedo, per linear channel.
+    bench_gain: Rgb,
+}
+
+impl Surfaces {
+    fn new(var: &Variation, pal: &Palette) -> Surfaces {
+        let lin = |c: [f64; 3]| shading::srgb(c[0] as f32, c[1] as f32, c[2] as f32);
+        let bench = lin(var.bench_srgb);
+        let default_bench = pal.bench();
+        Surfaces {
+            wood_gain: var.board_tint.map(|g| g as f32),
+            plain: var.board_plain_srgb.map(|c| (lin(c), pal.wood_mean())),
+            bench_gain: [0, 1, 2].map(|k| bench[k] / default_bench[k].max(1e-6)),
+        }
+    }
+
+    /// The board's albedo from the wood's.
+    #[inline]
+    fn board(&self, wood: Rgb) -> Rgb {
+        match self.plain {
+            None => [0, 1, 2].map(|k| wood[k] * self.wood_gain[k]),
+            Some((colour, mean)) => {
+                // The grain shows through faintly: knife marks, a worn surface.
+                let luma = |c: Rgb| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+                let t = 1.0 + 0.15 * (luma(wood) / luma(mean).max(1e-6) - 1.0);
+                colour.map(|c| c * t)
+            }
+        }
+    }
+}
+
 impl Renderer {
     /// Shades every pixel into `out.rgb`. Background pixels (most of the
     /// image) read their static inputs from the background pass and only
     /// add this frame's light and shadows; produce is shaded in full.
     pub(super) fn shade_pass(
         &mut self,
-        scene: &RenderScene,
+        solids: &[RenderPiece],
         ray: &impl Fn(usize, usize) -> Vector3<f64>,
         light: &Vector3<f64>,
         k: &PinholeIntrinsics,
@@ -58,6 +97,7 @@ impl Renderer {
     ) {
         let (w, h) = (k.width as usize, k.height as usize);
         let lights = Lights::new(light, var);
+        let surfaces = Surfaces::new(var, &self.palette);
         self.sensor.set_noise_sigma(var.noise_sigma_levels);
         let exposure = Exposure::new(var, k);
         // The board top faces +z: its Lambert term is the same for every pixel.
@@ -68,13 +108,13 @@ impl Renderer {
                 let i = v * w + u;
                 let kind = self.kind[i];
                 let (albedo, diffuse, spec, edge) = if kind == K_BOARD {
-                    self.shade_board(i, &lights, board_direct)
+                    self.shade_board(i, &lights, &surfaces, board_direct)
                 } else if kind == K_PIECE {
-                    self.shade_piece(scene, i, &ray(u, v), &lights)
+                    self.shade_piece(solids, i, &ray(u, v), &lights)
                 } else if kind == K_SKY {
                     ([0.0; 3], 0.0, 0.0, 1.0)
                 } else {
-                    self.shade_background(i, kind, &ray(u, v), &lights)
+                    self.shade_background(i, kind, &ray(u, v), &lights, &surfaces)
                 };
                 let vign = exposure.vignetting(u, b);
                 let rgb = &mut self.out.rgb[3 * i..3 * i + 3];
@@ -92,7 +132,13 @@ impl Renderer {
     /// The board top: its wood, the room's light and the main light through
     /// the shadow map (a bilinear tap set up by the background pass).
     #[inline]
-    fn shade_board(&self, i: usize, lights: &Lights, board_direct: f32) -> (Rgb, f32, f32, f32) {
+    fn shade_board(
+        &self,
+        i: usize,
+        lights: &Lights,
+        surfaces: &Surfaces,
+        board_direct: f32,
+    ) -> (Rgb, f32, f32, f32) {
         const S: f32 = 1.0 / 255.0;
         let bg = self.bg[i];
         let c = &self.shadow.cells;
@@ -105,13 +151,13 @@ impl Renderer {
             let far = p10[q] + (p11[q] - p10[q]) * fy;
             near + (far - near) * fx
         };
-        let albedo = [
+        let wood = [
             bg.albedo[0] as f32 * S,
             bg.albedo[1] as f32 * S,
             bg.albedo[2] as f32 * S,
         ];
         (
-            albedo,
+            surfaces.board(wood),
             lights.amb * bil(1) + board_direct * bil(0),
             0.0,
             1.0,
@@ -127,14 +173,18 @@ impl Renderer {
         kind: u8,
         d: &Vector3<f64>,
         lights: &Lights,
+        surfaces: &Surfaces,
     ) -> (Rgb, f32, f32, f32) {
         const S: f32 = 1.0 / 255.0;
         let bg = self.bg[i];
-        let albedo = [
+        let mut albedo = [
             bg.albedo[0] as f32 * S,
             bg.albedo[1] as f32 * S,
             bg.albedo[2] as f32 * S,
         ];
+        if kind == K_TABLE {
+            albedo = [0, 1, 2].map(|k| albedo[k] * surfaces.bench_gain[k]);
+        }
         let n = code_normal(self.face[i]);
         let ndl = n.dot(&lights.l).max(0.0);
         let hemi = 0.75 + 0.25 * n.z;
@@ -156,7 +206,7 @@ impl Renderer {
     #[inline(never)]
     fn shade_piece(
         &self,
-        scene: &RenderScene,
+        solids: &[RenderPiece],
         i: usize,
         d: &Vector3<f64>,
         lights: &Lights,
@@ -165,9 +215,16 @@ impl Renderer {
         let ([px, py, pz], [nx, ny, nz]) = (self.point[i], self.normal[i]);
         let (p, n) = (Vector3::new(px, py, pz), Vector3::new(nx, ny, nz));
         let idx = self.out.instance[i] as usize - 1;
-        let piece = &scene.pieces[idx];
+        let piece = &solids[idx];
         let prep = &self.prepared[idx];
-        let m = piece_material(&self.palette, piece, &p, &n, self.face[i], prep.seed);
+        // Distractors' solids follow the pieces.
+        let first_other = solids.len() - self.others.len();
+        let m = if idx >= first_other {
+            let r = piece.shape.whole.max_radius_m() as f32;
+            shading::distractor_skin(self.others[idx - first_other], &p, &n, r, prep.seed)
+        } else {
+            piece_material(&self.palette, piece, &p, &n, self.face[i], prep.seed)
+        };
         // Shadows cast by the other pieces.
         let pb = Vector3::new(
             prep.tx + prep.cos * p.x as f64 - prep.sin * p.y as f64,
@@ -181,10 +238,9 @@ impl Renderer {
             }
             let q = other.local_point(&pb);
             let s_max = (other.height_m - pb.z + 0.005) / lights.light.z.max(0.05);
-            if piece_sdf(&scene.pieces[j].shape, &q) < s_max {
+            if piece_sdf(&solids[j].shape, &q) < s_max {
                 let lj = other.local_dir(&lights.light);
-                vis *=
-                    soft_shadow(&scene.pieces[j].shape, &q, &lj, s_max, lights.softness_rad) as f32;
+                vis *= soft_shadow(&solids[j].shape, &q, &lj, s_max, lights.softness_rad) as f32;
             }
         }
         let nrm = prep.board_dir_f32(&m.normal);

@@ -8,7 +8,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use super::super::raycast::intersect_piece;
 use super::super::shading;
 use super::{AO_REACH_M, SHADOW_CELL_M};
-use super::{K_PIECE, RenderPiece, RenderScene, Renderer, Variation};
+use super::{K_PIECE, RenderPiece, Renderer, Variation};
 use crate::produce::{PieceShape, WholeShape};
 use robochop_shared::cell::PinholeIntrinsics;
 
@@ -70,7 +70,7 @@ impl Renderer {
     /// G-buffer where it is nearer than what is there.
     pub(super) fn produce_pass(
         &mut self,
-        scene: &RenderScene,
+        solids: &[RenderPiece],
         board_t_camera: &Isometry3<f64>,
         intrinsics: &PinholeIntrinsics,
         light: &Vector3<f64>,
@@ -83,7 +83,7 @@ impl Renderer {
         self.prepared.clear();
         self.out.classes.clear();
         self.out.piece_ids.clear();
-        for piece in &scene.pieces {
+        for piece in solids {
             let p = prepare(
                 piece,
                 &camera_t_board,
@@ -96,7 +96,7 @@ impl Renderer {
             self.out.classes.push(piece.shape.food);
             self.out.piece_ids.push(piece.id);
         }
-        for (k, (piece, prep)) in scene.pieces.iter().zip(&self.prepared).enumerate() {
+        for (k, (piece, prep)) in solids.iter().zip(&self.prepared).enumerate() {
             let [u0, v0, u1, v1] = prep.px_rect;
             for v in v0..v1 {
                 for u in u0..u1 {

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 
 use super::super::raycast::{Background, piece_sdf};
 use super::produce::Prepared;
-use super::{AO_REACH_M, RenderPiece, RenderScene, Renderer, SHADOW_CELL_M};
+use super::{AO_REACH_M, RenderPiece, Renderer, SHADOW_CELL_M};
 use crate::produce::PieceShape;
 
 /// A board-plane grid of light visibility and ambient occlusion, stored
@@ -113,13 +113,13 @@ impl Renderer {
     /// Fills the shadow map for this frame's light: walls, then each piece.
     pub(super) fn shadow_pass(
         &mut self,
-        scene: &RenderScene,
+        solids: &[RenderPiece],
         bg: &Background,
         light: &Vector3<f64>,
         softness_rad: f64,
     ) {
         self.shadow.fill_from_walls(bg, light, softness_rad);
-        for (piece, prep) in scene.pieces.iter().zip(&self.prepared) {
+        for (piece, prep) in solids.iter().zip(&self.prepared) {
             self.shadow.darken_by(piece, prep, light, softness_rad);
         }
     }

@@ -237,14 +237,7 @@ fn randomised_sheet(out_dir: &std::path::Path) -> Result<PathBuf, String> {
         val_fraction: 0.0,
         ..DatasetOptions::randomised()
     };
-    options.camera.intrinsics = PinholeIntrinsics {
-        width: 320,
-        height: 240,
-        fx: 307.5,
-        fy: 307.5,
-        cx: 160.0,
-        cy: 120.0,
-    };
+    options.camera.intrinsics = PinholeIntrinsics::d415_320x240();
     let count = (COLS * ROWS) as usize;
     write_dataset(&tmp, count, 7, &options, |_, _| cluttered(), |_, _| {})
         .map_err(|e| e.to_string())?;

@@ -1,18 +1,18 @@
 //! Wrist-camera renderer and data-set writer: geometry against the pinhole
 //! model, appearance, ground truth, determinism, no allocation per frame.
 
+mod render_helpers;
+use render_helpers::{observe_camera, piece};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::PathBuf;
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Point3;
 use robochop_hil::camera::{RenderOutput, RenderPiece, RenderScene, Renderer, Variation};
 use robochop_hil::dataset::{AugmentOptions, DatasetOptions, write_dataset};
-use robochop_hil::produce::{FoodDimensions, fraction_piece, signed_area};
+use robochop_hil::produce::{FoodDimensions, signed_area};
 use robochop_shared::cell::BoardGeometry;
-use robochop_shared::cell::{
-    PinholeIntrinsics, WristCamera, default_observe_flange_pose_base, project_board_point,
-};
+use robochop_shared::cell::{PinholeIntrinsics, project_board_point};
 use robochop_shared::food::FoodClass;
 
 /// Counts heap allocations per thread, so tests running in parallel do not
@@ -56,23 +56,6 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 
 fn allocations() -> usize {
     ALLOCATIONS.with(|c| c.get())
-}
-
-fn observe_camera() -> (BoardGeometry, Isometry3<f64>, PinholeIntrinsics) {
-    let geometry = BoardGeometry::default();
-    let board_t_camera =
-        WristCamera::default().board_t_camera(&geometry, &default_observe_flange_pose_base());
-    (geometry, board_t_camera, PinholeIntrinsics::d415_640x480())
-}
-
-fn piece(id: u32, food: FoodClass, fraction: f64, pose_board: [f64; 3]) -> RenderPiece {
-    let shape = fraction_piece(food, FoodDimensions::nominal_shape(food), fraction)
-        .expect("a supported fraction");
-    RenderPiece {
-        id,
-        shape,
-        pose_board,
-    }
 }
 
 /// Pixels of instance `k` (scene index), as (index, [r, g, b]).
@@ -405,14 +388,7 @@ fn small_options(augment: AugmentOptions) -> DatasetOptions {
         ..DatasetOptions::default()
     };
     // Half resolution keeps the test quick; same field of view.
-    options.camera.intrinsics = PinholeIntrinsics {
-        width: 320,
-        height: 240,
-        fx: 307.5,
-        fy: 307.5,
-        cx: 160.0,
-        cy: 120.0,
-    };
+    options.camera.intrinsics = PinholeIntrinsics::d415_320x240();
     options
 }
 

@@ -2,37 +2,18 @@
 //! randomised look changes colours only, and a randomised data set labels
 //! exactly our food.
 
+mod render_helpers;
+use render_helpers::{observe_camera, piece};
 use std::path::{Path, PathBuf};
 
-use nalgebra::Isometry3;
 use robochop_hil::camera::{
-    Distractor, DistractorKind, RenderOutput, RenderPiece, RenderScene, Renderer, Variation,
+    Distractor, DistractorKind, RenderOutput, RenderScene, Renderer, Variation,
 };
 use robochop_hil::dataset::{
     AugmentOptions, DatasetOptions, Randomisation, jpeg_round_trip, write_dataset,
 };
-use robochop_hil::produce::{FoodDimensions, fraction_piece};
-use robochop_shared::cell::{
-    BoardGeometry, PinholeIntrinsics, WristCamera, default_observe_flange_pose_base,
-};
+use robochop_shared::cell::{BoardGeometry, PinholeIntrinsics};
 use robochop_shared::food::FoodClass;
-
-fn observe_camera() -> (BoardGeometry, Isometry3<f64>, PinholeIntrinsics) {
-    let geometry = BoardGeometry::default();
-    let board_t_camera =
-        WristCamera::default().board_t_camera(&geometry, &default_observe_flange_pose_base());
-    (geometry, board_t_camera, PinholeIntrinsics::d415_640x480())
-}
-
-fn piece(id: u32, food: FoodClass, fraction: f64, pose_board: [f64; 3]) -> RenderPiece {
-    let shape = fraction_piece(food, FoodDimensions::nominal_shape(food), fraction)
-        .expect("a supported fraction");
-    RenderPiece {
-        id,
-        shape,
-        pose_board,
-    }
-}
 
 fn scene(geometry: BoardGeometry, others: Vec<Distractor>) -> RenderScene {
     RenderScene {
@@ -238,14 +219,7 @@ fn small(options: DatasetOptions) -> DatasetOptions {
         augment: AugmentOptions::none(),
         ..options
     };
-    options.camera.intrinsics = PinholeIntrinsics {
-        width: 320,
-        height: 240,
-        fx: 307.5,
-        fy: 307.5,
-        cx: 160.0,
-        cy: 120.0,
-    };
+    options.camera.intrinsics = PinholeIntrinsics::d415_320x240();
     options
 }
 

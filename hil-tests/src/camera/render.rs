@@ -19,6 +19,10 @@
 //!    exposure, white balance, vignetting, sRGB through a table, Gaussian
 //!    sensor noise from a per-pixel hash.
 //!
+//! Distractors ([`Distractor`]: fruit that is not ours) go through passes 2-4
+//! as solids after the pieces, then their pixels are set to "no produce" in
+//! the instance image.
+//!
 //! Depth is exact (no depth noise): it is ground truth as much as the mask.
 
 mod background;
@@ -315,7 +319,8 @@ const K_PIECE: u8 = 5;
 
 /// The wrist-camera renderer. Keeps every buffer between frames: after the
 /// first frame of a given size (and piece count), rendering allocates
-/// nothing.
+/// nothing (a frame with distractors copies its pieces into one list with
+/// them, which may allocate).
 #[derive(Debug, Clone)]
 pub struct Renderer {
     out: RenderOutput,

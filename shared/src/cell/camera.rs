@@ -50,6 +50,19 @@ impl PinholeIntrinsics {
         }
     }
 
+    /// The 640x480 stream at half resolution, the same field of view: quick
+    /// tests and previews.
+    pub const fn d415_320x240() -> Self {
+        Self {
+            width: 320,
+            height: 240,
+            fx: 307.5,
+            fy: 307.5,
+            cx: 160.0,
+            cy: 120.0,
+        }
+    }
+
     /// RealSense D415 colour stream at 848x480, the mode the original system
     /// used: the same sensor cropped to 16:9, so the same focal length.
     pub const fn d415_848x480() -> Self {

@@ -443,15 +443,13 @@ impl Renderer {
         // pieces, then taken out of the instance image.
         let mut solids = std::mem::take(&mut self.solids);
         self.others.clear();
-        if !scene.others.is_empty() {
+        let all: &[RenderPiece] = if scene.others.is_empty() {
+            &scene.pieces
+        } else {
             solids.clear();
             solids.extend(scene.pieces.iter().cloned());
             solids.extend(scene.others.iter().map(Distractor::solid));
             self.others.extend(scene.others.iter().map(|d| d.kind));
-        }
-        let all: &[RenderPiece] = if scene.others.is_empty() {
-            &scene.pieces
-        } else {
             &solids
         };
 

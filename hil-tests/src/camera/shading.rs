@@ -127,6 +127,14 @@ impl Palette {
     }
 }
 
+/// A local point of a sphere of `radius_m` resting on the board (centre at
+/// z = radius), about its centre in units of its radius: where the round
+/// fruits' textures are evaluated.
+#[inline]
+fn about_centre(p: &Vector3<f32>, radius_m: f32) -> Vector3<f32> {
+    Vector3::new(p.x, p.y, p.z - radius_m) / radius_m
+}
+
 /// The material at a surface point: albedo, (perturbed) local normal and a
 /// Blinn-Phong gloss.
 #[derive(Debug, Clone, Copy)]
@@ -242,7 +250,7 @@ pub(crate) fn apple_skin(
     radius_m: f32,
     seed: u32,
 ) -> Material {
-    let q = Vector3::new(p.x, p.y, p.z - radius_m) / radius_m;
+    let q = about_centre(p, radius_m);
     let off = unit(seed) * 50.0;
     let blotch = fbm3(q.x * 1.8 + off, q.y * 1.8, q.z * 1.8, seed);
     // Streaks run along meridians: noise stretched along z, fine across it.
@@ -317,7 +325,7 @@ pub(crate) fn apple_flesh(
     radius_m: f32,
     seed: u32,
 ) -> Material {
-    let q = Vector3::new(p.x, p.y, p.z - radius_m) / radius_m;
+    let q = about_centre(p, radius_m);
     let rho = q.norm();
     let mut c;
     if 1.0 - rho < 0.032 {
@@ -565,7 +573,7 @@ pub(crate) fn distractor_skin(
     radius_m: f32,
     seed: u32,
 ) -> Material {
-    let q = Vector3::new(p.x, p.y, p.z - radius_m) / radius_m;
+    let q = about_centre(p, radius_m);
     let off = unit(seed) * 40.0;
     let tone = fbm3(q.x * 2.0 + off, q.y * 2.0, q.z * 2.0, seed);
     // Dimples (citrus oil glands): fine value noise bends the normal.

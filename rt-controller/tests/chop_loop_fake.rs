@@ -1065,6 +1065,94 @@ impl LoopIo for TurnOnDisturb {
     }
 }
 
+/// A board whose first cut leaves the half nearer a neighbour resting
+/// against it, as the blade's slide can carry it, and the camera reads the
+/// two as one mask (a disturb at the cut does not reach them).
+struct CarriedAgainstNeighbour {
+    board: FakeBoard,
+    /// Where the neighbour lies.
+    neighbour_xy: [f64; 2],
+    carried: bool,
+}
+
+impl CarriedAgainstNeighbour {
+    /// Moves the half nearest the neighbour along x until it touches it,
+    /// and glues the two in the camera's view.
+    fn carry(&mut self) {
+        let pieces = &mut self.board.pieces;
+        let from = |i: usize, xy: [f64; 2]| {
+            let c = polygon_centroid(&pieces[i].polygon);
+            (c[0] - xy[0]).hypot(c[1] - xy[1])
+        };
+        let nearest = |skip: Option<usize>, xy: [f64; 2]| {
+            (0..pieces.len())
+                .filter(|&i| Some(i) != skip)
+                .min_by(|&a, &b| from(a, xy).total_cmp(&from(b, xy)))
+                .expect("pieces on the board")
+        };
+        let neighbour = nearest(None, self.neighbour_xy);
+        let half = nearest(Some(neighbour), self.neighbour_xy);
+        let (n_lo, _) = project(&pieces[neighbour].polygon, [1.0, 0.0]);
+        let (_, h_hi) = project(&pieces[half].polygon, [1.0, 0.0]);
+        translate(&mut pieces[half].polygon, [n_lo - h_hi, 0.0]);
+        pieces[half].stuck_group = Some(99);
+        pieces[neighbour].stuck_group = Some(99);
+    }
+}
+
+impl LoopIo for CarriedAgainstNeighbour {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        let result = self.board.run_skill(request)?;
+        if request.kind() == Some(SkillKind::Cut) && result.board_reached && !self.carried {
+            self.carried = true;
+            self.carry();
+        }
+        Ok(result)
+    }
+}
+
+/// An apple beside a small piece of apple, asked for four pieces: the
+/// first cut's right half comes to rest against the small piece, and the
+/// camera shows the left half alone and one mask with the area of the
+/// other half and the small piece. The loop splits that mask at its waist
+/// (three pieces, as one cut of two should make) instead of disturbing a
+/// cut that did split, and its next cut takes one piece, not the two in
+/// one mask.
+#[test]
+fn a_half_carried_against_a_neighbour_is_split_from_it_not_disturbed() {
+    let neighbour_xy = [0.06, 0.0];
+    let small = ellipse(FoodClass::Apple, neighbour_xy, FRAC_PI_2, 0.02, 0.015, 24);
+    let mut io = CarriedAgainstNeighbour {
+        board: FakeBoard::new(vec![apple([-0.03, 0.0]), small], Script::default()),
+        neighbour_xy,
+        carried: false,
+    };
+    let config = LoopConfig {
+        trust_cut_record: true,
+        ..LoopConfig::default()
+    };
+    let (report, events) = run_with(
+        &mut io,
+        &[goal(FoodClass::Apple, 4, CutStyle::Even)],
+        config,
+    );
+    let report = report.expect("the run completes");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(io.board.true_count(FoodClass::Apple), 4, "{events:#?}");
+    assert_eq!(report.actions.cut, 2, "{events:#?}");
+    assert_eq!(report.actions.disturb, 0, "{events:#?}");
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::CutMerged { .. })),
+        "{events:#?}"
+    );
+}
+
 /// A thin carrot (7 cm by 3 cm) for lengthwise cuts: shorter than the blade.
 fn thin_carrot() -> Piece {
     ellipse(FoodClass::Carrot, [0.0, 0.0], 0.0, 0.07, 0.015, 24)
@@ -1210,6 +1298,67 @@ fn a_cut_that_missed_the_board_is_followed_by_one_on_another_piece() {
     );
 }
 
+/// A board where every cut whose blade goes down within 3 cm of `at` stops
+/// above the board (something under the piece there holds it up).
+struct HeldUpAt {
+    board: FakeBoard,
+    at: [f64; 2],
+}
+
+impl LoopIo for HeldUpAt {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        let xy = request.target_board_m;
+        if request.kind() == Some(SkillKind::Cut)
+            && (xy[0] - self.at[0]).hypot(xy[1] - self.at[1]) < 0.03
+        {
+            self.board.requests.push(*request);
+            return Ok(FakeBoard::result(SkillKind::Cut, false));
+        }
+        self.board.run_skill(request)
+    }
+}
+
+/// The big apple's path is blocked (by a cucumber, no push allowed), and
+/// the larger of two small apples in the open holds the blade up: the
+/// next clear piece is cut instead of the one the blade stopped on.
+#[test]
+fn a_piece_the_blade_stopped_on_is_not_the_clear_one_cut_instead() {
+    let held = ellipse(FoodClass::Apple, [0.1, -0.15], 0.0, 0.03, 0.025, 24);
+    let other = ellipse(FoodClass::Apple, [-0.1, -0.15], 0.0, 0.025, 0.02, 24);
+    let pieces = vec![
+        apple_wedge([0.0, 0.0]),
+        cucumber([0.0, 0.07], 0.0),
+        held,
+        other,
+    ];
+    let mut io = HeldUpAt {
+        board: FakeBoard::new(pieces, Script::default()),
+        at: [0.1, -0.15],
+    };
+    let config = LoopConfig {
+        max_clear_rounds: 0,
+        ..LoopConfig::default()
+    };
+    let (report, events) = run_with(
+        &mut io,
+        &[goal(FoodClass::Apple, 4, CutStyle::Even)],
+        config,
+    );
+    let report = report.expect("the run completes");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    let cuts = requests_of(&io.board, SkillKind::Cut);
+    let on_held = cuts.iter().filter(|c| c.target_board_m[0] > 0.05).count();
+    assert_eq!(on_held, 1, "the held piece is tried once: {cuts:?}");
+    assert!(
+        cuts.iter().any(|c| c.target_board_m[0] < -0.05),
+        "the other small apple is cut: {cuts:?}"
+    );
+}
+
 #[test]
 fn a_target_below_the_board_count_is_an_error_before_acting() {
     let pieces = vec![apple([-0.08, 0.0]), apple([0.08, 0.0]), apple([0.0, 0.12])];
@@ -1235,6 +1384,32 @@ fn a_target_below_the_board_count_is_an_error_before_acting() {
     assert!(board.requests.is_empty(), "nothing moved");
     assert_eq!(board.observations, 1);
     assert!(matches!(events.last(), Some(RunEvent::Aborted { .. })));
+}
+
+/// Two cucumbers, the larger longer (20 cm) than the blade can cut
+/// lengthwise in one press, asked for three long pieces: the larger one's
+/// cut is refused, and the loop cuts the shorter one instead of giving up.
+#[test]
+fn a_piece_whose_cut_is_refused_gives_way_to_one_that_can_be_cut() {
+    let long = cucumber([0.0, 0.07], 0.0);
+    let short = ellipse(FoodClass::Cucumber, [0.0, -0.07], 0.0, 0.06, 0.02, 24);
+    let mut board = FakeBoard::new(vec![long, short], Script::default());
+    let (report, events) = run(&mut board, &[goal(FoodClass::Cucumber, 3, CutStyle::Long)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Cucumber), 3);
+    assert_eq!(report.actions.cut, 1);
+    let cut = requests_of(&board, SkillKind::Cut)[0];
+    assert!(cut.target_board_m[1] < 0.0, "the short one is cut: {cut:?}");
+    assert!(
+        notes(&events).iter().any(|n| matches!(
+            n,
+            Note::PieceRefused {
+                refusal: CutRefusal::ChordLongerThanBlade { .. },
+                ..
+            }
+        )),
+        "{events:#?}"
+    );
 }
 
 #[test]

@@ -54,8 +54,10 @@
 //!    goal: reached, or exceeded. Otherwise the expectation follows what is
 //!    seen (a push can merge two pieces in view or part stuck ones).
 //! 4. *Plan and clear.* Plan the cut on the largest piece ([`plan_cut`]:
-//!    a cut leaving a piece too small to count is refused, and the goal is
-//!    unreachable) and place the blade along its line. Check the blade's
+//!    a cut leaving a piece too small to count, or longer than the blade,
+//!    is refused; the next largest piece is planned on instead, since which
+//!    piece is cut does not change the count, and the goal is unreachable
+//!    only when every piece refuses) and place the blade along its line. Check the blade's
 //!    footprint against the walls and the other pieces' contours. A piece
 //!    glued to the target (the other side of a kept seam) under the
 //!    footprint is no neighbour to push away, since pushing one moves
@@ -76,7 +78,8 @@
 //!    is first cut along the nearest line, 15 degrees apart, whose path is
 //!    clear. Else, still before any push, cut another piece of the food
 //!    with at least [`LoopConfig::clear_piece_min_fraction`] of the area
-//!    whose path is already clear: every push risks shoving pieces
+//!    whose path is already clear (not one whose last cut the blade stopped
+//!    above the board on: it would stop there again): every push risks shoving pieces
 //!    together. Else push: the target off a wall it would reach over (the
 //!    blade cannot go down on a wall), or each colliding neighbour out of
 //!    the way (the blade would cut it too); then look and plan again, since
@@ -84,9 +87,11 @@
 //!    rounds. A push planned to move its piece by nothing (no room at all)
 //!    is not run. After each round the loop reads what the pushes did
 //!    ([`super::piece_tracking`]): a mask that now joins a pushed piece with
-//!    another it met (its area their sum, the other no longer seen alone)
-//!    is two pieces pressed together, split at the joined outline's waist
-//!    and known glued, since cutting it would cut both; a pushed piece
+//!    another it met (its area their sum, the other no longer seen alone),
+//!    or, while the count is still short, any two pieces no longer seen
+//!    alone (one the push shoved along, two a piece of another food was
+//!    pushed into), is two pieces pressed together, split at the joined
+//!    outline's waist and known glued, since cutting it would cut both; a pushed piece
 //!    still where it was is held (or is part of the piece beside it): it is
 //!    not pushed again in the goal and, when of the goal's food, is glued
 //!    to the target as above. A push that changes the count starts the
@@ -98,7 +103,12 @@
 //!    and is planned again, at most [`LoopConfig::max_cut_retries`] times
 //!    in a row, on another piece while one remains (the blade stopped on
 //!    something under or beside the target, and would again). One that
-//!    reached it is judged on the next look
+//!    reached it and left no more masks than before is first read for a
+//!    piece the blade's slide carried against a neighbour
+//!    ([`super::piece_tracking::cut_merge_seam`]: one piece of the cut seen
+//!    alone, a mask holding the neighbour with the other's area added);
+//!    that mask is split at its waist and the two are known glued. The cut
+//!    is then judged on the next look
 //!    ([`super::cut_judgement::judge_cut`]): split or held together, it
 //!    counts (held together, the next look disturbs); rolled away (a piece
 //!    that can roll, off the cut), it is not counted and is planned again,

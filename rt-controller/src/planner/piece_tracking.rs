@@ -1,8 +1,10 @@
-//! Pieces followed across a round of pushes. Pieces do not merge on a
-//! board, so a mask that joins a pushed piece with one seen apart before
-//! is those two pressed together, which the camera reads as one
-//! ([`push_merge_seams`]). And a pushed piece still where it was did not
-//! move ([`unmoved_pieces`]).
+//! Pieces followed across a round of pushes, or across a cut's slide.
+//! Pieces do not merge on a board, so a mask that joins a pushed piece
+//! with one seen apart before is those two pressed together, which the
+//! camera reads as one ([`push_merge_seams`]). The blade's slide after a
+//! cut carries the pieces on one side of it, and one of them can come to
+//! rest against a neighbour in the same way ([`cut_merge_seam`]). And a
+//! pushed piece still where it was did not move ([`unmoved_pieces`]).
 //!
 //! Cutting a joined mask cuts both pieces, one more piece than the loop
 //! counts, and the joined mask looks like the largest piece, the one a cut
@@ -19,6 +21,7 @@
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{DetectedObject, Detections};
 
+use super::cut_plan::CutPlan;
 use super::geometry::{
     centroid_xy, clip_half_plane, distance, distance_to_outline, dot, object_polygon,
     point_in_polygon, signed_area, sub, unit,
@@ -102,6 +105,136 @@ pub fn push_merge_seams(
         }
     }
     seams
+}
+
+/// The seams of the masks of `food` in `after` that join two pieces of
+/// `before` neither of which the camera still sees on its own, at most one
+/// per mask. Pieces do not merge on a board, so such a mask is the two
+/// pressed together, whatever pressed them: a piece shoved along ahead of
+/// a pushed one, a piece of another food pushed into them. The evidence:
+/// the mask's area is the two pieces' sum (within [`SUM_AREA_FRACTION`])
+/// and more than either alone by that fraction, and both lay within
+/// [`MET_WITHIN_M`] of its outline. Of several pairs, the one whose sum
+/// fits best.
+pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass) -> Vec<Seam> {
+    let ours = |d: &Detections| -> Vec<DetectedObject> {
+        d.objects()
+            .iter()
+            .copied()
+            .filter(|o| o.food_class() == Some(food))
+            .collect()
+    };
+    let (was, now) = (ours(before), ours(after));
+    let mut used = vec![false; was.len()];
+    let mut seams = Vec::new();
+    for joined in &now {
+        let poly = object_polygon(joined);
+        let joined_m2 = f64::from(joined.area_board_m2);
+        let reaches = |o: &DetectedObject| {
+            let xy = centroid_xy(o);
+            point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= MET_WITHIN_M
+        };
+        let gone: Vec<usize> = (0..was.len())
+            .filter(|&i| !used[i] && reaches(&was[i]) && !seen_alone(&now, &was[i], joined))
+            .collect();
+        let mut best: Option<(f64, usize, usize)> = None;
+        for (k, &p) in gone.iter().enumerate() {
+            for &q in &gone[k + 1..] {
+                let (p_m2, q_m2) = (
+                    f64::from(was[p].area_board_m2),
+                    f64::from(was[q].area_board_m2),
+                );
+                let sum = p_m2 + q_m2;
+                let fit = (joined_m2 - sum).abs() / sum;
+                if fit <= SUM_AREA_FRACTION
+                    && joined_m2 > (1.0 + SUM_AREA_FRACTION) * p_m2.max(q_m2)
+                    && best.is_none_or(|b| fit < b.0)
+                {
+                    best = Some((fit, p, q));
+                }
+            }
+        }
+        let Some((_, p, q)) = best else {
+            continue;
+        };
+        let share = f64::from(was[p].area_board_m2)
+            / f64::from(was[p].area_board_m2 + was[q].area_board_m2);
+        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(&was[q])) {
+            used[p] = true;
+            used[q] = true;
+            seams.push(seam);
+        }
+    }
+    seams
+}
+
+/// Farthest a mask may lie from the cut point or the end of the blade's
+/// slide to be one the cut's pieces are in, m: the slide carries them 2 cm.
+const NEAR_CUT_M: f64 = 0.03;
+
+/// After a cut (`plan`, planned on `before`) that left no more masks of its
+/// food in `after`: the seam of the mask that joins one of the cut's two
+/// pieces with a neighbour of `before` that the camera no longer sees on
+/// its own, if the pictures show that.
+///
+/// The evidence, all of it: the cut's other piece is seen alone near the
+/// cut (the target did split); a mask near the cut holds the neighbour's
+/// old centroid and has the area of the neighbour plus the first piece
+/// (within [`SUM_AREA_FRACTION`], and nearer that than the neighbour plus
+/// the whole target, which would be the target slid whole against it); the
+/// neighbour is not seen alone. Without the seam the joined mask reads as
+/// one piece, the largest, and the next cut goes through both.
+pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -> Option<Seam> {
+    let food = plan.food;
+    let target = before.objects().get(plan.target_index)?;
+    let now: Vec<DetectedObject> = after
+        .objects()
+        .iter()
+        .copied()
+        .filter(|o| o.food_class() == Some(food))
+        .collect();
+    let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
+    let near_cut = |o: &DetectedObject| {
+        let poly = object_polygon(o);
+        points
+            .iter()
+            .any(|&xy| point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= NEAR_CUT_M)
+    };
+    let miss =
+        |area_m2: f32, expected_m2: f64| (f64::from(area_m2) - expected_m2).abs() / expected_m2;
+    let parts = [plan.pieces[0].area_m2, plan.pieces[1].area_m2];
+    let whole = f64::from(target.area_board_m2);
+    let mut best: Option<(f64, &DetectedObject, &DetectedObject, f64)> = None;
+    for (index, neighbour) in before.objects().iter().enumerate() {
+        if index == plan.target_index || neighbour.food_class() != Some(food) {
+            continue;
+        }
+        let old_xy = centroid_xy(neighbour);
+        let neighbour_m2 = f64::from(neighbour.area_board_m2);
+        for joined in now.iter().filter(|o| near_cut(o)) {
+            if !point_in_polygon(old_xy, &object_polygon(joined))
+                || seen_alone(&now, neighbour, joined)
+            {
+                continue;
+            }
+            for (carried, other) in [(parts[0], parts[1]), (parts[1], parts[0])] {
+                let fit = miss(joined.area_board_m2, neighbour_m2 + carried);
+                let other_alone = now
+                    .iter()
+                    .filter(|o| !std::ptr::eq(*o, joined))
+                    .any(|o| near_cut(o) && miss(o.area_board_m2, other) <= SUM_AREA_FRACTION);
+                if fit <= SUM_AREA_FRACTION
+                    && fit < miss(joined.area_board_m2, neighbour_m2 + whole)
+                    && other_alone
+                    && best.is_none_or(|b| fit < b.0)
+                {
+                    best = Some((fit, joined, neighbour, carried / (carried + neighbour_m2)));
+                }
+            }
+        }
+    }
+    let (_, joined, neighbour, share) = best?;
+    narrowest_seam(food, joined, share, centroid_xy(neighbour))
 }
 
 /// The mask of `now` near `end` (inside it or within [`NEAR_PUSH_END_M`]
@@ -303,7 +436,9 @@ mod tests {
     use std::f64::consts::PI;
 
     use super::*;
-    use crate::planner::cut_plan::count_of;
+    use crate::planner::cut_plan::{count_of, plan_cut};
+    use crate::planner::goals::CutStyle;
+    use crate::planner::loop_config::LoopConfig;
     use crate::planner::push_plan::PushReason;
     use crate::planner::seams::{split, with_outline};
     use crate::planner::test_support::{bar, scene};
@@ -473,5 +608,162 @@ mod tests {
         assert!(
             push_merge_seams(&before(), &pressed_together(), FoodClass::Apple, &pushes).is_empty()
         );
+    }
+
+    /// What a cut's look shows, and whether a seam should come of it.
+    struct CutMergeRow {
+        situation: &'static str,
+        after: Vec<DetectedObject>,
+        /// Where the seam should cross the x axis (square to it), if any.
+        seam_x_m: Option<f64>,
+    }
+
+    /// A 6 x 3 cm cucumber piece at the origin, cut square across its
+    /// middle (even), and a 3 x 3 cm neighbour centred 5 cm along +x.
+    fn cut_scene() -> (Detections, CutPlan) {
+        let before = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.06, 0.03),
+            bar(FOOD, [0.05, 0.0], 0.0, 0.03, 0.03),
+        ]);
+        let plan =
+            plan_cut(&before, FOOD, CutStyle::Even, &LoopConfig::default()).expect("the cut plans");
+        assert_eq!(plan.target_index, 0);
+        (before, plan)
+    }
+
+    #[test]
+    fn a_cut_piece_carried_against_a_neighbour_is_split_from_it() {
+        let left_half = bar(FOOD, [-0.015, 0.0], 0.0, 0.03, 0.03);
+        let rows = [
+            CutMergeRow {
+                situation: "the right half slid against the neighbour: one 6 cm mask \
+                            from x = 0.005 to 0.065, split at the neighbour's edge",
+                after: vec![left_half, bar(FOOD, [0.035, 0.0], 0.0, 0.06, 0.03)],
+                seam_x_m: Some(0.035),
+            },
+            CutMergeRow {
+                situation: "the whole piece slid against the neighbour, uncut: \
+                            no half is seen alone",
+                after: vec![bar(FOOD, [0.02, 0.0], 0.0, 0.09, 0.03)],
+                seam_x_m: None,
+            },
+            CutMergeRow {
+                situation: "no half is seen alone near the cut: nothing says the \
+                            target split",
+                after: vec![
+                    bar(FOOD, [-0.15, 0.0], 0.0, 0.03, 0.03),
+                    bar(FOOD, [0.035, 0.0], 0.0, 0.06, 0.03),
+                ],
+                seam_x_m: None,
+            },
+            CutMergeRow {
+                situation: "a half and the neighbour's mask grown by far more than \
+                            a half: not a half against it",
+                after: vec![left_half, bar(FOOD, [0.05, 0.0], 0.0, 0.10, 0.03)],
+                seam_x_m: None,
+            },
+            CutMergeRow {
+                situation: "the two halves lie apart and the neighbour where it \
+                            was: nothing merged",
+                after: vec![
+                    left_half,
+                    bar(FOOD, [0.015, 0.0], 0.0, 0.03, 0.03),
+                    bar(FOOD, [0.05, 0.0], 0.0, 0.03, 0.03),
+                ],
+                seam_x_m: None,
+            },
+        ];
+        let (before, plan) = cut_scene();
+        for row in rows {
+            let after = scene(&row.after);
+            let seam = cut_merge_seam(&before, &after, &plan);
+            match (row.seam_x_m, seam) {
+                (None, None) => {}
+                (Some(x), Some(seam)) => {
+                    assert!(
+                        (seam.board_xy_m[0] - x).abs() < 1e-3 && seam.angle_rad.cos().abs() < 1e-6,
+                        "{}: {seam:?}",
+                        row.situation
+                    );
+                    let view = split(&after, &[seam]);
+                    assert_eq!(count_of(&view.detections, FOOD), 3, "{}", row.situation);
+                    assert_eq!(view.glued.len(), 1, "{}", row.situation);
+                }
+                (expected, got) => panic!("{}: expected {expected:?}, got {got:?}", row.situation),
+            }
+        }
+    }
+
+    #[test]
+    fn another_food_beside_the_cut_is_not_merged_with_it() {
+        let (mut before, plan) = cut_scene();
+        let other = bar(FoodClass::Apple, [0.05, 0.0], 0.0, 0.03, 0.03);
+        before = scene(&[before.objects()[0], other]);
+        let after = scene(&[
+            bar(FOOD, [-0.015, 0.0], 0.0, 0.03, 0.03),
+            bar(FoodClass::Apple, [0.035, 0.0], 0.0, 0.06, 0.03),
+        ]);
+        assert!(cut_merge_seam(&before, &after, &plan).is_none());
+    }
+
+    #[test]
+    fn two_pieces_pressed_together_by_something_else_are_split_apart() {
+        // A 4 x 3 cm piece at the origin and another 4 x 3 cm piece at
+        // x = 0.07; rows: what the camera shows after a push of neither.
+        let before = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+            bar(FOOD, [0.07, 0.0], 0.0, 0.04, 0.03),
+        ]);
+        let rows: [(&str, Vec<DetectedObject>, Option<f64>); 5] = [
+            (
+                "the first shoved against the second: one 8 cm mask from \
+                 x = 0.01 to 0.09, split where they meet",
+                vec![bar(FOOD, [0.05, 0.0], 0.0, 0.08, 0.03)],
+                Some(0.05),
+            ),
+            (
+                "one piece's mask and the other gone: no pair",
+                vec![bar(FOOD, [0.07, 0.0], 0.0, 0.04, 0.03)],
+                None,
+            ),
+            (
+                "a mask far larger than the two: not them",
+                vec![bar(FOOD, [0.05, 0.0], 0.0, 0.14, 0.03)],
+                None,
+            ),
+            (
+                "the first still seen on its own: the second grew, no pair",
+                vec![
+                    bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
+                    bar(FOOD, [0.07, 0.0], 0.0, 0.08, 0.03),
+                ],
+                None,
+            ),
+            (
+                "a mask of the pair's area far from where both lay",
+                vec![bar(FOOD, [0.0, 0.2], 0.0, 0.08, 0.03)],
+                None,
+            ),
+        ];
+        for (situation, after, seam_x_m) in rows {
+            let after = scene(&after);
+            let seams = pair_merge_seams(&before, &after, FOOD);
+            match seam_x_m {
+                None => assert!(seams.is_empty(), "{situation}: {seams:?}"),
+                Some(x) => {
+                    assert_eq!(seams.len(), 1, "{situation}: {seams:?}");
+                    let seam = seams[0];
+                    assert!(
+                        (seam.board_xy_m[0] - x).abs() < 1e-3 && seam.angle_rad.cos().abs() < 1e-6,
+                        "{situation}: {seam:?}"
+                    );
+                    let view = split(&after, &seams);
+                    assert_eq!(count_of(&view.detections, FOOD), 2, "{situation}");
+                }
+            }
+        }
+        // Another food's masks are not looked at.
+        let joined = scene(&[bar(FOOD, [0.05, 0.0], 0.0, 0.08, 0.03)]);
+        assert!(pair_merge_seams(&before, &joined, FoodClass::Apple).is_empty());
     }
 }

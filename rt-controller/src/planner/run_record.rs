@@ -189,6 +189,16 @@ pub enum Note {
         /// The seam's direction, rad.
         seam_angle_rad: f64,
     },
+    /// The blade's slide after a cut carried one of its pieces against a
+    /// neighbour, and the camera reads the two as one mask: the mask is
+    /// split at the waist of the joined outline
+    /// ([`super::piece_tracking::cut_merge_seam`]).
+    CutMerged {
+        /// A point on the seam, board frame, m.
+        seam_board_xy_m: [f64; 2],
+        /// The seam's direction, rad.
+        seam_angle_rad: f64,
+    },
     /// A push did not move its piece (it is held, or is part of the piece
     /// beside it): it is not pushed again this goal, and, when of the
     /// goal's food and against the target, is cut through with it.
@@ -266,6 +276,14 @@ pub enum Note {
         planned_angle_rad: f64,
         /// The line cut instead, rad.
         turned_angle_rad: f64,
+    },
+    /// The cut on one piece is refused (see [`CutRefusal`]): another piece
+    /// of the food is planned on instead.
+    PieceRefused {
+        /// Why.
+        refusal: CutRefusal,
+        /// Where the piece lies, board frame, m.
+        board_xy_m: [f64; 2],
     },
     /// No cut could be planned.
     CutRefused {

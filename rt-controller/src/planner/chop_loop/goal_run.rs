@@ -22,13 +22,15 @@ use crate::planner::glued::{GluedCut, in_the_way, through_cut};
 use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
-use crate::planner::piece_tracking::{lies_at, push_merge_seams, unmoved_pieces};
+use crate::planner::piece_tracking::{
+    cut_merge_seam, lies_at, pair_merge_seams, push_merge_seams, unmoved_pieces,
+};
 use crate::planner::push_plan::{
     MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
     plan_wall_push,
 };
 use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
-use crate::planner::seams::{GluedPair, glued_to};
+use crate::planner::seams::{GluedPair, Seam, glued_to};
 
 /// Between the lines tried when a round target's cut is turned to find a
 /// clear path, rad (15 degrees).
@@ -459,6 +461,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         // The judgement compares what the camera shows before and after,
         // whatever bound the count is held to.
         let seen_before = self.run.count(self.food);
+        let before = *self.run.current();
         let id = self.run.next_id();
         let purpose = format!(
             "cut object {} ({:?}, {})",
@@ -485,6 +488,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         }
         self.cut_failures = 0;
         self.missed_at.clear();
+        if self.run.count(self.food) <= seen_before {
+            self.split_cut_merge(&before, &plan)?;
+        }
         let verdict = judge_cut(
             self.run.current(),
             self.food,
@@ -507,6 +513,22 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         self.beside_after_cut = None;
         self.last_round = round;
         Ok(Flow::Again)
+    }
+
+    /// A cut that left no more masks than before: where the blade's slide
+    /// carried one of its pieces against a neighbour ([`cut_merge_seam`]),
+    /// the joined mask is split at its waist and the two are known glued,
+    /// so the cut is judged on the pieces as they lie.
+    fn split_cut_merge(&mut self, before: &Detections, plan: &CutPlan) -> Result<(), LoopError> {
+        let Some(seam) = cut_merge_seam(before, self.run.current(), plan) else {
+            return Ok(());
+        };
+        self.note(Note::CutMerged {
+            seam_board_xy_m: seam.board_xy_m,
+            seam_angle_rad: seam.angle_rad,
+        })?;
+        self.run.keep_seams(&[seam]);
+        Ok(())
     }
 
     /// The blade did not reach the board (it stopped on the piece, or on
@@ -563,7 +585,18 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         loop {
             let plan = match self.plan_untried(&tried) {
                 Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
-                Err(refusal) => return self.refused(refusal).map(Cleared::Flow),
+                Err(refusal) => match self.refused_here(&refusal, &tried) {
+                    Some(xy) => {
+                        self.note(Note::PieceRefused {
+                            refusal,
+                            board_xy_m: xy,
+                        })?;
+                        tried.push(xy);
+                        rounds = 0;
+                        continue;
+                    }
+                    None => return self.refused(refusal).map(Cleared::Flow),
+                },
             };
             self.glue_unmoved(plan.target_index);
             let checked = self.check(plan, n);
@@ -648,33 +681,48 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
 
     /// Pieces do not merge on a board: for every food seen in fewer masks
     /// after the `pushes` than `before` them, the masks joining a pushed
-    /// piece with another it met are split at their seam
-    /// ([`push_merge_seams`]) and the two are known glued, so the next cut
-    /// is not planned on both at once.
+    /// piece with another it met ([`push_merge_seams`]), and then, while
+    /// the count is still short, those joining any two pieces no longer
+    /// seen alone ([`pair_merge_seams`]: one the push shoved along, or two
+    /// a piece of another food was pushed into), are split at their seam
+    /// and the two are known glued, so the next cut is not planned on both
+    /// at once.
     fn split_push_merges(
         &mut self,
         before: &Detections,
         pushes: &[PushPlan],
     ) -> Result<(), LoopError> {
         for food in FoodClass::ALL {
-            if count_of(self.run.current(), food) >= count_of(before, food) {
+            let short =
+                |run: &Run<'a, I, S>| count_of(run.current(), food) < count_of(before, food);
+            if !short(self.run) {
                 continue;
             }
             let seams = push_merge_seams(before, self.run.current(), food, pushes);
-            if seams.is_empty() {
-                continue;
+            self.keep_push_merges(food, &seams)?;
+            if short(self.run) {
+                let seams = pair_merge_seams(before, self.run.current(), food);
+                self.keep_push_merges(food, &seams)?;
             }
-            for seam in &seams {
-                self.run.note(
-                    food,
-                    Note::PushMerged {
-                        seam_board_xy_m: seam.board_xy_m,
-                        seam_angle_rad: seam.angle_rad,
-                    },
-                )?;
-            }
-            self.run.keep_seams(&seams);
         }
+        Ok(())
+    }
+
+    /// Keeps `seams` of `food` that a push round made, with a note each.
+    fn keep_push_merges(&mut self, food: FoodClass, seams: &[Seam]) -> Result<(), LoopError> {
+        if seams.is_empty() {
+            return Ok(());
+        }
+        for seam in seams {
+            self.run.note(
+                food,
+                Note::PushMerged {
+                    seam_board_xy_m: seam.board_xy_m,
+                    seam_angle_rad: seam.angle_rad,
+                },
+            )?;
+        }
+        self.run.keep_seams(seams);
         Ok(())
     }
 
@@ -724,8 +772,27 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         }
     }
 
-    /// No cut can be planned (no piece, or a piece the cut would leave too
-    /// small to count): the goal cannot be reached.
+    /// Where the piece lies whose cut `refusal` refuses (too long a chord
+    /// for the blade, a piece left too small, a line that misses it), when
+    /// another piece of the food not in `tried` remains to plan on: which
+    /// piece is cut does not change the count, and a narrower or shorter
+    /// piece may take the cut this one cannot.
+    fn refused_here(&self, refusal: &CutRefusal, tried: &[[f64; 2]]) -> Option<[f64; 2]> {
+        let index = match refusal {
+            CutRefusal::NoObject { .. } => return None,
+            CutRefusal::LineMissesObject { index }
+            | CutRefusal::ChordLongerThanBlade { index, .. }
+            | CutRefusal::PieceTooSmall { index, .. } => *index,
+        };
+        let xy = self.run.current().objects().get(index).map(centroid_xy)?;
+        let mut tried = tried.to_vec();
+        tried.push(xy);
+        self.untried_piece(&tried).map(|_| xy)
+    }
+
+    /// No cut can be planned on any piece (none left, or every piece's cut
+    /// would leave one too small to count or is too long for the blade):
+    /// the goal cannot be reached.
     fn refused(&mut self, refusal: CutRefusal) -> Result<Flow, LoopError> {
         self.note(Note::CutRefused {
             refusal: refusal.clone(),
@@ -996,7 +1063,8 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// Another piece of the food (largest first, not `blocked`, at least
-    /// `min_area_m2`) whose cut is allowed and whose blade footprint is
+    /// `min_area_m2`, not one whose last cut missed the board: it would
+    /// stop there again) whose cut is allowed and whose blade footprint is
     /// already clear of walls and neighbours, with that footprint.
     fn clear_alternative(
         &self,
@@ -1009,10 +1077,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             .into_iter()
             .filter(|&i| i != blocked)
             .filter(|&i| {
-                detections
-                    .objects()
-                    .get(i)
-                    .is_some_and(|o| f64::from(o.area_board_m2) >= min_area_m2)
+                detections.objects().get(i).is_some_and(|o| {
+                    f64::from(o.area_board_m2) >= min_area_m2 && !lies_at(o, &self.missed_at)
+                })
             })
             .find_map(|i| {
                 let plan = plan_cut_on(detections, i, self.goal.style, cfg).ok()?;

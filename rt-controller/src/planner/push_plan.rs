@@ -29,6 +29,13 @@
 //!   gives up after [`LoopConfig::max_clear_rounds`].
 //! - A target whose footprint would reach over a wall is pushed straight
 //!   away from it by the footprint's overshoot ([`plan_wall_push`]).
+//! - The blade goes down only where its edge lands clear of every piece
+//!   but the pushed one and the one it is pushed from
+//!   ([`LANDING_MARGIN_M`] each side): lowered onto a
+//!   piece it stops on it, or slips off its round side and can wedge
+//!   between pieces, holding the arm at a high force. Directions whose
+//!   start does not are skipped like those that reach a wall; with none
+//!   left, there is no push (the loop tries another piece).
 //! - A neighbour with no room to be pushed clear (against a wall) stays,
 //!   and the target is pushed away from it instead, by the least shift
 //!   that takes the footprint clear of it ([`plan_target_away_push`]),
@@ -41,7 +48,7 @@ use serde::{Deserialize, Serialize};
 use super::collision::BladeFootprint;
 use super::geometry::{
     EPS_M, add_scaled, centroid_xy, convex_hull, dot, edge_normals, object_polygon,
-    polygons_intersect, project, sub, unit,
+    oriented_rectangle, polygons_intersect, project, sub, unit,
 };
 use super::loop_config::LoopConfig;
 
@@ -219,6 +226,37 @@ fn blade_ends(c: [f64; 2], direction: [f64; 2], blade_length_m: f64) -> [[f64; 2
     [add_scaled(c, across, -h), add_scaled(c, across, h)]
 }
 
+/// Room left on each side of the blade's edge, m, when it is lowered to
+/// start a push: vision's outlines are good to a few millimetres.
+pub const LANDING_MARGIN_M: f64 = 0.003;
+
+/// Whether the blade, lowered with its edge centred at `start` across
+/// `direction`, comes down clear of every piece but those in `except`
+/// (by [`LANDING_MARGIN_M`]). A blade lowered onto a piece stops on it, or
+/// slips off its round side and can wedge between pieces, where the arm
+/// is held at a high force.
+fn blade_lands_clear(
+    detections: &Detections,
+    start: [f64; 2],
+    direction: [f64; 2],
+    except: &[usize],
+    config: &LoopConfig,
+) -> bool {
+    let along_rad = direction[1].atan2(direction[0]) + std::f64::consts::FRAC_PI_2;
+    let strip = oriented_rectangle(
+        start,
+        along_rad,
+        config.blade_length_m / 2.0,
+        config.blade_thickness_m / 2.0 + LANDING_MARGIN_M,
+    );
+    detections
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !except.contains(i))
+        .all(|(_, o)| !polygons_intersect(&strip, &convex_hull(&object_polygon(o))))
+}
+
 /// Where to lower the blade to push `pushed` (its hull and centroid) along
 /// `direction` when the space behind it starts at projection `behind`
 /// (the target's or the wall's extent along `direction`): the standoff and
@@ -303,6 +341,10 @@ pub fn plan_neighbour_push(
     // walls and lands clear of the other pieces, else one that only keeps
     // off the walls.
     let mut off_walls: Option<PushPlan> = None;
+    // The blade goes down between these two: the line it lands on lies
+    // past the target's far side along the push, so the target's outline
+    // meets it only within the landing margin of a narrow gap.
+    let pair = [target_index, neighbour_index];
     for dev in deviations {
         let d = unit(direct_rad + dev);
         let Some(shift) = clearance_shift_m(
@@ -319,7 +361,8 @@ pub fn plan_neighbour_push(
             .iter()
             .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
             .all(|p| inside(p, lim));
-        if outline_inside && blade_inside {
+        let lands = blade_lands_clear(detections, plan.start_board_m, d, &pair, config);
+        if outline_inside && blade_inside && lands {
             let except = [target_index, neighbour_index];
             let margin = config.push_clearance_m;
             if lands_clear(detections, &n_hull, d, shift, &except, margin) {
@@ -341,9 +384,10 @@ pub fn plan_neighbour_push(
     )
     .unwrap_or(0.0);
     let shift = needed.min(max_shift_inside(&n_hull, d, lim));
-    Some(PushPlan {
+    let plan = plan_along(0.0, shift);
+    blade_lands_clear(detections, plan.start_board_m, d, &pair, config).then_some(PushPlan {
         clears: false,
-        ..plan_along(0.0, shift)
+        ..plan
     })
 }
 
@@ -410,7 +454,8 @@ pub fn plan_target_away_push(
 /// Plans the push of the target `target_index` by `shift_board_m` (from
 /// [`super::collision::wall_check`]) so its footprint keeps off the walls,
 /// plus up to [`LoopConfig::push_clearance_m`] more where the far side
-/// leaves room.
+/// leaves room. `None` when the blade cannot go down beside it clear of
+/// the other pieces.
 pub fn plan_wall_push(
     detections: &Detections,
     target_index: usize,
@@ -449,6 +494,14 @@ pub fn plan_wall_push(
         candidates.extend([k * step, -k * step]);
         k += 1.0;
     }
+    // The wall behind the target: the board's inner extent against `d`.
+    let h = board.half_extents_m();
+    let start_along = |d: [f64; 2]| {
+        let behind = -(h[0] * d[0].abs() + h[1] * d[1].abs());
+        start_point(&hull, t_c, d, behind, config)
+    };
+    let lands =
+        |d: [f64; 2]| blade_lands_clear(detections, start_along(d).1, d, &[target_index], config);
     let dev = candidates
         .into_iter()
         .find(|&dev| {
@@ -462,14 +515,15 @@ pub fn plan_wall_push(
                 &[target_index],
                 config.push_clearance_m,
             ) && hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim))
+                && lands(d)
         })
         .unwrap_or(0.0);
     let d = unit(away_rad + dev);
+    if !lands(d) {
+        return None;
+    }
     let shift = shift_along(d);
-    // The wall behind the target: the board's inner extent against `d`.
-    let h = board.half_extents_m();
-    let behind = -(h[0] * d[0].abs() + h[1] * d[1].abs());
-    let (standoff_m, start) = start_point(&hull, t_c, d, behind, config);
+    let (standoff_m, start) = start_along(d);
     let travel = standoff_m + config.blade_thickness_m / 2.0 + shift;
     let end = add_scaled(start, d, travel);
     let clears = [start, end]
@@ -590,6 +644,35 @@ mod tests {
         let d = scene(&[target, neighbour]);
         let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
         assert_eq!(p.deviation_rad, 0.0);
+    }
+
+    #[test]
+    fn the_blade_is_not_lowered_onto_another_piece() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default();
+        let target = square(0.0, 0.0, 0.03);
+        let neighbour = square(0.0, 0.07, 0.02);
+        // Where the direct push lowers the blade (its edge along x at
+        // y = 0.04, 18 cm long), a third piece lies under its end.
+        let under_the_blade = square(0.07, 0.04, 0.015);
+        let fp = BladeFootprint::new([0.0, 0.0], std::f64::consts::FRAC_PI_2, 0.18, 0.002, 0.01);
+        let lands_on_it = |p: &PushPlan| {
+            let strip = oriented_rectangle(
+                p.start_board_m,
+                p.direction_rad + std::f64::consts::FRAC_PI_2,
+                c.blade_length_m / 2.0,
+                c.blade_thickness_m / 2.0,
+            );
+            polygons_intersect(&strip, &convex_hull(&object_polygon(&under_the_blade)))
+        };
+        let alone = scene(&[target, neighbour]);
+        let direct = plan_neighbour_push(&alone, 0, 1, &fp, &board, &c).unwrap();
+        assert_eq!(direct.deviation_rad, 0.0);
+        assert!(lands_on_it(&direct), "the direct push would land on it");
+        let d = scene(&[target, neighbour, under_the_blade]);
+        let p = plan_neighbour_push(&d, 0, 1, &fp, &board, &c).unwrap();
+        assert!(p.deviation_rad.abs() > 1e-6, "the push turns: {p:?}");
+        assert!(!lands_on_it(&p), "{p:?}");
     }
 
     #[test]

@@ -9,6 +9,13 @@
 //! is kept. Touching pieces keep their separate masks (they share a border,
 //! not an area), so they are not merged.
 //!
+//! The detector's NMS also keeps boxes of different classes apart: one
+//! piece can be read as two foods (an apple wedge beside a cucumber strip,
+//! as apple and as cucumber), each box prompting the same mask. Two masks
+//! of different foods that overlap at a higher IoU than touching pieces
+//! ever do are that one piece, and the more confident reading stays
+//! ([`suppress_other_food`]).
+//!
 //! A box on part of a piece can also prompt a mask of just that part, which
 //! then lies inside the whole piece's mask without a high IoU, or a mask that
 //! bled past the piece that holds the other one. Two such masks are one
@@ -51,6 +58,37 @@ pub fn suppress<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold: f64) -> us
         for &j in &order[rank + 1..] {
             if keep[j]
                 && objects[j].food() == Some(food)
+                && boxes_meet(objects[i].bbox_px(), objects[j].bbox_px())
+                && objects[i].mask().iou(objects[j].mask()) >= iou_threshold
+            {
+                keep[j] = false;
+            }
+        }
+    }
+    retain_kept(objects, keep)
+}
+
+/// Removes every object whose mask has IoU at least `iou_threshold` with a
+/// more confident object of another food (see the module text); keeps the
+/// order of the rest. Returns how many were removed. A threshold above 1
+/// turns it off.
+pub fn suppress_other_food<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold: f64) -> usize {
+    if iou_threshold > 1.0 || objects.len() < 2 {
+        return 0;
+    }
+    let mut order: Vec<usize> = (0..objects.len()).collect();
+    order.sort_by(|&a, &b| objects[b].confidence().total_cmp(&objects[a].confidence()));
+    let mut keep = vec![true; objects.len()];
+    for (rank, &i) in order.iter().enumerate() {
+        if !keep[i] {
+            continue;
+        }
+        let Some(food) = objects[i].food() else {
+            continue;
+        };
+        for &j in &order[rank + 1..] {
+            if keep[j]
+                && objects[j].food().is_some_and(|f| f != food)
                 && boxes_meet(objects[i].bbox_px(), objects[j].bbox_px())
                 && objects[i].mask().iou(objects[j].mask()) >= iou_threshold
             {
@@ -191,6 +229,33 @@ mod tests {
         ];
         assert_eq!(suppress(&mut objs, 0.6), 0);
         assert_eq!(objs.len(), 3);
+    }
+
+    #[test]
+    fn one_piece_read_as_two_foods_keeps_the_more_confident_reading() {
+        let mut objs = vec![
+            // An apple wedge read as cucumber too: nearly the same mask.
+            rect(FoodClass::Cucumber, 0.32, [10, 10, 40, 30]),
+            rect(FoodClass::Apple, 0.62, [11, 10, 40, 30]),
+            // A cucumber touching it stays: they share a border only.
+            rect(FoodClass::Cucumber, 0.8, [40, 10, 90, 25]),
+            // Two copies of one food are not this rule's to merge.
+            rect(FoodClass::Carrot, 0.7, [10, 50, 40, 60]),
+            rect(FoodClass::Carrot, 0.6, [10, 50, 40, 60]),
+        ];
+        assert_eq!(suppress_other_food(&mut objs, 0.7), 1);
+        let left: Vec<(Option<FoodClass>, f32)> =
+            objs.iter().map(|o| (o.food, o.confidence)).collect();
+        assert_eq!(
+            left,
+            [
+                (Some(FoodClass::Apple), 0.62),
+                (Some(FoodClass::Cucumber), 0.8),
+                (Some(FoodClass::Carrot), 0.7),
+                (Some(FoodClass::Carrot), 0.6),
+            ]
+        );
+        assert_eq!(suppress_other_food(&mut objs, 1.01), 0);
     }
 
     #[test]

@@ -87,6 +87,10 @@ pub struct PipelineConfig {
     /// Two merged masks of the same food with at least this IoU are one
     /// piece seen by two boxes; the less confident goes (above 1: off).
     pub duplicate_mask_iou: f64,
+    /// Two merged masks of different foods with at least this IoU are one
+    /// piece read as two foods; the less confident reading goes (above 1:
+    /// off).
+    pub other_food_mask_iou: f64,
     /// A mask with at least this fraction of its area inside exactly one
     /// other mask of its food is the same piece (the less confident of the
     /// two goes); a mask with two or more such masks inside is a box over
@@ -108,6 +112,7 @@ impl Default for PipelineConfig {
             automatic_masks: AutoMaskConfig::default(),
             merge: MergeConfig::default(),
             duplicate_mask_iou: 0.6,
+            other_food_mask_iou: 0.7,
             nested_mask_fraction: 0.6,
             min_mask_in_box: 0.5,
         }
@@ -122,6 +127,11 @@ impl PipelineConfig {
         checks::above_zero(
             "pipeline.duplicate_mask_iou",
             self.duplicate_mask_iou,
+            " (above 1 turns it off)",
+        )?;
+        checks::above_zero(
+            "pipeline.other_food_mask_iou",
+            self.other_food_mask_iou,
             " (above 1 turns it off)",
         )?;
         checks::above_zero(
@@ -396,6 +406,7 @@ impl VisionPipeline {
         }
         let t = Instant::now();
         counts.duplicates = mask_nms::suppress(&mut objects, self.config.duplicate_mask_iou)
+            + mask_nms::suppress_other_food(&mut objects, self.config.other_food_mask_iou)
             + mask_nms::suppress_nested(&mut objects, self.config.nested_mask_fraction);
         timings.merge += t.elapsed();
         let t = Instant::now();

@@ -446,6 +446,17 @@ fn run(board: &mut FakeBoard, goals: &[Goal]) -> (LoopReport, Vec<RunEvent>) {
     (r.expect("the run completes"), events)
 }
 
+/// Runs `goal` with no push rounds allowed (a blocked path is cleared by
+/// cutting another piece, or not at all).
+fn run_without_pushes<I: LoopIo>(io: &mut I, goal: Goal) -> (LoopReport, Vec<RunEvent>) {
+    let config = LoopConfig {
+        max_clear_rounds: 0,
+        ..LoopConfig::default()
+    };
+    let (r, events) = run_with(io, &[goal], config);
+    (r.expect("the run completes"), events)
+}
+
 fn requests_of(board: &FakeBoard, kind: SkillKind) -> Vec<SkillRequest> {
     board
         .requests
@@ -615,16 +626,8 @@ fn a_blocked_largest_piece_gives_way_to_a_clear_one() {
     let small = ellipse(FoodClass::Apple, [0.1, -0.15], 0.0, 0.03, 0.025, 24);
     let pieces = vec![apple_wedge([0.0, 0.0]), cucumber([0.0, 0.07], 0.0), small];
     let mut board = FakeBoard::new(pieces, Script::default());
-    let config = LoopConfig {
-        max_clear_rounds: 0,
-        ..LoopConfig::default()
-    };
-    let (report, events) = run_with(
-        &mut board,
-        &[goal(FoodClass::Apple, 3, CutStyle::Even)],
-        config,
-    );
-    let report = report.expect("the run completes");
+    let (report, events) =
+        run_without_pushes(&mut board, goal(FoodClass::Apple, 3, CutStyle::Even));
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
     assert_eq!(board.true_count(FoodClass::Apple), 3);
     assert_eq!(
@@ -1339,16 +1342,7 @@ fn a_piece_the_blade_stopped_on_is_not_the_clear_one_cut_instead() {
         board: FakeBoard::new(pieces, Script::default()),
         at: [0.1, -0.15],
     };
-    let config = LoopConfig {
-        max_clear_rounds: 0,
-        ..LoopConfig::default()
-    };
-    let (report, events) = run_with(
-        &mut io,
-        &[goal(FoodClass::Apple, 4, CutStyle::Even)],
-        config,
-    );
-    let report = report.expect("the run completes");
+    let (report, events) = run_without_pushes(&mut io, goal(FoodClass::Apple, 4, CutStyle::Even));
     assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
     let cuts = requests_of(&io.board, SkillKind::Cut);
     let on_held = cuts.iter().filter(|c| c.target_board_m[0] > 0.05).count();

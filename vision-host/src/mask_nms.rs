@@ -42,30 +42,7 @@ pub trait MaskedObject {
 /// more confident object of the same food; keeps the order of the rest.
 /// Returns how many were removed. A threshold above 1 turns it off.
 pub fn suppress<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold: f64) -> usize {
-    if iou_threshold > 1.0 || objects.len() < 2 {
-        return 0;
-    }
-    let mut order: Vec<usize> = (0..objects.len()).collect();
-    order.sort_by(|&a, &b| objects[b].confidence().total_cmp(&objects[a].confidence()));
-    let mut keep = vec![true; objects.len()];
-    for (rank, &i) in order.iter().enumerate() {
-        if !keep[i] {
-            continue;
-        }
-        let Some(food) = objects[i].food() else {
-            continue;
-        };
-        for &j in &order[rank + 1..] {
-            if keep[j]
-                && objects[j].food() == Some(food)
-                && boxes_meet(objects[i].bbox_px(), objects[j].bbox_px())
-                && objects[i].mask().iou(objects[j].mask()) >= iou_threshold
-            {
-                keep[j] = false;
-            }
-        }
-    }
-    retain_kept(objects, keep)
+    suppress_overlapping(objects, iou_threshold, |a, b| a == b)
 }
 
 /// Removes every object whose mask has IoU at least `iou_threshold` with a
@@ -73,6 +50,17 @@ pub fn suppress<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold: f64) -> us
 /// order of the rest. Returns how many were removed. A threshold above 1
 /// turns it off.
 pub fn suppress_other_food<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold: f64) -> usize {
+    suppress_overlapping(objects, iou_threshold, |a, b| a != b)
+}
+
+/// Greedy mask NMS, most confident first, over the pairs whose foods
+/// `compared` accepts (objects of no known food are never removed by, or
+/// for, another).
+fn suppress_overlapping<T: MaskedObject>(
+    objects: &mut Vec<T>,
+    iou_threshold: f64,
+    compared: impl Fn(FoodClass, FoodClass) -> bool,
+) -> usize {
     if iou_threshold > 1.0 || objects.len() < 2 {
         return 0;
     }
@@ -88,7 +76,7 @@ pub fn suppress_other_food<T: MaskedObject>(objects: &mut Vec<T>, iou_threshold:
         };
         for &j in &order[rank + 1..] {
             if keep[j]
-                && objects[j].food().is_some_and(|f| f != food)
+                && objects[j].food().is_some_and(|f| compared(food, f))
                 && boxes_meet(objects[i].bbox_px(), objects[j].bbox_px())
                 && objects[i].mask().iou(objects[j].mask()) >= iou_threshold
             {

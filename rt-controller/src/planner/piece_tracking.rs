@@ -69,14 +69,7 @@ pub fn push_merge_seams(
     food: FoodClass,
     pushes: &[PushPlan],
 ) -> Vec<Seam> {
-    let ours = |d: &Detections| -> Vec<DetectedObject> {
-        d.objects()
-            .iter()
-            .copied()
-            .filter(|o| o.food_class() == Some(food))
-            .collect()
-    };
-    let now = ours(after);
+    let now = of_food(after, food);
     let mut seams: Vec<Seam> = Vec::new();
     for push in pushes {
         let Some(pushed) = before.objects().get(push.pushed_index) else {
@@ -117,14 +110,7 @@ pub fn push_merge_seams(
 /// [`MET_WITHIN_M`] of its outline. Of several pairs, the one whose sum
 /// fits best.
 pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass) -> Vec<Seam> {
-    let ours = |d: &Detections| -> Vec<DetectedObject> {
-        d.objects()
-            .iter()
-            .copied()
-            .filter(|o| o.food_class() == Some(food))
-            .collect()
-    };
-    let (was, now) = (ours(before), ours(after));
+    let (was, now) = (of_food(before, food), of_food(after, food));
     let mut used = vec![false; was.len()];
     let mut seams = Vec::new();
     for joined in &now {
@@ -187,12 +173,7 @@ const NEAR_CUT_M: f64 = 0.03;
 pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -> Option<Seam> {
     let food = plan.food;
     let target = before.objects().get(plan.target_index)?;
-    let now: Vec<DetectedObject> = after
-        .objects()
-        .iter()
-        .copied()
-        .filter(|o| o.food_class() == Some(food))
-        .collect();
+    let now = of_food(after, food);
     let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
     let near_cut = |o: &DetectedObject| {
         let poly = object_polygon(o);
@@ -235,6 +216,16 @@ pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -
     }
     let (_, joined, neighbour, share) = best?;
     narrowest_seam(food, joined, share, centroid_xy(neighbour))
+}
+
+/// The masks of `food` in `detections`.
+fn of_food(detections: &Detections, food: FoodClass) -> Vec<DetectedObject> {
+    detections
+        .objects()
+        .iter()
+        .copied()
+        .filter(|o| o.food_class() == Some(food))
+        .collect()
 }
 
 /// The mask of `now` near `end` (inside it or within [`NEAR_PUSH_END_M`]

@@ -29,13 +29,15 @@
 //!   gives up after [`LoopConfig::max_clear_rounds`].
 //! - A target whose footprint would reach over a wall is pushed straight
 //!   away from it by the footprint's overshoot ([`plan_wall_push`]).
-//! - The blade goes down only where its edge lands clear of every piece
+//! - The blade should go down where its edge lands clear of every piece
 //!   but the pushed one and the one it is pushed from
-//!   ([`LANDING_MARGIN_M`] each side): lowered onto a
-//!   piece it stops on it, or slips off its round side and can wedge
-//!   between pieces, holding the arm at a high force. Directions whose
-//!   start does not are skipped like those that reach a wall; with none
-//!   left, there is no push (the loop tries another piece).
+//!   ([`LANDING_MARGIN_M`] each side): lowered onto a piece it stops on
+//!   it, or slips off its round side and can wedge between pieces,
+//!   holding the arm at a high force. Of the directions that keep off the
+//!   walls, one whose blade lands clear is taken first, then one whose
+//!   piece lands clear of the others. (Refusing every push whose blade
+//!   would land on a piece left paths blocked: multi-object 456 -> 452 of
+//!   500 on five fresh seeds.)
 //! - A neighbour with no room to be pushed clear (against a wall) stays,
 //!   and the target is pushed away from it instead, by the least shift
 //!   that takes the footprint clear of it ([`plan_target_away_push`]),
@@ -340,11 +342,13 @@ pub fn plan_neighbour_push(
     // Nearest the direct direction first: a direction that keeps off the
     // walls and lands clear of the other pieces, else one that only keeps
     // off the walls.
-    let mut off_walls: Option<PushPlan> = None;
     // The blade goes down between these two: the line it lands on lies
     // past the target's far side along the push, so the target's outline
     // meets it only within the landing margin of a narrow gap.
     let pair = [target_index, neighbour_index];
+    // Of the directions that keep off the walls, nearest the direct one
+    // first: the best by (the blade lands clear, the piece lands clear).
+    let mut best: Option<((bool, bool), PushPlan)> = None;
     for dev in deviations {
         let d = unit(direct_rad + dev);
         let Some(shift) = clearance_shift_m(
@@ -361,17 +365,28 @@ pub fn plan_neighbour_push(
             .iter()
             .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
             .all(|p| inside(p, lim));
-        let lands = blade_lands_clear(detections, plan.start_board_m, d, &pair, config);
-        if outline_inside && blade_inside && lands {
-            let except = [target_index, neighbour_index];
-            let margin = config.push_clearance_m;
-            if lands_clear(detections, &n_hull, d, shift, &except, margin) {
-                return Some(plan);
-            }
-            off_walls.get_or_insert(plan);
+        if !(outline_inside && blade_inside) {
+            continue;
+        }
+        let rank = (
+            blade_lands_clear(detections, plan.start_board_m, d, &pair, config),
+            lands_clear(
+                detections,
+                &n_hull,
+                d,
+                shift,
+                &pair,
+                config.push_clearance_m,
+            ),
+        );
+        if rank == (true, true) {
+            return Some(plan);
+        }
+        if best.as_ref().is_none_or(|(r, _)| rank > *r) {
+            best = Some((rank, plan));
         }
     }
-    if let Some(plan) = off_walls {
+    if let Some((_, plan)) = best {
         return Some(plan);
     }
     // Best effort: the direct direction, shortened to stay inside.
@@ -384,10 +399,9 @@ pub fn plan_neighbour_push(
     )
     .unwrap_or(0.0);
     let shift = needed.min(max_shift_inside(&n_hull, d, lim));
-    let plan = plan_along(0.0, shift);
-    blade_lands_clear(detections, plan.start_board_m, d, &pair, config).then_some(PushPlan {
+    Some(PushPlan {
         clears: false,
-        ..plan
+        ..plan_along(0.0, shift)
     })
 }
 
@@ -454,8 +468,7 @@ pub fn plan_target_away_push(
 /// Plans the push of the target `target_index` by `shift_board_m` (from
 /// [`super::collision::wall_check`]) so its footprint keeps off the walls,
 /// plus up to [`LoopConfig::push_clearance_m`] more where the far side
-/// leaves room. `None` when the blade cannot go down beside it clear of
-/// the other pieces.
+/// leaves room.
 pub fn plan_wall_push(
     detections: &Detections,
     target_index: usize,
@@ -502,26 +515,28 @@ pub fn plan_wall_push(
     };
     let lands =
         |d: [f64; 2]| blade_lands_clear(detections, start_along(d).1, d, &[target_index], config);
+    let fits = |dev: f64, blade_clear: bool| {
+        let d = unit(away_rad + dev);
+        let shift = shift_along(d);
+        lands_clear(
+            detections,
+            &hull,
+            d,
+            shift,
+            &[target_index],
+            config.push_clearance_m,
+        ) && hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim))
+            && (!blade_clear || lands(d))
+    };
+    // A direction whose blade lands clear first, else one whose target
+    // does.
     let dev = candidates
-        .into_iter()
-        .find(|&dev| {
-            let d = unit(away_rad + dev);
-            let shift = shift_along(d);
-            lands_clear(
-                detections,
-                &hull,
-                d,
-                shift,
-                &[target_index],
-                config.push_clearance_m,
-            ) && hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim))
-                && lands(d)
-        })
+        .iter()
+        .copied()
+        .find(|&dev| fits(dev, true))
+        .or_else(|| candidates.iter().copied().find(|&dev| fits(dev, false)))
         .unwrap_or(0.0);
     let d = unit(away_rad + dev);
-    if !lands(d) {
-        return None;
-    }
     let shift = shift_along(d);
     let (standoff_m, start) = start_along(d);
     let travel = standoff_m + config.blade_thickness_m / 2.0 + shift;

@@ -65,8 +65,7 @@ use robochop_shared::messages::{DetectedObject, Detections, SkillFailure, SkillS
 
 use super::cut_plan::{CutPlan, count_of};
 use super::geometry::{
-    centroid_xy, clip_half_plane, distance, distance_to_outline, object_polygon, point_in_polygon,
-    signed_area, unit,
+    centroid_xy, clip_half_plane, distance, near_outline, object_polygon, signed_area, unit,
 };
 use super::goals::CutStyle;
 #[cfg(doc)]
@@ -147,7 +146,7 @@ fn covered(detections: &Detections, food: FoodClass, xy: [f64; 2], tolerance_m: 
         .filter(|o| o.food_class() == Some(food))
         .any(|o| {
             let poly = object_polygon(o);
-            point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= tolerance_m
+            near_outline(xy, &poly, tolerance_m)
         })
 }
 
@@ -229,11 +228,7 @@ fn rolled_clear_of_cut(
         .filter(|o| o.food_class() == Some(food))
         .map(|o| (object_polygon(o), f64::from(o.area_board_m2)))
         .filter(|(poly, _)| poly.len() >= 3 && signed_area(poly).abs() > 0.0)
-        .filter(|(poly, _)| {
-            points
-                .iter()
-                .any(|&xy| point_in_polygon(xy, poly) || distance_to_outline(xy, poly) <= reach_m)
-        })
+        .filter(|(poly, _)| points.iter().any(|&xy| near_outline(xy, poly, reach_m)))
         .collect();
     let across = near.iter().any(|(poly, _)| {
         let total = signed_area(poly).abs();

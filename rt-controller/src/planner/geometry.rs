@@ -95,6 +95,12 @@ pub fn distance_to_outline(p: [f64; 2], poly: &[[f64; 2]]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Whether `p` lies inside the closed polygon or within `tolerance_m` of
+/// its outline (a mask's outline is good to a few millimetres).
+pub fn near_outline(p: [f64; 2], poly: &[[f64; 2]], tolerance_m: f64) -> bool {
+    point_in_polygon(p, poly) || distance_to_outline(p, poly) <= tolerance_m
+}
+
 /// Convex hull (Andrew's monotone chain), counter-clockwise, without
 /// collinear points. Fewer than three distinct points give what there is.
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {

@@ -23,7 +23,7 @@ use robochop_shared::messages::{DetectedObject, Detections};
 
 use super::cut_plan::CutPlan;
 use super::geometry::{
-    centroid_xy, clip_half_plane, distance, distance_to_outline, dot, object_polygon,
+    centroid_xy, clip_half_plane, distance, distance_to_outline, dot, near_outline, object_polygon,
     point_in_polygon, signed_area, sub, unit,
 };
 use super::push_plan::PushPlan;
@@ -118,7 +118,7 @@ pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass
         let joined_m2 = f64::from(joined.area_board_m2);
         let reaches = |o: &DetectedObject| {
             let xy = centroid_xy(o);
-            point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= MET_WITHIN_M
+            near_outline(xy, &poly, MET_WITHIN_M)
         };
         let gone: Vec<usize> = (0..was.len())
             .filter(|&i| !used[i] && reaches(&was[i]) && !seen_alone(&now, &was[i], joined))
@@ -177,9 +177,7 @@ pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -
     let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
     let near_cut = |o: &DetectedObject| {
         let poly = object_polygon(o);
-        points
-            .iter()
-            .any(|&xy| point_in_polygon(xy, &poly) || distance_to_outline(xy, &poly) <= NEAR_CUT_M)
+        points.iter().any(|&xy| near_outline(xy, &poly, NEAR_CUT_M))
     };
     let miss =
         |area_m2: f32, expected_m2: f64| (f64::from(area_m2) - expected_m2).abs() / expected_m2;

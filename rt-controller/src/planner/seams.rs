@@ -28,8 +28,8 @@ use robochop_shared::messages::{
 
 use super::cut_plan::{count_of, plan_cut};
 use super::geometry::{
-    EPS_M, centroid_xy, clip_half_plane, convex_hull, distance, distance_to_outline, dot,
-    object_polygon, point_in_polygon, polygon_centroid, signed_area, sub, unit,
+    EPS_M, centroid_xy, clip_half_plane, convex_hull, distance, dot, near_outline, object_polygon,
+    polygon_centroid, signed_area, sub, unit,
 };
 use super::goals::CutStyle;
 use super::loop_config::LoopConfig;
@@ -111,11 +111,7 @@ impl Seam {
             .objects()
             .iter()
             .filter(|o| o.food_class() == Some(food))
-            .filter(|o| {
-                let poly = object_polygon(o);
-                point_in_polygon(board_xy_m, &poly)
-                    || distance_to_outline(board_xy_m, &poly) <= tolerance_m
-            })
+            .filter(|o| near_outline(board_xy_m, &object_polygon(o), tolerance_m))
             .max_by(|a, b| a.area_board_m2.total_cmp(&b.area_board_m2))?;
         let mut seam = Self {
             food,

@@ -213,7 +213,7 @@ pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -
         }
     }
     let (_, joined, neighbour, share) = best?;
-    narrowest_seam(food, joined, share, centroid_xy(neighbour))
+    resting_seam(food, joined, share, neighbour)
 }
 
 /// The masks of `food` in `detections`.
@@ -297,54 +297,132 @@ fn still_there(o: &DetectedObject, piece: &DetectedObject) -> bool {
         && (f64::from(o.area_board_m2) - area).abs() <= SUM_AREA_FRACTION * area
 }
 
-/// The seam between two convex pieces pressed together: of the lines that
-/// leave the pushed piece's `share` of `joined`'s outline on one side and
-/// the met piece's on the other (either way round: where each lies now is
-/// not known), the one with the shortest chord through the mask, its
-/// waist. Lines are tried every [`SEAM_ANGLE_STEP_RAD`]; among chords
-/// within [`WAIST_TIE_M`] of the shortest, one that leaves the met piece's
-/// centroid as it was before the push on the met piece's side is taken,
-/// the shortest of those (a resting piece did not move).
+/// One line that splits a joined mask into two pieces' shares: a seam
+/// candidate.
+#[derive(Debug, Clone, Copy)]
+struct SeamLine {
+    /// Direction of the line, board frame, rad.
+    along_rad: f64,
+    /// A point on it, board frame, m.
+    point: [f64; 2],
+    /// Length of the line inside the mask, m.
+    chord_m: f64,
+    /// Whether the met (or resting) piece's share lies left of the line.
+    met_left: bool,
+}
+
+impl SeamLine {
+    /// Unit normal pointing to the met piece's side.
+    fn met_normal(&self) -> [f64; 2] {
+        let d = unit(self.along_rad);
+        if self.met_left {
+            [-d[1], d[0]]
+        } else {
+            [d[1], -d[0]]
+        }
+    }
+
+    /// Whether `xy` lies on the met piece's side.
+    fn on_met_side(&self, xy: [f64; 2]) -> bool {
+        dot(sub(xy, self.point), self.met_normal()) > 0.0
+    }
+
+    /// The line as the seam of `joined`.
+    fn seam(&self, food: FoodClass, joined: &DetectedObject) -> Seam {
+        Seam {
+            food,
+            board_xy_m: self.point,
+            angle_rad: self.along_rad,
+            pair_area_m2: f64::from(joined.area_board_m2),
+            pair_centroid_m: centroid_xy(joined),
+            pair_axis_rad: f64::from(joined.principal_axis_rad),
+        }
+    }
+}
+
+/// The lines that leave the moved piece's `share` of `poly` (area `total`)
+/// on one side and the met piece's on the other, either way round (where
+/// each lies now is not known), one every [`SEAM_ANGLE_STEP_RAD`]. Empty
+/// for a degenerate outline or share.
+fn seam_lines(poly: &[[f64; 2]], share: f64) -> Vec<SeamLine> {
+    let total = signed_area(poly).abs();
+    if total <= 0.0 || !(0.0..1.0).contains(&share) {
+        return Vec::new();
+    }
+    let steps = (std::f64::consts::PI / SEAM_ANGLE_STEP_RAD).round() as u32;
+    (0..steps)
+        .map(|k| f64::from(k) * SEAM_ANGLE_STEP_RAD)
+        .flat_map(|along| [(along, share, false), (along, 1.0 - share, true)])
+        .map(|(along_rad, left_share, met_left)| {
+            let point = line_with_share(poly, total, along_rad, left_share);
+            SeamLine {
+                along_rad,
+                point,
+                chord_m: chord_length_m(poly, point, unit(along_rad)),
+                met_left,
+            }
+        })
+        .collect()
+}
+
+/// The seam between two convex pieces pressed together: of the
+/// [`seam_lines`], the one with the shortest chord through the mask, its
+/// waist. Among chords within [`WAIST_TIE_M`] of the shortest, one that
+/// leaves the met piece's centroid as it was before the push on the met
+/// piece's side is taken, the shortest of those (a resting piece did not
+/// move).
 fn narrowest_seam(
     food: FoodClass,
     joined: &DetectedObject,
     share: f64,
     met_before_xy: [f64; 2],
 ) -> Option<Seam> {
-    let poly = object_polygon(joined);
-    let total = signed_area(&poly).abs();
-    if total <= 0.0 || !(0.0..1.0).contains(&share) {
+    let lines = seam_lines(&object_polygon(joined), share);
+    let shortest = lines
+        .iter()
+        .map(|l| l.chord_m)
+        .fold(f64::INFINITY, f64::min);
+    let line = lines
+        .iter()
+        .filter(|l| l.on_met_side(met_before_xy) && l.chord_m <= shortest + WAIST_TIE_M)
+        .min_by(|a, b| a.chord_m.total_cmp(&b.chord_m))
+        .or_else(|| lines.iter().find(|l| l.chord_m == shortest))?;
+    Some(line.seam(food, joined))
+}
+
+/// Lines that keep within this share of the best of the resting piece's
+/// old outline on its side keep it as well: a piece met by another is
+/// nudged a little.
+const KEPT_TIE: f64 = 0.05;
+
+/// The seam between a piece carried against one that lay still (a cut's
+/// slide pressed a piece of the cut against `resting`): of the
+/// [`seam_lines`], those that keep the most of `resting`'s outline as it
+/// was on its side (within [`KEPT_TIE`]), the shortest chord of those.
+/// The piece at rest is where it was, so its old outline says where the
+/// seam runs: the waist alone would split two strips lying side by side
+/// across their length, where no waist is.
+fn resting_seam(
+    food: FoodClass,
+    joined: &DetectedObject,
+    share: f64,
+    resting: &DetectedObject,
+) -> Option<Seam> {
+    let old = object_polygon(resting);
+    let old_m2 = signed_area(&old).abs();
+    if old_m2 <= 0.0 {
         return None;
     }
-    let steps = (std::f64::consts::PI / SEAM_ANGLE_STEP_RAD).round() as u32;
-    // (direction, point, chord, whether the met piece's old centroid lies
-    // on the side given its share).
-    let candidates: Vec<(f64, [f64; 2], f64, bool)> = (0..steps)
-        .map(|k| f64::from(k) * SEAM_ANGLE_STEP_RAD)
-        .flat_map(|along| [(along, share, false), (along, 1.0 - share, true)])
-        .map(|(along, left_share, met_left)| {
-            let point = line_with_share(&poly, total, along, left_share);
-            let d = unit(along);
-            let met_is_left = dot(sub(met_before_xy, point), [-d[1], d[0]]) > 0.0;
-            let chord = chord_length_m(&poly, point, d);
-            (along, point, chord, met_is_left == met_left)
-        })
-        .collect();
-    let shortest = candidates.iter().map(|c| c.2).fold(f64::INFINITY, f64::min);
-    let (along_rad, point, _, _) = candidates
+    let lines = seam_lines(&object_polygon(joined), share);
+    let kept =
+        |l: &SeamLine| signed_area(&clip_half_plane(&old, l.point, l.met_normal())).abs() / old_m2;
+    let scored: Vec<(f64, &SeamLine)> = lines.iter().map(|l| (kept(l), l)).collect();
+    let most = scored.iter().map(|s| s.0).fold(0.0, f64::max);
+    let (_, line) = scored
         .iter()
-        .filter(|c| c.3 && c.2 <= shortest + WAIST_TIE_M)
-        .min_by(|a, b| a.2.total_cmp(&b.2))
-        .or_else(|| candidates.iter().find(|c| c.2 == shortest))
-        .copied()?;
-    Some(Seam {
-        food,
-        board_xy_m: point,
-        angle_rad: along_rad,
-        pair_area_m2: f64::from(joined.area_board_m2),
-        pair_centroid_m: centroid_xy(joined),
-        pair_axis_rad: f64::from(joined.principal_axis_rad),
-    })
+        .filter(|s| s.0 >= most - KEPT_TIE)
+        .min_by(|a, b| a.1.chord_m.total_cmp(&b.1.chord_m))?;
+    Some(line.seam(food, joined))
 }
 
 /// A point on the line along `along_rad` that leaves `share` of `poly`'s
@@ -681,6 +759,32 @@ mod tests {
                 (expected, got) => panic!("{}: expected {expected:?}, got {got:?}", row.situation),
             }
         }
+    }
+
+    #[test]
+    fn a_strip_carried_against_the_strip_beside_it_is_split_along_them() {
+        // A cucumber's two halves, 15 x 2.2 cm, lying along x 0.8 cm
+        // apart; the upper one is cut along its length (y = 0.03) and the
+        // slide carries its lower strip against the other half.
+        let before = scene(&[
+            bar(FOOD, [0.0, 0.03], 0.0, 0.15, 0.022),
+            bar(FOOD, [0.0, 0.0], 0.0, 0.149, 0.022),
+        ]);
+        let plan =
+            plan_cut(&before, FOOD, CutStyle::Long, &LoopConfig::default()).expect("the cut plans");
+        assert_eq!(plan.target_index, 0);
+        let after = scene(&[
+            bar(FOOD, [0.0, 0.0355], 0.0, 0.15, 0.011),
+            // The other half and the carried strip, y = -0.011 to 0.022.
+            bar(FOOD, [0.0, 0.0055], 0.0, 0.15, 0.033),
+        ]);
+        let seam = cut_merge_seam(&before, &after, &plan).expect("a seam");
+        // Along the strips where they meet, not across them at a waist
+        // (a rectangle has none).
+        assert!(seam.angle_rad.sin().abs() < 1e-6, "{seam:?}");
+        assert!((seam.board_xy_m[1] - 0.011).abs() < 1e-3, "{seam:?}");
+        let view = split(&after, &[seam]);
+        assert_eq!(count_of(&view.detections, FOOD), 3);
     }
 
     #[test]

@@ -12,6 +12,12 @@
 //! Candidates are spread evenly over the allowed range (the centred one
 //! included); the best has the fewest colliding neighbours, then a clear
 //! wall check, then the least slide.
+//!
+//! A chord too long for the overhang at both ends (a carrot cut along its
+//! length) leaves no range: the blade is centred on the chord, reaching
+//! equally past both ends. Centred on the centroid instead, it would miss
+//! a tapered piece's thin end, which sits farther from the centroid than
+//! the thick one, and a piece the edge does not span stays joined.
 
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::messages::Detections;
@@ -29,8 +35,9 @@ pub const END_OVERHANG_M: f64 = 0.015;
 const STEPS_PER_SIDE: u32 = 6;
 
 /// The range of blade-centre offsets along the cut direction (from the
-/// centroid, m) that keep the chord on the blade with the overhang; `None`
-/// when the chord is longer than that allows (then the blade stays centred).
+/// cut point, m) that keep the chord on the blade with the overhang; `None`
+/// when the chord is longer than that allows (then the blade is centred on
+/// the chord).
 pub fn offset_range_m(plan: &CutPlan, blade_length_m: f64) -> Option<(f64, f64)> {
     let along = unit(plan.angle_rad);
     let [a, b] = plan
@@ -51,7 +58,10 @@ pub fn place_blade(
     config: &LoopConfig,
 ) -> CutPlan {
     let Some((min, max)) = offset_range_m(plan, config.blade_length_m) else {
-        return plan.clone();
+        let [a, b] = plan.chord_board_m;
+        let mut centred = plan.clone();
+        centred.blade_centre_board_m = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+        return centred;
     };
     let along = unit(plan.angle_rad);
     let mut offsets = vec![0.0_f64.clamp(min, max)];
@@ -80,7 +90,7 @@ mod tests {
     use super::*;
     use crate::planner::cut_plan::plan_cut;
     use crate::planner::goals::CutStyle;
-    use crate::planner::test_support::{bar, scene};
+    use crate::planner::test_support::{bar, outlined, scene};
     use robochop_shared::food::FoodClass;
     use robochop_shared::messages::DetectedObject;
 
@@ -136,6 +146,34 @@ mod tests {
         assert_eq!(placed.cut_board_xy_m, plan.cut_board_xy_m);
         assert_eq!(placed.angle_rad, plan.angle_rad);
         assert!(placed.blade_centre_board_m[1] < -0.01);
+    }
+
+    #[test]
+    fn a_chord_too_long_for_the_overhang_is_centred_on_the_blade() {
+        // A carrot from above, 16.5 cm long, a round top 3 cm wide and a
+        // 0.6 cm tip: its centroid lies 2 cm towards the top, so a blade
+        // centred there would end about 1 cm short of the tip.
+        let (half, top, tip) = (0.0825, 0.015, 0.003);
+        let mut outline = vec![[half, -tip], [half, tip]];
+        outline.extend((0..=12).map(|k| {
+            let a = std::f64::consts::FRAC_PI_2 * (1.0 + f64::from(k) / 6.0);
+            [-half + top + top * a.cos(), top * a.sin()]
+        }));
+        let carrot = outlined(FoodClass::Carrot, &outline);
+        let d = scene(&[carrot]);
+        let config = LoopConfig::default();
+        let plan = plan_cut(&d, FoodClass::Carrot, CutStyle::Long, &config).unwrap();
+        assert!(
+            offset_range_m(&plan, config.blade_length_m).is_none(),
+            "{plan:?}"
+        );
+        assert!(plan.cut_board_xy_m[0] < -0.015, "{plan:?}");
+        let placed = place_blade(&plan, &d, &BoardGeometry::default(), &config);
+        let along = unit(placed.angle_rad);
+        for p in placed.chord_board_m {
+            let t = dot(along, sub(p, placed.blade_centre_board_m));
+            assert!(t.abs() < 0.5 * config.blade_length_m - 0.004, "{t}");
+        }
     }
 
     #[test]

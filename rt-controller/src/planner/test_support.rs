@@ -31,6 +31,13 @@ pub fn bar(food: FoodClass, c: [f64; 2], yaw: f64, length: f64, width: f64) -> D
     o
 }
 
+/// A piece of `food` with the outline `outline` (board frame, counter-
+/// clockwise): its area, centroid and longest diameter are the outline's.
+pub fn outlined(food: FoodClass, outline: &[[f64; 2]]) -> DetectedObject {
+    let area_m2 = super::geometry::signed_area(outline).abs();
+    super::seams::with_outline(&bar(food, [0.0, 0.0], 0.0, 0.01, 0.01), outline, area_m2)
+}
+
 /// The detections of one frame holding `objects`.
 pub fn scene(objects: &[DetectedObject]) -> Detections {
     let mut d = Detections::new(1, 0.0);

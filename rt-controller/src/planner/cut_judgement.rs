@@ -122,14 +122,14 @@ pub fn nearest_of(detections: &Detections, food: FoodClass, xy: [f64; 2]) -> Opt
 }
 
 /// Where the seam of a cut's pieces is now, if they are still together:
-/// the cut point, or the end of the blade's slide when the nearest piece of
-/// the food sits nearer that (the stuck pair slid with the blade).
+/// the cut point, or the cut point moved by the blade's slide when the
+/// nearest piece of the food sits nearer the target's centroid so moved
+/// (the stuck pair slid with the blade).
 pub fn seam_after(plan: &CutPlan, detections: &Detections, food: FoodClass) -> [f64; 2] {
-    let swept = plan.swept_board_xy_m();
-    let at_cut = nearest_of(detections, food, plan.cut_board_xy_m);
-    let at_swept = nearest_of(detections, food, swept);
-    match (at_cut, at_swept) {
-        (Some(c), Some(s)) if s < c => swept,
+    let stayed = nearest_of(detections, food, plan.target_board_xy_m);
+    let slid = nearest_of(detections, food, plan.swept_target_board_xy_m());
+    match (stayed, slid) {
+        (Some(c), Some(s)) if s < c => plan.swept_board_xy_m(),
         _ => plan.cut_board_xy_m,
     }
 }
@@ -191,9 +191,9 @@ pub fn judge_cut(
     // pieces the camera merges with others have their centroid well off the
     // cut. A whole piece that still covers the cut is found by the disturb
     // (it meets the piece).
-    let from_cut = nearest_of(after, food, plan.cut_board_xy_m);
-    // A centroid still on the cut (within half the tolerance) has not
-    // rolled, whatever its outline: a roll moves the piece at least a
+    let from_cut = nearest_of(after, food, plan.target_board_xy_m);
+    // A centroid still where the target's was (within half the tolerance)
+    // has not rolled, whatever its outline: a roll moves the piece at least a
     // centimetre sideways.
     let moved = from_cut.is_none_or(|d| {
         d > ROLL_CENTROID_FACTOR * roll_tolerance_m

@@ -3,7 +3,14 @@
 //!
 //! - The target is the piece of the food with the largest mask area on the
 //!   board ([`DetectedObject::area_board_m2`]), as in the paper.
-//! - The blade goes through the mask centroid. The cut skill
+//! - An even cut goes through the mask centroid, as in the paper. A long
+//!   cut goes halfway across the piece's width instead (the point on the
+//!   line through the centroid, along the cut's normal, midway between the
+//!   outline's extremes across the cut): a long cut makes strips, and the
+//!   thinner strip's thickness is what the minimum below binds. Through the
+//!   centroid, a half of a tapered cucumber (a half ellipse from above)
+//!   splits 42 : 58 across its width, and a mask widened by parallax more
+//!   unevenly; the midway line splits both evenly. The cut skill
 //!   ([`crate::skills::cut`]) lays the blade's edge along `angle_rad` in the
 //!   board frame, so for [`CutStyle::Even`] the angle is the longest
 //!   diameter's direction plus 90 degrees (the edge across the piece) and
@@ -25,7 +32,8 @@ use robochop_shared::messages::{DetectedObject, Detections, SkillRequest, fold_a
 use serde::{Deserialize, Serialize};
 
 use super::geometry::{
-    EPS_M, centroid_xy, clip_half_plane, dot, object_polygon, signed_area, sub, unit,
+    EPS_M, add_scaled, centroid_xy, clip_half_plane, dot, object_polygon, project, signed_area,
+    sub, unit,
 };
 use super::goals::CutStyle;
 use super::loop_config::LoopConfig;
@@ -110,7 +118,13 @@ pub struct CutPlan {
     /// ([`super::seams::turn_rad`]).
     #[serde(default)]
     pub target_axis_rad: f64,
-    /// The point the cut goes through: the target's centroid, board frame, m.
+    /// The target's mask centroid when planned, board frame, m: where the
+    /// pieces lie if they stay together (the loop judges rolls and moves
+    /// from it).
+    #[serde(default)]
+    pub target_board_xy_m: [f64; 2],
+    /// The point the cut goes through, board frame, m: the target's
+    /// centroid (even), or halfway across its width (long).
     pub cut_board_xy_m: [f64; 2],
     /// Where the blade's edge centre goes down, m: on the cut line, moved
     /// along it from the centroid as far as keeps the chord on the blade
@@ -149,10 +163,13 @@ impl CutPlan {
     /// Where the seam between the two pieces is after the slide if they
     /// stayed stuck together and moved as one: the cut point plus the slide.
     pub fn swept_board_xy_m(&self) -> [f64; 2] {
-        [
-            self.cut_board_xy_m[0] + self.sweep_board_m[0],
-            self.cut_board_xy_m[1] + self.sweep_board_m[1],
-        ]
+        add_scaled(self.cut_board_xy_m, self.sweep_board_m, 1.0)
+    }
+
+    /// Where the target's centroid is after the slide if its pieces stayed
+    /// stuck together and moved as one.
+    pub fn swept_target_board_xy_m(&self) -> [f64; 2] {
+        add_scaled(self.target_board_xy_m, self.sweep_board_m, 1.0)
     }
 }
 
@@ -166,6 +183,26 @@ fn sweep_towards_centre(centre: [f64; 2], normal: [f64; 2], length_m: f64) -> [f
         1.0
     };
     [sign * normal[0] * length_m, sign * normal[1] * length_m]
+}
+
+/// The point a cut of `polygon` (centroid `centre`) with edge normal
+/// `normal` goes through in `style` (see the module documentation).
+fn cut_point(
+    polygon: &[[f64; 2]],
+    centre: [f64; 2],
+    normal: [f64; 2],
+    style: CutStyle,
+) -> [f64; 2] {
+    match style {
+        CutStyle::Even => centre,
+        CutStyle::Long => {
+            let (lo, hi) = project(polygon, normal);
+            if lo > hi {
+                return centre;
+            }
+            add_scaled(centre, normal, 0.5 * (lo + hi) - dot(normal, centre))
+        }
+    }
 }
 
 /// Index and object of the food's piece with the largest mask area.
@@ -257,9 +294,9 @@ pub fn plan_cut_on(
     )
 }
 
-/// Plans the cut of object `index` through its centroid along `angle_rad`
-/// (board frame), with the same rules as [`plan_cut`] but the direction
-/// given rather than taken from the style (which the plan still names).
+/// Plans the cut of object `index` along `angle_rad` (board frame), with
+/// the same rules as [`plan_cut`] but the direction given rather than
+/// taken from the style (which still places the cut point).
 pub fn plan_cut_at(
     detections: &Detections,
     index: usize,
@@ -274,11 +311,12 @@ pub fn plan_cut_at(
     let food = object
         .food_class()
         .ok_or(CutRefusal::LineMissesObject { index })?;
-    let centre = centroid_xy(object);
+    let target_xy = centroid_xy(object);
     let angle_rad = f64::from(fold_axis_angle(angle_rad as f32));
     let along = unit(angle_rad);
     let normal = [-along[1], along[0]];
     let polygon = object_polygon(object);
+    let centre = cut_point(&polygon, target_xy, normal, style);
     let halves = [
         clip_half_plane(&polygon, centre, normal),
         clip_half_plane(&polygon, centre, [-normal[0], -normal[1]]),
@@ -338,6 +376,7 @@ pub fn plan_cut_at(
         target_index: index,
         target_area_m2: mask_area,
         target_axis_rad: f64::from(object.principal_axis_rad),
+        target_board_xy_m: target_xy,
         cut_board_xy_m: centre,
         blade_centre_board_m: centre,
         angle_rad,
@@ -351,12 +390,54 @@ pub fn plan_cut_at(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::test_support::{bar, scene};
+    use crate::planner::test_support::{bar, outlined, scene};
     use std::f64::consts::{FRAC_PI_2, PI};
 
     fn angle_close(a: f64, b: f64) -> bool {
         let d = (a - b).rem_euclid(PI);
         d < 1e-5 || PI - d < 1e-5
+    }
+
+    /// A cucumber half seen from above: half an ellipse, 15 cm along its
+    /// flat (cut) edge on the x axis and 2.2 cm across.
+    fn half_ellipse() -> DetectedObject {
+        let (a, b) = (0.075, 0.022);
+        let outline: Vec<[f64; 2]> = (0..=24)
+            .map(|k| f64::from(k) * PI / 24.0)
+            .map(|t| [a * t.cos(), b * t.sin()])
+            .collect();
+        outlined(FoodClass::Cucumber, &outline)
+    }
+
+    #[test]
+    fn a_long_cut_splits_the_width_not_the_area() {
+        let d = scene(&[half_ellipse()]);
+        let long = plan_cut(
+            &d,
+            FoodClass::Cucumber,
+            CutStyle::Long,
+            &LoopConfig::default(),
+        )
+        .expect("two 11 mm strips are allowed");
+        // Halfway across, not through the centroid 9.3 mm from the flat
+        // edge (which would leave a 9.3 mm strip, below the minimum).
+        assert!((long.cut_board_xy_m[1] - 0.011).abs() < 1e-4, "{long:?}");
+        for p in long.pieces {
+            assert!((p.thickness_m - 0.011).abs() < 1e-4, "{p:?}");
+        }
+        assert!(
+            (long.target_board_xy_m[1] - 0.0093).abs() < 1e-4,
+            "{long:?}"
+        );
+        // An even cut still goes through the centroid.
+        let even = plan_cut(
+            &d,
+            FoodClass::Cucumber,
+            CutStyle::Even,
+            &LoopConfig::default(),
+        )
+        .expect("plans");
+        assert_eq!(even.cut_board_xy_m, even.target_board_xy_m);
     }
 
     #[test]

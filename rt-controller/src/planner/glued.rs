@@ -17,7 +17,7 @@ use robochop_shared::messages::{DetectedObject, Detections};
 use super::blade_placement::place_blade;
 use super::collision::{BladeFootprint, colliding_objects};
 use super::cut_plan::{CutPlan, plan_cut_at};
-use super::geometry::{centroid_xy, convex_hull, object_polygon};
+use super::geometry::{convex_hull, object_polygon};
 use super::loop_config::LoopConfig;
 use super::seams::{GluedPair, glued_to, smaller_side_m2, with_outline};
 use robochop_shared::cell::BoardGeometry;
@@ -145,13 +145,6 @@ pub fn through_cut(
         .collect::<Option<_>>()
         .ok_or(NotThrough::NotGlued)?;
     let joint = joint_piece(&members).ok_or(NotThrough::NotGlued)?;
-    let centre = centroid_xy(&joint);
-    let cuts_each = members.iter().all(|o| {
-        smaller_side_m2(o, centre, angle).is_some_and(|a| a >= ctx.config.min_piece_area_m2)
-    });
-    if !cuts_each {
-        return Err(NotThrough::PieceTooSmall);
-    }
     let mut as_one = *ctx.view;
     *as_one
         .objects
@@ -160,6 +153,13 @@ pub fn through_cut(
         .ok_or(NotThrough::NotGlued)? = joint;
     let through = plan_cut_at(&as_one, plan.target_index, plan.style, angle, ctx.config)
         .map_err(|_| NotThrough::NoPlan)?;
+    let cuts_each = members.iter().all(|o| {
+        smaller_side_m2(o, through.cut_board_xy_m, angle)
+            .is_some_and(|a| a >= ctx.config.min_piece_area_m2)
+    });
+    if !cuts_each {
+        return Err(NotThrough::PieceTooSmall);
+    }
     Ok(place_blade(&through, ctx.view, ctx.board, ctx.config))
 }
 

@@ -1025,7 +1025,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             .current()
             .objects()
             .get(plan.target_index)
-            .map_or(plan.cut_board_xy_m, centroid_xy)
+            .map_or(plan.target_board_xy_m, centroid_xy)
     }
 
     /// Runs one round of pushes.
@@ -1170,5 +1170,5 @@ fn expected_target_xy(plan: &CutPlan, pushes: &[PushPlan]) -> [f64; 2] {
     pushes
         .iter()
         .find(|p| p.reason.moves_target())
-        .map_or(plan.cut_board_xy_m, PushPlan::predicted_centroid_board_m)
+        .map_or(plan.target_board_xy_m, PushPlan::predicted_centroid_board_m)
 }

@@ -1236,6 +1236,85 @@ fn a_carrot_that_rolled_a_little_is_cut_again_after_the_disturbs() {
     assert_eq!(board.true_count(FoodClass::Carrot), 2);
 }
 
+/// A board whose disturbs part nothing and, once a push has moved the
+/// pieces, stop on the reflex: the blade, lowered where the seam was, meets
+/// the top of a piece the push moved under it.
+struct ReflexAfterPush {
+    board: FakeBoard,
+    pushed: bool,
+}
+
+impl LoopIo for ReflexAfterPush {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        match request.kind() {
+            Some(SkillKind::Disturb) => {
+                self.board.requests.push(*request);
+                let mut r = FakeBoard::result(SkillKind::Disturb, false);
+                if self.pushed {
+                    r.state = SkillState::Failed;
+                    r.failure = SkillFailure::Reflex;
+                    r.detail = "unexpected contact: 40 N external force".into();
+                }
+                Ok(r)
+            }
+            Some(SkillKind::Push) => {
+                self.pushed = true;
+                self.board.run_skill(request)
+            }
+            _ => self.board.run_skill(request),
+        }
+    }
+}
+
+/// Only the first look into the cut, before a separating push moved its
+/// pieces off the line, can find it uncut: a disturb stopped by a piece
+/// after the push says nothing about the cut, which counts by the record
+/// and is not made again.
+#[test]
+fn a_disturb_stopped_after_a_separating_push_does_not_uncount_the_cut() {
+    let script = Script {
+        stuck_cuts: 1,
+        ..Script::default()
+    };
+    let mut io = ReflexAfterPush {
+        board: FakeBoard::new(vec![thin_carrot()], script),
+        pushed: false,
+    };
+    let config = LoopConfig {
+        max_disturbs: 3,
+        trust_cut_record: true,
+        ..LoopConfig::default()
+    };
+    let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
+    let mut events: Vec<RunEvent> = Vec::new();
+    let report = chop
+        .run(
+            &[goal(FoodClass::Carrot, 2, CutStyle::Long)],
+            &mut io,
+            &mut events,
+        )
+        .expect("runs");
+    assert_eq!(
+        requests_of(&io.board, SkillKind::Disturb).len(),
+        2,
+        "{events:#?}"
+    );
+    let notes = notes(&events);
+    assert!(
+        !notes
+            .iter()
+            .any(|n| matches!(n, Note::CutNotCounted { .. })),
+        "{events:#?}"
+    );
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.cut, 1);
+    assert_eq!(io.board.true_count(FoodClass::Carrot), 2);
+}
+
 #[test]
 fn a_cut_that_misses_the_board_is_retried_not_counted() {
     let script = Script {

@@ -41,8 +41,9 @@
 //!    piece lay beside the line: then it rolled a little and the cut split
 //!    nothing.
 //! 2. *Uncut.* A cut found that way not to have split its piece, or one
-//!    whose disturb met a whole piece in the cut line (it stopped on the
-//!    reflex after a cut that could roll its piece), is no longer counted
+//!    whose first disturb met a whole piece in the cut line (it stopped on
+//!    the reflex after a cut that could roll its piece; later ones come
+//!    after a separating push has moved the pieces), is no longer counted
 //!    and is planned again, at most [`LoopConfig::max_roll_replans`] times
 //!    in a goal.
 //! 3. *Target.* The count, never below the start plus the cuts counted when

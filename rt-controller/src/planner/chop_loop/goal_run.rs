@@ -364,7 +364,11 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             SkillRequest::disturb(id, xy, angle, self.cfg.disturb_force_n),
             purpose,
         )?;
-        if !disturb_met_whole_piece(&r, food, cut.style, self.last_round) {
+        // Only the first disturb looks into the cut as it was made: after a
+        // separating push (every second attempt) the pieces lie elsewhere,
+        // and a blade stopped by one says nothing about the cut.
+        let into_the_cut = self.disturbs == 0;
+        if !(into_the_cut && disturb_met_whole_piece(&r, food, cut.style, self.last_round)) {
             self.disturbs += 1;
             self.run.observe()?;
             return Ok(Parting::Flow(Flow::Again));

@@ -1565,6 +1565,57 @@ fn a_target_dragged_by_a_push_is_cut_where_it_now_is() {
     assert_eq!(board.true_count(FoodClass::Cucumber), 1);
 }
 
+/// A board whose observe moves after the first stop as `failure` does:
+/// the arm is stopped on its way to the observing pose.
+struct ObserveMoveStops {
+    board: FakeBoard,
+    failure: SkillFailure,
+}
+
+impl LoopIo for ObserveMoveStops {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        if self.board.observations == 0 {
+            return self.board.observe();
+        }
+        self.board.observations += 1;
+        Err(LoopIoError::ObserveMoveStopped {
+            failure: self.failure,
+            detail: "unexpected contact: 60 N external force".into(),
+        })
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        self.board.run_skill(request)
+    }
+}
+
+/// An observe move stopped on contact ends the run at once: the same move
+/// would press into the same thing. One that ran out of time is retried.
+#[test]
+fn an_observe_move_stopped_on_contact_stops_the_run_without_retrying() {
+    let goals = [goal(FoodClass::Apple, 2, CutStyle::Even)];
+    let mut io = ObserveMoveStops {
+        board: FakeBoard::new(vec![apple([0.0, 0.0])], Script::default()),
+        failure: SkillFailure::Reflex,
+    };
+    let (r, _) = run_with(&mut io, &goals, LoopConfig::default());
+    assert!(
+        matches!(r, Err(LoopError::Observe { attempts: 1, .. })),
+        "{r:?}"
+    );
+    assert_eq!(io.board.observations, 2);
+
+    io = ObserveMoveStops {
+        board: FakeBoard::new(vec![apple([0.0, 0.0])], Script::default()),
+        failure: SkillFailure::Timeout,
+    };
+    let (r, _) = run_with(&mut io, &goals, LoopConfig::default());
+    assert!(
+        matches!(r, Err(LoopError::Observe { attempts: 3, .. })),
+        "{r:?}"
+    );
+}
+
 #[test]
 fn a_timed_out_observation_is_retried_and_the_budget_bounds_the_run() {
     let script = Script {

@@ -144,8 +144,9 @@ impl LoopIo for LockstepIo<'_> {
     fn observe(&mut self) -> Result<Detections, LoopIoError> {
         let r = self.run_plan(&SkillRequest::observe(0))?;
         if r.state != SkillState::Done {
-            return Err(LoopIoError::Backend {
-                detail: format!("the observe move failed: {}", r.detail),
+            return Err(LoopIoError::ObserveMoveStopped {
+                failure: r.failure,
+                detail: r.detail,
             });
         }
         // Let the arm come to rest, as a camera exposure would need.

@@ -120,7 +120,9 @@
 use robochop_shared::cell::BoardGeometry;
 use robochop_shared::fixed_vec::FixedVec;
 use robochop_shared::food::FoodClass;
-use robochop_shared::messages::{Detections, MAX_OBJECTS, SkillKind, SkillRequest, Validate};
+use robochop_shared::messages::{
+    Detections, MAX_OBJECTS, SkillFailure, SkillKind, SkillRequest, Validate,
+};
 
 use super::cut_plan::count_of;
 #[cfg(doc)]
@@ -183,6 +185,32 @@ pub enum LoopIoError {
         /// What failed.
         detail: String,
     },
+    /// The arm's move to the observing pose stopped short of it.
+    #[error("the observe move failed: {detail}")]
+    ObserveMoveStopped {
+        /// Why the skill stopped ([`SkillFailure::Reflex`]: on contact).
+        failure: SkillFailure,
+        /// The skill's detail.
+        detail: String,
+    },
+}
+
+impl LoopIoError {
+    /// Whether trying the same call again can succeed. A stop signal ends
+    /// the run; so does an observe move the arm stopped on a contact
+    /// reflex, because the same move meets the same contact again (the
+    /// blade resting on a piece, a person, a fallen tool), however often
+    /// it is tried.
+    pub fn retryable(&self) -> bool {
+        !matches!(
+            self,
+            LoopIoError::Interrupted
+                | LoopIoError::ObserveMoveStopped {
+                    failure: SkillFailure::Reflex,
+                    ..
+                }
+        )
+    }
 }
 
 /// The run stopped.
@@ -209,7 +237,7 @@ pub enum LoopError {
         food: String,
     },
     /// Observing failed more often than [`LoopConfig::observe_retries`]
-    /// allows (or was interrupted by a stop signal).
+    /// allows, or in a way no retry mends ([`LoopIoError::retryable`]).
     #[error("observing failed {attempts} time(s) in a row, last: {last}")]
     Observe {
         /// Attempts made.
@@ -458,7 +486,7 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                         attempt,
                         error: e.to_string(),
                     })?;
-                    if attempt > self.cfg.observe_retries || e == LoopIoError::Interrupted {
+                    if attempt > self.cfg.observe_retries || !e.retryable() {
                         return Err(LoopError::Observe {
                             attempts: attempt,
                             last: e,

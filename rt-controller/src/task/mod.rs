@@ -178,8 +178,9 @@ impl LoopIo for IceoryxIo<'_, '_> {
             {
                 return Err(LoopIoError::Interrupted);
             }
-            return Err(LoopIoError::Backend {
-                detail: format!("the observe move failed: {}", r.detail),
+            return Err(LoopIoError::ObserveMoveStopped {
+                failure: r.failure,
+                detail: r.detail,
             });
         }
         if !self

@@ -29,10 +29,27 @@ use super::geometry::{
 use super::push_plan::PushPlan;
 use super::seams::Seam;
 
-/// A joined mask's area may differ from the two pieces' sum by this
-/// fraction of it (either way): masks of pressed pieces lose their common
-/// edge, and a shoved piece may tilt a little.
+/// A joined mask's area may be larger than the two pieces' sum by this
+/// fraction of it (a shoved piece may tilt a little), and a piece seen
+/// again may differ from its old area by as much either way.
 pub const SUM_AREA_FRACTION: f64 = 0.25;
+
+/// A joined mask may be smaller than its two pieces' masks together by
+/// this fraction of their sum: pressed together, tall pieces hide the
+/// sides they press against, which the camera sees beside each piece
+/// when they lie apart (two apple halves in the plant's renders read 29
+/// and 33 % smaller pressed together than apart).
+pub const PRESSED_HIDDEN_FRACTION: f64 = 0.35;
+
+/// How far a joined mask's area is from its pieces' sum, as a fraction of
+/// the sum, when within the bounds (at most [`PRESSED_HIDDEN_FRACTION`]
+/// smaller, at most [`SUM_AREA_FRACTION`] larger); `None` outside them.
+fn sum_miss(joined_m2: f64, sum_m2: f64) -> Option<f64> {
+    let miss = (joined_m2 - sum_m2) / sum_m2;
+    (-PRESSED_HIDDEN_FRACTION..=SUM_AREA_FRACTION)
+        .contains(&miss)
+        .then_some(miss.abs())
+}
 
 /// A piece still seen on its own, or not moved by its push, lies within
 /// this of where it was, m, with its area within [`SUM_AREA_FRACTION`].
@@ -105,8 +122,8 @@ pub fn push_merge_seams(
 /// per mask. Pieces do not merge on a board, so such a mask is the two
 /// pressed together, whatever pressed them: a piece shoved along ahead of
 /// a pushed one, a piece of another food pushed into them. The evidence:
-/// the mask's area is the two pieces' sum (within [`SUM_AREA_FRACTION`])
-/// and more than either alone by that fraction, and both lay within
+/// the mask's area is the two pieces' sum (within [`sum_miss`]'s bounds)
+/// and more than either alone by [`SUM_AREA_FRACTION`], and both lay within
 /// [`MET_WITHIN_M`] of its outline. Of several pairs, the one whose sum
 /// fits best.
 pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass) -> Vec<Seam> {
@@ -130,10 +147,10 @@ pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass
                     f64::from(was[p].area_board_m2),
                     f64::from(was[q].area_board_m2),
                 );
-                let sum = p_m2 + q_m2;
-                let fit = (joined_m2 - sum).abs() / sum;
-                if fit <= SUM_AREA_FRACTION
-                    && joined_m2 > (1.0 + SUM_AREA_FRACTION) * p_m2.max(q_m2)
+                let Some(fit) = sum_miss(joined_m2, p_m2 + q_m2) else {
+                    continue;
+                };
+                if joined_m2 > (1.0 + SUM_AREA_FRACTION) * p_m2.max(q_m2)
                     && best.is_none_or(|b| fit < b.0)
                 {
                     best = Some((fit, p, q));
@@ -166,7 +183,7 @@ const NEAR_CUT_M: f64 = 0.03;
 /// The evidence, all of it: the cut's other piece is seen alone near the
 /// cut (the target did split); a mask near the cut holds the neighbour's
 /// old centroid and has the area of the neighbour plus the first piece
-/// (within [`SUM_AREA_FRACTION`], and nearer that than the neighbour plus
+/// (within [`sum_miss`]'s bounds, and nearer that than the neighbour plus
 /// the whole target, which would be the target slid whole against it); the
 /// neighbour is not seen alone. Without the seam the joined mask reads as
 /// one piece, the largest, and the next cut goes through both.
@@ -197,13 +214,15 @@ pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -
                 continue;
             }
             for (carried, other) in [(parts[0], parts[1]), (parts[1], parts[0])] {
-                let fit = miss(joined.area_board_m2, neighbour_m2 + carried);
+                let joined_m2 = f64::from(joined.area_board_m2);
+                let Some(fit) = sum_miss(joined_m2, neighbour_m2 + carried) else {
+                    continue;
+                };
                 let other_alone = now
                     .iter()
                     .filter(|o| !std::ptr::eq(*o, joined))
                     .any(|o| near_cut(o) && miss(o.area_board_m2, other) <= SUM_AREA_FRACTION);
-                if fit <= SUM_AREA_FRACTION
-                    && fit < miss(joined.area_board_m2, neighbour_m2 + whole)
+                if fit < miss(joined.area_board_m2, neighbour_m2 + whole)
                     && other_alone
                     && best.is_none_or(|b| fit < b.0)
                 {
@@ -270,12 +289,10 @@ fn met_piece<'a>(
         .map(|(_, o)| o)
         .filter(|o| distance(centroid_xy(o), centroid_xy(joined)) <= reach)
         .filter(|o| !seen_alone(now, o, joined))
-        .map(|o| {
+        .filter_map(|o| {
             let sum = f64::from(pushed.area_board_m2 + o.area_board_m2);
-            let miss = (f64::from(joined.area_board_m2) - sum).abs() / sum;
-            (o, miss)
+            sum_miss(f64::from(joined.area_board_m2), sum).map(|miss| (o, miss))
         })
-        .filter(|(_, miss)| *miss <= SUM_AREA_FRACTION)
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(o, _)| o)
 }
@@ -807,12 +824,23 @@ mod tests {
             bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
             bar(FOOD, [0.07, 0.0], 0.0, 0.04, 0.03),
         ]);
-        let rows: [(&str, Vec<DetectedObject>, Option<f64>); 5] = [
+        let rows: [(&str, Vec<DetectedObject>, Option<f64>); 7] = [
             (
                 "the first shoved against the second: one 8 cm mask from \
                  x = 0.01 to 0.09, split where they meet",
                 vec![bar(FOOD, [0.05, 0.0], 0.0, 0.08, 0.03)],
                 Some(0.05),
+            ),
+            (
+                "pressed together, a third smaller than the two apart (tall \
+                 pieces hide the sides they press): still the two",
+                vec![bar(FOOD, [0.05, 0.0], 0.0, 0.08, 0.02)],
+                Some(0.05),
+            ),
+            (
+                "half the two's area: not them",
+                vec![bar(FOOD, [0.05, 0.0], 0.0, 0.08, 0.015)],
+                None,
             ),
             (
                 "one piece's mask and the other gone: no pair",

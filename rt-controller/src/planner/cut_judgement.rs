@@ -65,7 +65,8 @@ use robochop_shared::messages::{DetectedObject, Detections, SkillFailure, SkillS
 
 use super::cut_plan::{CutPlan, count_of};
 use super::geometry::{
-    centroid_xy, clip_half_plane, distance, near_outline, object_polygon, signed_area, unit,
+    add_scaled, centroid_xy, clip_half_plane, distance, dot, near_outline, object_polygon,
+    signed_area, sub, unit,
 };
 use super::goals::CutStyle;
 #[cfg(doc)]
@@ -325,7 +326,9 @@ pub fn count_with_record(
 /// The seam to keep when `cut` counts by the record: at [`seam_after`] on
 /// `view`, along the cut, on the mask of `food` within `tolerance_m`, turned
 /// as far as that mask turned since the cut was planned ([`Seam::on`]);
-/// `None` when no mask lies there (only the count is kept).
+/// `None` when no mask lies there (only the count is kept). A turned seam
+/// keeps the cut line's offset from the target's centroid (a long cut's,
+/// halfway across the width), turned with it.
 pub fn record_seam(
     view: &Detections,
     food: FoodClass,
@@ -333,14 +336,25 @@ pub fn record_seam(
     tolerance_m: f64,
 ) -> Option<Seam> {
     let xy = seam_after(cut, view, food);
-    Seam::on(
+    let mut seam = Seam::on(
         view,
         food,
         xy,
         cut.angle_rad,
         tolerance_m,
         cut.target_axis_rad,
-    )
+    )?;
+    // `Seam::on` changes the angle only when it turned the seam.
+    let turned = seam.angle_rad != cut.angle_rad;
+    if turned {
+        let normal_at = |angle_rad: f64| unit(angle_rad + std::f64::consts::FRAC_PI_2);
+        let offset_m = dot(
+            normal_at(cut.angle_rad),
+            sub(cut.cut_board_xy_m, cut.target_board_xy_m),
+        );
+        seam.board_xy_m = add_scaled(seam.pair_centroid_m, normal_at(seam.angle_rad), offset_m);
+    }
+    Some(seam)
 }
 
 #[cfg(test)]
@@ -348,7 +362,7 @@ mod tests {
     use super::*;
     use crate::planner::cut_plan::plan_cut;
     use crate::planner::loop_config::LoopConfig;
-    use crate::planner::test_support::{bar, scene, skill_result};
+    use crate::planner::test_support::{bar, outlined, scene, skill_result};
     use robochop_shared::messages::SkillKind;
 
     /// The default roll tolerance, m (half: 6 mm, 2.5 times: 30 mm).
@@ -706,6 +720,34 @@ mod tests {
         assert!(is_round(&apple(AT)));
         assert!(!is_round(&half_apple(AT)));
         assert!(!is_round(&carrot(AT)));
+    }
+
+    /// A cucumber half from above, half an ellipse 15 cm along its flat
+    /// edge and 2.2 cm across, turned by `turn_rad` about the origin and
+    /// moved to `c`.
+    fn half_cucumber(c: [f64; 2], turn_rad: f64) -> DetectedObject {
+        let (s, k) = turn_rad.sin_cos();
+        let outline: Vec<[f64; 2]> = (0..=24)
+            .map(|i| f64::from(i) * std::f64::consts::PI / 24.0)
+            .map(|t| [0.075 * t.cos(), 0.022 * t.sin()])
+            .map(|[x, y]| [c[0] + k * x - s * y, c[1] + s * x + k * y])
+            .collect();
+        outlined(FoodClass::Cucumber, &outline)
+    }
+
+    #[test]
+    fn a_turned_record_seam_keeps_the_long_cut_off_the_centroid() {
+        let (food, plan, _) = cut_on(half_cucumber(AT, 0.0), CutStyle::Long);
+        let offset_m = plan.cut_board_xy_m[1] - plan.target_board_xy_m[1];
+        assert!(offset_m > 0.001, "{plan:?}");
+        // The stuck strips, turned 40 degrees by a disturb.
+        let turn = 40f64.to_radians();
+        let turned = half_cucumber(AT, turn);
+        let seam = record_seam(&scene(&[turned]), food, &plan, TOL).expect("a mask there");
+        assert!((seam.angle_rad - turn).abs() < 0.02, "{seam:?}");
+        let normal = unit(seam.angle_rad + std::f64::consts::FRAC_PI_2);
+        let off = dot(normal, sub(seam.board_xy_m, centroid_xy(&turned)));
+        assert!((off - offset_m).abs() < 2e-4, "{off} against {offset_m}");
     }
 
     #[test]

@@ -122,8 +122,9 @@ impl Seam {
             pair_axis_rad: axis_at_cut_rad,
         };
         if seam.turn_with(owner) {
-            // A pair that turned has moved too; the cut went through the
-            // piece's centroid, so the seam now runs through its mask's.
+            // A pair that turned has moved too; an even cut went through
+            // the piece's centroid, so the seam now runs through its
+            // mask's (a long cut's offset from it: `record_seam`).
             seam.board_xy_m = seam.pair_centroid_m;
         }
         Some(seam)

@@ -18,7 +18,8 @@
 //! else the goal ends as [`GoalOutcome::BudgetExhausted`]. Observing retries
 //! failed, stale (not newer than the last frame) and invalid observations,
 //! [`LoopConfig::observe_retries`] times in a row, and never after a stop
-//! signal.
+//! signal or an observe move the arm stopped on contact
+//! ([`LoopIoError::retryable`]).
 //!
 //! **Each look at the board** (one pass of a goal's loop, on the newest
 //! observation with the kept seams splitting their masks):

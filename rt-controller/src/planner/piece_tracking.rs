@@ -110,7 +110,8 @@ pub fn push_merge_seams(
         };
         let share =
             f64::from(pushed.area_board_m2) / f64::from(pushed.area_board_m2 + met.area_board_m2);
-        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(met)) {
+        let push_dir = Some(unit(push.direction_rad));
+        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(met), push_dir) {
             seams.push(seam);
         }
     }
@@ -162,7 +163,7 @@ pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass
         };
         let share = f64::from(was[p].area_board_m2)
             / f64::from(was[p].area_board_m2 + was[q].area_board_m2);
-        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(&was[q])) {
+        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(&was[q]), None) {
             used[p] = true;
             used[q] = true;
             seams.push(seam);
@@ -384,28 +385,50 @@ fn seam_lines(poly: &[[f64; 2]], share: f64) -> Vec<SeamLine> {
 
 /// The seam between two convex pieces pressed together: of the
 /// [`seam_lines`], the one with the shortest chord through the mask, its
-/// waist. Among chords within [`WAIST_TIE_M`] of the shortest, one that
-/// leaves the met piece's centroid as it was before the push on the met
-/// piece's side is taken, the shortest of those (a resting piece did not
-/// move).
+/// waist. Among chords within [`WAIST_TIE_M`] of the shortest (an outline
+/// with no waist: two halves of a round slice pressed into a disc), a
+/// piece pushed along `push_dir` met the other head-on, so the line most
+/// square to the push with the met piece ahead is taken when one lies
+/// within [`HEAD_ON_MAX_RAD`] of square; else one that leaves the met
+/// piece's centroid as it was before the push on the met piece's side,
+/// the shortest of those (a resting piece did not move).
 fn narrowest_seam(
     food: FoodClass,
     joined: &DetectedObject,
     share: f64,
     met_before_xy: [f64; 2],
+    push_dir: Option<[f64; 2]>,
 ) -> Option<Seam> {
     let lines = seam_lines(&object_polygon(joined), share);
     let shortest = lines
         .iter()
         .map(|l| l.chord_m)
         .fold(f64::INFINITY, f64::min);
-    let line = lines
+    let ties: Vec<&SeamLine> = lines
         .iter()
-        .filter(|l| l.on_met_side(met_before_xy) && l.chord_m <= shortest + WAIST_TIE_M)
-        .min_by(|a, b| a.chord_m.total_cmp(&b.chord_m))
+        .filter(|l| l.chord_m <= shortest + WAIST_TIE_M)
+        .collect();
+    let ahead = |l: &SeamLine, d: [f64; 2]| dot(l.met_normal(), d);
+    let head_on = push_dir.and_then(|d| {
+        ties.iter()
+            .copied()
+            .filter(|l| ahead(l, d) >= HEAD_ON_MAX_RAD.cos())
+            .max_by(|a, b| ahead(a, d).total_cmp(&ahead(b, d)))
+    });
+    let line = head_on
+        .or_else(|| {
+            ties.iter()
+                .copied()
+                .filter(|l| l.on_met_side(met_before_xy))
+                .min_by(|a, b| a.chord_m.total_cmp(&b.chord_m))
+        })
         .or_else(|| lines.iter().find(|l| l.chord_m == shortest))?;
     Some(line.seam(food, joined))
 }
+
+/// A waistless seam counts as square to the push within this, rad (30
+/// degrees): a push slips and turns its piece a little.
+const HEAD_ON_MAX_RAD: f64 = std::f64::consts::PI / 6.0;
 
 /// Lines that keep within this share of the best of the resting piece's
 /// old outline on its side keep it as well: a piece met by another is
@@ -517,7 +540,7 @@ pub fn lies_at(piece: &DetectedObject, places: &[[f64; 2]]) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use std::f64::consts::PI;
+    use std::f64::consts::{FRAC_PI_2, PI};
 
     use super::*;
     use crate::planner::cut_plan::{count_of, plan_cut};
@@ -525,7 +548,7 @@ mod tests {
     use crate::planner::loop_config::LoopConfig;
     use crate::planner::push_plan::PushReason;
     use crate::planner::seams::{split, with_outline};
-    use crate::planner::test_support::{bar, scene};
+    use crate::planner::test_support::{bar, outlined, scene};
 
     const FOOD: FoodClass = FoodClass::Cucumber;
 
@@ -644,6 +667,34 @@ mod tests {
         for piece in view.objects() {
             assert!((piece.area_board_m2 - 12e-4).abs() < 0.5e-4, "{piece:?}");
         }
+    }
+
+    #[test]
+    fn two_halves_of_a_slice_pushed_into_a_disc_are_split_square_to_the_push() {
+        // A 5 cm slice's halves: one resting right of x = 0, the other 6
+        // cm to the left, pushed 6 cm along +x against it. The camera sees
+        // the whole disc again, which has no waist.
+        let r = 0.025;
+        let arc = |c: [f64; 2], from_rad: f64| -> Vec<[f64; 2]> {
+            (0..=16)
+                .map(|k| from_rad + std::f64::consts::PI * f64::from(k) / 16.0)
+                .map(|a| [c[0] + r * a.cos(), c[1] + r * a.sin()])
+                .collect()
+        };
+        let resting = outlined(FOOD, &arc([0.0, 0.0], -FRAC_PI_2));
+        let pushed = outlined(FOOD, &arc([-0.06, 0.0], FRAC_PI_2));
+        let before = scene(&[pushed, resting]);
+        let disc: Vec<[f64; 2]> = (0..32)
+            .map(|k| std::f64::consts::TAU * f64::from(k) / 32.0)
+            .map(|a| [r * a.cos(), r * a.sin()])
+            .collect();
+        let after = scene(&[outlined(FOOD, &disc)]);
+        let from = centroid_xy(&before.objects()[0]);
+        let seams = push_merge_seams(&before, &after, FOOD, &[push(0, from, 0.0, 0.06)]);
+        assert_eq!(seams.len(), 1, "{seams:?}");
+        let seam = seams[0];
+        assert!(seam.angle_rad.cos().abs() < 0.1, "{seam:?}");
+        assert!(seam.board_xy_m[0].abs() < 0.002, "{seam:?}");
     }
 
     #[test]

@@ -1162,10 +1162,10 @@ fn thin_carrot() -> Piece {
 }
 
 /// The loop on `io` for one lengthwise carrot goal of 2 pieces, trusting
-/// the cut record after two disturbs.
-fn halve_carrot_lengthwise(io: &mut dyn LoopIo) -> (LoopReport, Vec<RunEvent>) {
+/// the cut record after `max_disturbs` attempts to part its pieces.
+fn halve_carrot_lengthwise(io: &mut dyn LoopIo, max_disturbs: u32) -> (LoopReport, Vec<RunEvent>) {
     let config = LoopConfig {
-        max_disturbs: 2,
+        max_disturbs,
         trust_cut_record: true,
         ..LoopConfig::default()
     };
@@ -1196,7 +1196,7 @@ fn glued_carrot_halves_across_the_cut_line_count_by_the_record() {
     let mut glued = GlueAfterDisturb {
         board: FakeBoard::new(vec![thin_carrot()], script),
     };
-    let (report, events) = halve_carrot_lengthwise(&mut glued);
+    let (report, events) = halve_carrot_lengthwise(&mut glued, 2);
     let notes = notes(&events);
     assert!(!notes.iter().any(|n| counted_as_roll(n)), "{events:#?}");
     assert!(
@@ -1222,7 +1222,7 @@ fn a_carrot_that_rolled_a_little_is_cut_again_after_the_disturbs() {
         ..Script::default()
     };
     let mut board = FakeBoard::new(vec![thin_carrot()], script);
-    let (report, events) = halve_carrot_lengthwise(&mut board);
+    let (report, events) = halve_carrot_lengthwise(&mut board, 2);
     let notes = notes(&events);
     assert!(notes.iter().any(|n| counted_as_roll(n)), "{events:#?}");
     assert!(
@@ -1284,20 +1284,7 @@ fn a_disturb_stopped_after_a_separating_push_does_not_uncount_the_cut() {
         board: FakeBoard::new(vec![thin_carrot()], script),
         pushed: false,
     };
-    let config = LoopConfig {
-        max_disturbs: 3,
-        trust_cut_record: true,
-        ..LoopConfig::default()
-    };
-    let chop = ChopLoop::new(config, BoardGeometry::default()).unwrap();
-    let mut events: Vec<RunEvent> = Vec::new();
-    let report = chop
-        .run(
-            &[goal(FoodClass::Carrot, 2, CutStyle::Long)],
-            &mut io,
-            &mut events,
-        )
-        .expect("runs");
+    let (report, events) = halve_carrot_lengthwise(&mut io, 3);
     assert_eq!(
         requests_of(&io.board, SkillKind::Disturb).len(),
         2,
@@ -1717,7 +1704,7 @@ fn a_carrot_that_rolled_a_little_and_was_turned_by_the_disturbs_is_cut_again() {
     let mut turning = TurnOnDisturb {
         board: FakeBoard::new(vec![thin_carrot()], script),
     };
-    let (report, events) = halve_carrot_lengthwise(&mut turning);
+    let (report, events) = halve_carrot_lengthwise(&mut turning, 2);
     assert!(
         notes(&events).iter().any(|n| counted_as_roll(n)),
         "{events:#?}"

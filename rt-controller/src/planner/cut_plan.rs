@@ -412,31 +412,18 @@ mod tests {
     #[test]
     fn a_long_cut_splits_the_width_not_the_area() {
         let d = scene(&[half_ellipse()]);
-        let long = plan_cut(
-            &d,
-            FoodClass::Cucumber,
-            CutStyle::Long,
-            &LoopConfig::default(),
-        )
-        .expect("two 11 mm strips are allowed");
+        let plan = |style| plan_cut(&d, FoodClass::Cucumber, style, &LoopConfig::default());
+        let long = plan(CutStyle::Long).expect("two 11 mm strips are allowed");
         // Halfway across, not through the centroid 9.3 mm from the flat
         // edge (which would leave a 9.3 mm strip, below the minimum).
         assert!((long.cut_board_xy_m[1] - 0.011).abs() < 1e-4, "{long:?}");
         for p in long.pieces {
             assert!((p.thickness_m - 0.011).abs() < 1e-4, "{p:?}");
         }
-        assert!(
-            (long.target_board_xy_m[1] - 0.0093).abs() < 1e-4,
-            "{long:?}"
-        );
+        let centroid_y = long.target_board_xy_m[1];
+        assert!((centroid_y - 0.0093).abs() < 1e-4, "{long:?}");
         // An even cut still goes through the centroid.
-        let even = plan_cut(
-            &d,
-            FoodClass::Cucumber,
-            CutStyle::Even,
-            &LoopConfig::default(),
-        )
-        .expect("plans");
+        let even = plan(CutStyle::Even).expect("plans");
         assert_eq!(even.cut_board_xy_m, even.target_board_xy_m);
     }
 

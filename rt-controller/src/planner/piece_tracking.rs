@@ -756,12 +756,19 @@ mod tests {
     /// A 6 x 3 cm cucumber piece at the origin, cut square across its
     /// middle (even), and a 3 x 3 cm neighbour centred 5 cm along +x.
     fn cut_scene() -> (Detections, CutPlan) {
-        let before = scene(&[
-            bar(FOOD, [0.0, 0.0], 0.0, 0.06, 0.03),
-            bar(FOOD, [0.05, 0.0], 0.0, 0.03, 0.03),
-        ]);
-        let plan =
-            plan_cut(&before, FOOD, CutStyle::Even, &LoopConfig::default()).expect("the cut plans");
+        planned(
+            &[
+                bar(FOOD, [0.0, 0.0], 0.0, 0.06, 0.03),
+                bar(FOOD, [0.05, 0.0], 0.0, 0.03, 0.03),
+            ],
+            CutStyle::Even,
+        )
+    }
+
+    /// `pieces` and the cut planned on them in `style`, on the first.
+    fn planned(pieces: &[DetectedObject], style: CutStyle) -> (Detections, CutPlan) {
+        let before = scene(pieces);
+        let plan = plan_cut(&before, FOOD, style, &LoopConfig::default()).expect("the cut plans");
         assert_eq!(plan.target_index, 0);
         (before, plan)
     }
@@ -834,13 +841,13 @@ mod tests {
         // A cucumber's two halves, 15 x 2.2 cm, lying along x 0.8 cm
         // apart; the upper one is cut along its length (y = 0.03) and the
         // slide carries its lower strip against the other half.
-        let before = scene(&[
-            bar(FOOD, [0.0, 0.03], 0.0, 0.15, 0.022),
-            bar(FOOD, [0.0, 0.0], 0.0, 0.149, 0.022),
-        ]);
-        let plan =
-            plan_cut(&before, FOOD, CutStyle::Long, &LoopConfig::default()).expect("the cut plans");
-        assert_eq!(plan.target_index, 0);
+        let (before, plan) = planned(
+            &[
+                bar(FOOD, [0.0, 0.03], 0.0, 0.15, 0.022),
+                bar(FOOD, [0.0, 0.0], 0.0, 0.149, 0.022),
+            ],
+            CutStyle::Long,
+        );
         let after = scene(&[
             bar(FOOD, [0.0, 0.0355], 0.0, 0.15, 0.011),
             // The other half and the carried strip, y = -0.011 to 0.022.

@@ -127,7 +127,7 @@ pub struct CutPlan {
     /// centroid (even), or halfway across its width (long).
     pub cut_board_xy_m: [f64; 2],
     /// Where the blade's edge centre goes down, m: on the cut line, moved
-    /// along it from the centroid as far as keeps the chord on the blade
+    /// along it from the cut point as far as keeps the chord on the blade
     /// (see [`super::blade_placement`]), so the blade's length reaches away
     /// from the neighbours.
     pub blade_centre_board_m: [f64; 2],
@@ -185,22 +185,22 @@ fn sweep_towards_centre(centre: [f64; 2], normal: [f64; 2], length_m: f64) -> [f
     [sign * normal[0] * length_m, sign * normal[1] * length_m]
 }
 
-/// The point a cut of `polygon` (centroid `centre`) with edge normal
+/// The point a cut of `polygon` (centroid `centroid`) with edge normal
 /// `normal` goes through in `style` (see the module documentation).
 fn cut_point(
     polygon: &[[f64; 2]],
-    centre: [f64; 2],
+    centroid: [f64; 2],
     normal: [f64; 2],
     style: CutStyle,
 ) -> [f64; 2] {
     match style {
-        CutStyle::Even => centre,
+        CutStyle::Even => centroid,
         CutStyle::Long => {
             let (lo, hi) = project(polygon, normal);
             if lo > hi {
-                return centre;
+                return centroid;
             }
-            add_scaled(centre, normal, 0.5 * (lo + hi) - dot(normal, centre))
+            add_scaled(centroid, normal, 0.5 * (lo + hi) - dot(normal, centroid))
         }
     }
 }
@@ -316,10 +316,10 @@ pub fn plan_cut_at(
     let along = unit(angle_rad);
     let normal = [-along[1], along[0]];
     let polygon = object_polygon(object);
-    let centre = cut_point(&polygon, target_xy, normal, style);
+    let cut_xy = cut_point(&polygon, target_xy, normal, style);
     let halves = [
-        clip_half_plane(&polygon, centre, normal),
-        clip_half_plane(&polygon, centre, [-normal[0], -normal[1]]),
+        clip_half_plane(&polygon, cut_xy, normal),
+        clip_half_plane(&polygon, cut_xy, [-normal[0], -normal[1]]),
     ];
     let areas = halves.each_ref().map(|h| signed_area(h).abs());
     let total = areas[0] + areas[1];
@@ -338,7 +338,7 @@ pub fn plan_cut_at(
         area_m2: areas[i] * scale,
         thickness_m: halves[i]
             .iter()
-            .map(|p| dot(normal, sub(*p, centre)).abs())
+            .map(|p| dot(normal, sub(*p, cut_xy)).abs())
             .fold(0.0, f64::max),
     });
     let area_m2 = pieces[0].area_m2.min(pieces[1].area_m2);
@@ -353,11 +353,11 @@ pub fn plan_cut_at(
         });
     }
     // The chord: the extent of the clipped vertices lying on the line.
-    let on_line = |p: &[f64; 2]| dot(normal, sub(*p, centre)).abs() < 1e-7;
+    let on_line = |p: &[f64; 2]| dot(normal, sub(*p, cut_xy)).abs() < 1e-7;
     let (lo, hi) = halves[0]
         .iter()
         .filter(|p| on_line(p))
-        .map(|p| dot(along, sub(*p, centre)))
+        .map(|p| dot(along, sub(*p, cut_xy)))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
             (lo.min(t), hi.max(t))
         });
@@ -370,20 +370,20 @@ pub fn plan_cut_at(
             margin_m: CHORD_END_MARGIN_M,
         });
     }
-    let at = |t: f64| [centre[0] + t * along[0], centre[1] + t * along[1]];
+    let at = |t: f64| [cut_xy[0] + t * along[0], cut_xy[1] + t * along[1]];
     Ok(CutPlan {
         food,
         target_index: index,
         target_area_m2: mask_area,
         target_axis_rad: f64::from(object.principal_axis_rad),
         target_board_xy_m: target_xy,
-        cut_board_xy_m: centre,
-        blade_centre_board_m: centre,
+        cut_board_xy_m: cut_xy,
+        blade_centre_board_m: cut_xy,
         angle_rad,
         style,
         chord_board_m: [at(lo), at(hi)],
         pieces,
-        sweep_board_m: sweep_towards_centre(centre, normal, config.cut_sweep_m),
+        sweep_board_m: sweep_towards_centre(cut_xy, normal, config.cut_sweep_m),
     })
 }
 

@@ -185,17 +185,30 @@ fn sweep_towards_centre(centre: [f64; 2], normal: [f64; 2], length_m: f64) -> [f
     [sign * normal[0] * length_m, sign * normal[1] * length_m]
 }
 
+/// Where a cut's line crosses its piece.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CutPoint {
+    /// The loop's rule: through the centroid for an even cut, halfway
+    /// across the width for a long one (see the module documentation).
+    ByStyle,
+    /// Through the mask centroid for either style: the paper's rule, which
+    /// the experiments draw their targets by, so that a change to the
+    /// loop's rule does not change what they ask for.
+    Centroid,
+}
+
 /// The point a cut of `polygon` (centroid `centroid`) with edge normal
-/// `normal` goes through in `style` (see the module documentation).
+/// `normal` goes through in `style` by `rule`.
 fn cut_point(
     polygon: &[[f64; 2]],
     centroid: [f64; 2],
     normal: [f64; 2],
     style: CutStyle,
+    rule: CutPoint,
 ) -> [f64; 2] {
-    match style {
-        CutStyle::Even => centroid,
-        CutStyle::Long => {
+    match (rule, style) {
+        (CutPoint::Centroid, _) | (CutPoint::ByStyle, CutStyle::Even) => centroid,
+        (CutPoint::ByStyle, CutStyle::Long) => {
             let (lo, hi) = project(polygon, normal);
             if lo > hi {
                 return centroid;
@@ -253,10 +266,22 @@ pub fn plan_cut(
     style: CutStyle,
     config: &LoopConfig,
 ) -> Result<CutPlan, CutRefusal> {
-    let (index, _) = largest_of(detections, food).ok_or_else(|| CutRefusal::NoObject {
+    plan_largest(detections, food, style, CutPoint::ByStyle, config)
+}
+
+/// [`plan_cut`] with the cut point placed by `rule`.
+pub fn plan_largest(
+    detections: &Detections,
+    food: FoodClass,
+    style: CutStyle,
+    rule: CutPoint,
+    config: &LoopConfig,
+) -> Result<CutPlan, CutRefusal> {
+    let (index, object) = largest_of(detections, food).ok_or_else(|| CutRefusal::NoObject {
         food: food.name().to_owned(),
     })?;
-    plan_cut_on(detections, index, style, config)
+    let angle_rad = cut_angle_rad(object, style);
+    plan_cut_through(detections, index, style, angle_rad, rule, config)
 }
 
 /// The pieces of `food`, largest mask first: the order the loop tries them
@@ -304,6 +329,25 @@ pub fn plan_cut_at(
     angle_rad: f64,
     config: &LoopConfig,
 ) -> Result<CutPlan, CutRefusal> {
+    plan_cut_through(
+        detections,
+        index,
+        style,
+        angle_rad,
+        CutPoint::ByStyle,
+        config,
+    )
+}
+
+/// [`plan_cut_at`] with the cut point placed by `rule`.
+fn plan_cut_through(
+    detections: &Detections,
+    index: usize,
+    style: CutStyle,
+    angle_rad: f64,
+    rule: CutPoint,
+    config: &LoopConfig,
+) -> Result<CutPlan, CutRefusal> {
     let object = detections
         .objects()
         .get(index)
@@ -316,7 +360,7 @@ pub fn plan_cut_at(
     let along = unit(angle_rad);
     let normal = [-along[1], along[0]];
     let polygon = object_polygon(object);
-    let cut_xy = cut_point(&polygon, target_xy, normal, style);
+    let cut_xy = cut_point(&polygon, target_xy, normal, style, rule);
     let halves = [
         clip_half_plane(&polygon, cut_xy, normal),
         clip_half_plane(&polygon, cut_xy, [-normal[0], -normal[1]]),

@@ -26,7 +26,7 @@ use robochop_shared::messages::{
     DetectedObject, Detections, MAX_CONTOUR_POINTS, MAX_OBJECTS, fold_axis_angle,
 };
 
-use super::cut_plan::{count_of, plan_cut};
+use super::cut_plan::{CutPoint, count_of, plan_largest};
 use super::geometry::{
     EPS_M, centroid_xy, clip_half_plane, convex_hull, distance, dot, near_outline, object_polygon,
     polygon_centroid, signed_area, sub, unit,
@@ -333,24 +333,26 @@ pub fn with_outline(
     piece
 }
 
-/// How many pieces of `food` the loop's cut rules can make out of
-/// `detections`, up to `limit`, if every cut went as planned: the largest
-/// piece is cut ([`plan_cut`]), it splits along the planned line and the
-/// pieces lie apart. A refused cut (a piece below the minimum size, a chord
-/// longer than the blade) ends it. The experiments draw only targets this
-/// reaches on the true outlines, as a person setting a goal for the pieces
-/// on the board would.
+/// How many pieces of `food` the cut rules can make out of `detections`,
+/// up to `limit`, if every cut went as planned: the largest piece is cut
+/// ([`plan_largest`], the cut point placed by `rule`), it splits along the
+/// planned line and the pieces lie apart. A refused cut (a piece below the
+/// minimum size, a chord longer than the blade) ends it. The experiments
+/// draw only targets this reaches on the true outlines with the paper's
+/// [`CutPoint::Centroid`], as a person setting a goal for the pieces on
+/// the board would, and the same targets whatever the loop's own rule.
 pub fn reachable_pieces(
     detections: &Detections,
     food: FoodClass,
     style: CutStyle,
+    rule: CutPoint,
     config: &LoopConfig,
     limit: u32,
 ) -> u32 {
     let mut view = *detections;
     let mut count = count_of(&view, food);
     while count < limit {
-        let Ok(plan) = plan_cut(&view, food, style, config) else {
+        let Ok(plan) = plan_largest(&view, food, style, rule, config) else {
             break;
         };
         let Some(target) = view.objects().get(plan.target_index) else {
@@ -406,7 +408,7 @@ fn decimated(poly: &[[f64; 2]]) -> FixedVec<[f32; 2], MAX_CONTOUR_POINTS> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::test_support::{bar, scene};
+    use crate::planner::test_support::{bar, outlined, scene};
 
     /// Two 4 x 3 cm halves touching along x = 0 read as one 8 x 3 cm mask.
     fn pair() -> Detections {
@@ -552,16 +554,48 @@ mod tests {
     }
 
     #[test]
+    fn the_paper_s_cut_point_reaches_fewer_long_strips() {
+        // A cucumber half from above (half an ellipse, 2.2 cm across): a
+        // long cut through the centroid leaves a 9.3 mm strip, refused;
+        // halfway across it leaves two 11 mm strips.
+        let outline: Vec<[f64; 2]> = (0..=24)
+            .map(|k| std::f64::consts::PI * f64::from(k) / 24.0)
+            .map(|t| [0.075 * t.cos(), 0.022 * t.sin()])
+            .collect();
+        let d = scene(&[outlined(FoodClass::Cucumber, &outline)]);
+        let reach = |rule| {
+            let cfg = LoopConfig::default();
+            reachable_pieces(&d, FoodClass::Cucumber, CutStyle::Long, rule, &cfg, 4)
+        };
+        assert_eq!(reach(CutPoint::Centroid), 1);
+        assert_eq!(reach(CutPoint::ByStyle), 2);
+    }
+
+    #[test]
     fn reachable_pieces_stop_at_the_minimum_size() {
         // 8 x 3 cm = 24 cm^2: even cuts halve it to 12, 6 and 3 cm^2
         // pieces; the 3 cm^2 minimum allows four pieces by halving twice,
         // then a cut of a 6 cm^2 piece (two 3 cm^2 pieces) gives more.
         let d = pair();
         let cfg = LoopConfig::default();
-        let n = reachable_pieces(&d, FoodClass::Apple, CutStyle::Even, &cfg, 20);
+        let n = reachable_pieces(
+            &d,
+            FoodClass::Apple,
+            CutStyle::Even,
+            CutPoint::Centroid,
+            &cfg,
+            20,
+        );
         assert!((4..=8).contains(&n), "{n}");
         assert_eq!(
-            reachable_pieces(&d, FoodClass::Apple, CutStyle::Even, &cfg, 3),
+            reachable_pieces(
+                &d,
+                FoodClass::Apple,
+                CutStyle::Even,
+                CutPoint::Centroid,
+                &cfg,
+                3
+            ),
             3
         );
         let strict = LoopConfig {
@@ -569,7 +603,14 @@ mod tests {
             ..cfg
         };
         assert_eq!(
-            reachable_pieces(&d, FoodClass::Apple, CutStyle::Even, &strict, 20),
+            reachable_pieces(
+                &d,
+                FoodClass::Apple,
+                CutStyle::Even,
+                CutPoint::Centroid,
+                &strict,
+                20
+            ),
             1
         );
     }

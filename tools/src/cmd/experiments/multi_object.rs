@@ -12,6 +12,7 @@ use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robochop_hil::scene::SceneSpec;
+use robochop_rt::planner::cut_plan::CutPoint;
 use robochop_rt::planner::goals::{CutStyle, Goal, MAX_PIECES};
 use robochop_rt::planner::loop_config::LoopConfig;
 use robochop_rt::planner::seams::reachable_pieces;
@@ -192,8 +193,9 @@ fn draw_target(
     };
     // A person sets targets the pieces on the board allow: one the cut
     // rules cannot reach even with perfect cuts is drawn again below what
-    // they reach.
-    let reachable = reachable_pieces(ideal, food, style, loop_config, hi);
+    // they reach. The paper's cut point keeps the targets the same when
+    // the loop's own rule changes.
+    let reachable = reachable_pieces(ideal, food, style, CutPoint::Centroid, loop_config, hi);
     if target > reachable {
         *redrawn += 1;
         if reachable <= initial {
@@ -412,7 +414,8 @@ fn notes(foods: &[FoodClass], redrawn: u32) -> Vec<String> {
              {MAX_TARGET_PER_START_PIECE} x count), count + 1) as the paper's Table IV (targets \
              above the start count, at most 8, at most 3.5x the start there); style even or long \
              with equal odds (the paper does not say which it used). A target the cut rules \
-             cannot reach even with perfect cuts on the scene's true outlines (pieces below the \
+             cannot reach even with perfect cuts through each piece's centroid (the paper's rule, \
+             whatever the loop's) on the scene's true outlines (pieces below the \
              3 cm^2 / 10 mm minimum, a chord longer than the blade) is drawn again below what they \
              reach, as a person setting the goal for those pieces would: {redrawn} of this run's \
              targets were; a food with no reachable target gets no goal, a scene with none is drawn \

@@ -5,6 +5,7 @@
 use anyhow::Result;
 use robochop_hil::board_world::{BoardWorld, WorldConfig};
 use robochop_hil::scene::{RandomSceneConfig, SceneSpec};
+use robochop_rt::planner::cut_plan::CutPoint;
 use robochop_rt::planner::geometry::signed_area;
 use robochop_rt::planner::goals::CutStyle;
 use robochop_rt::planner::loop_config::LoopConfig;
@@ -36,9 +37,11 @@ pub(super) fn random_scene_with_food(seed: u64, foods: &[FoodClass]) -> SceneSpe
 
 /// A scene of one piece of `food` (the paper's sizes, whole to 1/8, a
 /// random pose inside the walls) that the cut rules can make at least
-/// `pieces` pieces of in `style` with perfect cuts (a piece below the
-/// minimum size, or longer than the blade along the cut, is drawn again, up
-/// to 32 draws), and how many draws were refused.
+/// `pieces` pieces of in `style` with perfect cuts through each piece's
+/// centroid (the paper's rule, so the draws do not follow the loop's own
+/// cut point). A piece below the minimum size, or longer than the blade
+/// along the cut, is drawn again, up to 32 draws; how many draws were
+/// refused comes with it.
 pub(super) fn one_piece_scene(
     seed: u64,
     food: FoodClass,
@@ -63,7 +66,8 @@ pub(super) fn one_piece_scene(
             },
         );
         let ideal = ideal_detections(&scene, draw_seed)?;
-        if reachable_pieces(&ideal, food, style, loop_config, pieces) >= pieces {
+        if reachable_pieces(&ideal, food, style, CutPoint::Centroid, loop_config, pieces) >= pieces
+        {
             break;
         }
         redrawn += 1;

@@ -326,7 +326,8 @@ fn markdown(args: &ExperimentsArgs, result: &SinglePieceResult) -> String {
         md,
         "\n- Each trial draws a food, a style, a target of 2-4 pieces and one piece (whole to \
          1/8, random size and pose inside the walls) from its seed; a piece the cut rules cannot \
-         cut into the target even with perfect cuts is drawn again ({} were), and a target no \
+         cut into the target even with perfect cuts through each piece's centroid (the paper's \
+         rule) is drawn again ({} were), and a target no \
          piece allowed in {DRAWS} draws is lowered ({} were).",
         result.pieces_redrawn, result.targets_lowered
     );

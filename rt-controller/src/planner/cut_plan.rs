@@ -4,13 +4,14 @@
 //! - The target is the piece of the food with the largest mask area on the
 //!   board ([`DetectedObject::area_board_m2`]), as in the paper.
 //! - An even cut goes through the mask centroid, as in the paper. A long
-//!   cut goes halfway across the piece's width instead (the point on the
-//!   line through the centroid, along the cut's normal, midway between the
-//!   outline's extremes across the cut): a long cut makes strips, and the
-//!   thinner strip's thickness is what the minimum below binds. Through the
-//!   centroid, a half of a tapered cucumber (a half ellipse from above)
-//!   splits 42 : 58 across its width, and a mask widened by parallax more
-//!   unevenly; the midway line splits both evenly. The cut skill
+//!   cut makes strips, and its pieces' size is what the minimums below
+//!   bind: it goes, on the line through the centroid across the cut, where
+//!   the smaller piece lies furthest above them (in proportion to each),
+//!   between the centroid (areas nearly even) and halfway across the width
+//!   (thicknesses even). Through the centroid, a half of a tapered
+//!   cucumber (a half ellipse from above) splits 42 : 58 across its width,
+//!   and a mask widened by parallax more unevenly; small pieces are bound
+//!   by area instead, which the centroid shares best. The cut skill
 //!   ([`crate::skills::cut`]) lays the blade's edge along `angle_rad` in the
 //!   board frame, so for [`CutStyle::Even`] the angle is the longest
 //!   diameter's direction plus 90 degrees (the edge across the piece) and
@@ -197,14 +198,16 @@ pub enum CutPoint {
     Centroid,
 }
 
-/// The point a cut of `polygon` (centroid `centroid`) with edge normal
-/// `normal` goes through in `style` by `rule`.
+/// The point a cut of `polygon` (centroid `centroid`, mask area
+/// `mask_area_m2`) with edge normal `normal` goes through in `style` by
+/// `rule`.
 fn cut_point(
     polygon: &[[f64; 2]],
     centroid: [f64; 2],
     normal: [f64; 2],
-    style: CutStyle,
-    rule: CutPoint,
+    mask_area_m2: f64,
+    (style, rule): (CutStyle, CutPoint),
+    config: &LoopConfig,
 ) -> [f64; 2] {
     match (rule, style) {
         (CutPoint::Centroid, _) | (CutPoint::ByStyle, CutStyle::Even) => centroid,
@@ -213,9 +216,65 @@ fn cut_point(
             if lo > hi {
                 return centroid;
             }
-            add_scaled(centroid, normal, 0.5 * (lo + hi) - dot(normal, centroid))
+            let to_mid = 0.5 * (lo + hi) - dot(normal, centroid);
+            let margin = |p: &[PiecePrediction; 2]| {
+                let area = p[0].area_m2.min(p[1].area_m2) / config.min_piece_area_m2;
+                let thick = p[0].thickness_m.min(p[1].thickness_m) / config.min_piece_thickness_m;
+                area.min(thick)
+            };
+            (0..=LONG_CUT_STEPS)
+                .map(|k| {
+                    add_scaled(
+                        centroid,
+                        normal,
+                        to_mid * f64::from(k) / f64::from(LONG_CUT_STEPS),
+                    )
+                })
+                .filter_map(|xy| {
+                    predicted_pieces(polygon, xy, normal, mask_area_m2).map(|p| (margin(&p), xy))
+                })
+                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .map_or(centroid, |(_, xy)| xy)
         }
     }
+}
+
+/// Points tried for a long cut from the centroid to halfway across.
+const LONG_CUT_STEPS: u32 = 10;
+
+/// The two pieces a cut through `cut_xy` with edge normal `normal` leaves
+/// of `polygon` (left then right of the edge direction), the mask's area
+/// `mask_area_m2` shared in the proportion the contour splits (it is a
+/// simplified outline); `None` when the line does not split it.
+fn predicted_pieces(
+    polygon: &[[f64; 2]],
+    cut_xy: [f64; 2],
+    normal: [f64; 2],
+    mask_area_m2: f64,
+) -> Option<[PiecePrediction; 2]> {
+    let halves = [
+        clip_half_plane(polygon, cut_xy, normal),
+        clip_half_plane(polygon, cut_xy, [-normal[0], -normal[1]]),
+    ];
+    let areas = halves.each_ref().map(|h| signed_area(h).abs());
+    let total = areas[0] + areas[1];
+    if areas[0] <= EPS_M * EPS_M || areas[1] <= EPS_M * EPS_M || total <= 0.0 {
+        return None;
+    }
+    let scale = if mask_area_m2 > 0.0 {
+        mask_area_m2 / total
+    } else {
+        1.0
+    };
+    Some([0, 1].map(|i| {
+        PiecePrediction {
+            area_m2: areas[i] * scale,
+            thickness_m: halves[i]
+                .iter()
+                .map(|p| dot(normal, sub(*p, cut_xy)).abs())
+                .fold(0.0, f64::max),
+        }
+    }))
 }
 
 /// Index and object of the food's piece with the largest mask area.
@@ -360,31 +419,17 @@ fn plan_cut_through(
     let along = unit(angle_rad);
     let normal = [-along[1], along[0]];
     let polygon = object_polygon(object);
-    let cut_xy = cut_point(&polygon, target_xy, normal, style, rule);
-    let halves = [
-        clip_half_plane(&polygon, cut_xy, normal),
-        clip_half_plane(&polygon, cut_xy, [-normal[0], -normal[1]]),
-    ];
-    let areas = halves.each_ref().map(|h| signed_area(h).abs());
-    let total = areas[0] + areas[1];
-    if areas[0] <= EPS_M * EPS_M || areas[1] <= EPS_M * EPS_M || total <= 0.0 {
-        return Err(CutRefusal::LineMissesObject { index });
-    }
-    // The contour is a simplified outline: share the mask's area between
-    // the pieces in the proportion the contour splits.
     let mask_area = f64::from(object.area_board_m2).max(0.0);
-    let scale = if mask_area > 0.0 {
-        mask_area / total
-    } else {
-        1.0
-    };
-    let pieces: [PiecePrediction; 2] = [0, 1].map(|i| PiecePrediction {
-        area_m2: areas[i] * scale,
-        thickness_m: halves[i]
-            .iter()
-            .map(|p| dot(normal, sub(*p, cut_xy)).abs())
-            .fold(0.0, f64::max),
-    });
+    let cut_xy = cut_point(
+        &polygon,
+        target_xy,
+        normal,
+        mask_area,
+        (style, rule),
+        config,
+    );
+    let pieces = predicted_pieces(&polygon, cut_xy, normal, mask_area)
+        .ok_or(CutRefusal::LineMissesObject { index })?;
     let area_m2 = pieces[0].area_m2.min(pieces[1].area_m2);
     let thickness_m = pieces[0].thickness_m.min(pieces[1].thickness_m);
     if area_m2 < config.min_piece_area_m2 || thickness_m < config.min_piece_thickness_m {
@@ -398,7 +443,7 @@ fn plan_cut_through(
     }
     // The chord: the extent of the clipped vertices lying on the line.
     let on_line = |p: &[f64; 2]| dot(normal, sub(*p, cut_xy)).abs() < 1e-7;
-    let (lo, hi) = halves[0]
+    let (lo, hi) = clip_half_plane(&polygon, cut_xy, normal)
         .iter()
         .filter(|p| on_line(p))
         .map(|p| dot(along, sub(*p, cut_xy)))
@@ -445,12 +490,36 @@ mod tests {
     /// A cucumber half seen from above: half an ellipse, 15 cm along its
     /// flat (cut) edge on the x axis and 2.2 cm across.
     fn half_ellipse() -> DetectedObject {
-        let (a, b) = (0.075, 0.022);
-        let outline: Vec<[f64; 2]> = (0..=24)
-            .map(|k| f64::from(k) * PI / 24.0)
+        half_ellipse_of(0.075, 0.022)
+    }
+
+    /// Half an ellipse with semi-axes `a` along its flat edge (the x axis)
+    /// and `b` across.
+    fn half_ellipse_of(a: f64, b: f64) -> DetectedObject {
+        let outline: Vec<[f64; 2]> = (0..=48)
+            .map(|k| f64::from(k) * PI / 48.0)
             .map(|t| [a * t.cos(), b * t.sin()])
             .collect();
         outlined(FoodClass::Cucumber, &outline)
+    }
+
+    #[test]
+    fn a_small_piece_s_long_cut_keeps_both_minimums() {
+        // 4 x 2.4 cm, 7.5 cm^2: through the centroid (10.2 mm from the flat
+        // edge) the flat strip is just 10 mm thick, halfway across (12 mm)
+        // the round one falls below 3 cm^2; between them both clear.
+        let d = scene(&[half_ellipse_of(0.02, 0.024)]);
+        let config = LoopConfig::default();
+        let long = plan_cut(&d, FoodClass::Cucumber, CutStyle::Long, &config).expect("plans");
+        let y = long.cut_board_xy_m[1];
+        assert!(
+            y > long.target_board_xy_m[1] + 0.0005 && y < 0.0115,
+            "{long:?}"
+        );
+        for p in long.pieces {
+            assert!(p.area_m2 > 1.05 * config.min_piece_area_m2, "{p:?}");
+            assert!(p.thickness_m > 1.05 * config.min_piece_thickness_m, "{p:?}");
+        }
     }
 
     #[test]

@@ -1,10 +1,10 @@
 //! Where along the cut line the blade goes down.
 //!
-//! The cut line is fixed (through the target's centroid, at the style's
-//! angle), but the blade is much longer than most pieces: 0.18 m against a
-//! chord of a few centimetres. Any blade position along the line that keeps
+//! The cut line is fixed (through the cut point, at the style's angle),
+//! but the blade is much longer than most pieces: 0.18 m against a chord
+//! of a few centimetres. Any blade position along the line that keeps
 //! the chord on the edge, with [`END_OVERHANG_M`] to spare at both ends,
-//! cuts the same. Centred on the centroid, the blade reaches equally far
+//! cuts the same. Centred on the cut point, the blade reaches equally far
 //! both ways, often over a neighbour or a wall; slid along the line it can
 //! reach into empty board instead, and the pushes it would have needed are
 //! not made at all.
@@ -31,7 +31,7 @@ use super::loop_config::LoopConfig;
 /// tracking error and vision's centroid error stay well inside it.
 pub const END_OVERHANG_M: f64 = 0.015;
 
-/// Candidate positions tried on each side of the centroid.
+/// Candidate positions tried on each side of the cut point.
 const STEPS_PER_SIDE: u32 = 6;
 
 /// The range of blade-centre offsets along the cut direction (from the

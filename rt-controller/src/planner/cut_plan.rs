@@ -49,9 +49,9 @@ pub enum CutRefusal {
         /// The food's name.
         food: String,
     },
-    /// The cut line through the centroid does not split the outline (a
+    /// The cut line through the cut point does not split the outline (a
     /// degenerate or strongly curved outline).
-    #[error("the cut line through the centroid of object {index} does not split it")]
+    #[error("the cut line through object {index} does not split it")]
     LineMissesObject {
         /// Index of the target in the detections.
         index: usize,
@@ -189,8 +189,9 @@ fn sweep_towards_centre(centre: [f64; 2], normal: [f64; 2], length_m: f64) -> [f
 /// Where a cut's line crosses its piece.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CutPoint {
-    /// The loop's rule: through the centroid for an even cut, halfway
-    /// across the width for a long one (see the module documentation).
+    /// The loop's rule: through the centroid for an even cut; for a long
+    /// one, where its smaller piece lies furthest above the minimums (see
+    /// the module documentation).
     ByStyle,
     /// Through the mask centroid for either style: the paper's rule, which
     /// the experiments draw their targets by, so that a change to the

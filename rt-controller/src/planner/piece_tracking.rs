@@ -14,9 +14,12 @@
 //! pushed piece should have gone whose area is the pushed piece's plus one
 //! other's that the camera no longer sees on its own. Two convex pieces
 //! pressed together meet at the joined outline's waist: the seam is the
-//! shortest chord that leaves each side the area its piece had. The loop keeps it as a [`Seam`], so the mask
-//! splits into the two pieces for counting and planning, and they are
-//! known glued ([`super::seams`]).
+//! shortest chord that leaves each side the area its piece had
+//! (`narrowest_seam`; with no waist, square to the push). A piece the
+//! cut's slide carried against one lying still meets it where the still
+//! one's old outline ends (`resting_seam`). The loop keeps the seam as a
+//! [`Seam`], so the mask splits into the two pieces for counting and
+//! planning, and they are known glued ([`super::seams`]).
 
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{DetectedObject, Detections};
@@ -123,8 +126,9 @@ pub fn push_merge_seams(
 /// per mask. Pieces do not merge on a board, so such a mask is the two
 /// pressed together, whatever pressed them: a piece shoved along ahead of
 /// a pushed one, a piece of another food pushed into them. The evidence:
-/// the mask's area is the two pieces' sum (within [`sum_miss`]'s bounds)
-/// and more than either alone by [`SUM_AREA_FRACTION`], and both lay within
+/// the mask's area is the two pieces' sum (at most
+/// [`PRESSED_HIDDEN_FRACTION`] less, [`SUM_AREA_FRACTION`] more) and more
+/// than either alone by [`SUM_AREA_FRACTION`], and both lay within
 /// [`MET_WITHIN_M`] of its outline. Of several pairs, the one whose sum
 /// fits best.
 pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass) -> Vec<Seam> {
@@ -183,9 +187,10 @@ const NEAR_CUT_M: f64 = 0.03;
 ///
 /// The evidence, all of it: the cut's other piece is seen alone near the
 /// cut (the target did split); a mask near the cut holds the neighbour's
-/// old centroid and has the area of the neighbour plus the first piece
-/// (within [`sum_miss`]'s bounds, and nearer that than the neighbour plus
-/// the whole target, which would be the target slid whole against it); the
+/// old centroid and has the area of the neighbour plus the first piece (at
+/// most [`PRESSED_HIDDEN_FRACTION`] less or [`SUM_AREA_FRACTION`] more, and
+/// nearer that than the neighbour plus the whole target, which would be
+/// the target slid whole against it); the
 /// neighbour is not seen alone. Without the seam the joined mask reads as
 /// one piece, the largest, and the next cut goes through both.
 pub fn cut_merge_seam(before: &Detections, after: &Detections, plan: &CutPlan) -> Option<Seam> {
@@ -358,8 +363,8 @@ impl SeamLine {
     }
 }
 
-/// The lines that leave the moved piece's `share` of `poly` (area `total`)
-/// on one side and the met piece's on the other, either way round (where
+/// The lines that leave the moved piece's `share` of `poly`'s area on one
+/// side and the met piece's on the other, either way round (where
 /// each lies now is not known), one every [`SEAM_ANGLE_STEP_RAD`]. Empty
 /// for a degenerate outline or share.
 fn seam_lines(poly: &[[f64; 2]], share: f64) -> Vec<SeamLine> {

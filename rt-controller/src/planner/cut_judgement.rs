@@ -65,8 +65,8 @@ use robochop_shared::messages::{DetectedObject, Detections, SkillFailure, SkillS
 
 use super::cut_plan::{CutPlan, count_of};
 use super::geometry::{
-    add_scaled, centroid_xy, clip_half_plane, distance, dot, near_outline, object_polygon,
-    signed_area, sub, unit,
+    centroid_xy, clip_half_plane, distance, dot, near_outline, object_polygon, signed_area, sub,
+    unit,
 };
 use super::goals::CutStyle;
 #[cfg(doc)]
@@ -325,36 +325,25 @@ pub fn count_with_record(
 
 /// The seam to keep when `cut` counts by the record: at [`seam_after`] on
 /// `view`, along the cut, on the mask of `food` within `tolerance_m`, turned
-/// as far as that mask turned since the cut was planned ([`Seam::on`]);
-/// `None` when no mask lies there (only the count is kept). A turned seam
-/// keeps the cut line's offset from the target's centroid (a long cut's,
-/// halfway across the width), turned with it.
+/// as far as that mask turned since the cut was planned ([`Seam::on`],
+/// keeping the cut line's offset from the target's centroid); `None` when
+/// no mask lies there (only the count is kept).
 pub fn record_seam(
     view: &Detections,
     food: FoodClass,
     cut: &CutPlan,
     tolerance_m: f64,
 ) -> Option<Seam> {
-    let xy = seam_after(cut, view, food);
-    let mut seam = Seam::on(
+    let normal = unit(cut.angle_rad + std::f64::consts::FRAC_PI_2);
+    let offset_m = dot(normal, sub(cut.cut_board_xy_m, cut.target_board_xy_m));
+    Seam::on(
         view,
         food,
-        xy,
+        seam_after(cut, view, food),
         cut.angle_rad,
         tolerance_m,
-        cut.target_axis_rad,
-    )?;
-    // `Seam::on` changes the angle only when it turned the seam.
-    let turned = seam.angle_rad != cut.angle_rad;
-    if turned {
-        let normal_at = |angle_rad: f64| unit(angle_rad + std::f64::consts::FRAC_PI_2);
-        let offset_m = dot(
-            normal_at(cut.angle_rad),
-            sub(cut.cut_board_xy_m, cut.target_board_xy_m),
-        );
-        seam.board_xy_m = add_scaled(seam.pair_centroid_m, normal_at(seam.angle_rad), offset_m);
-    }
-    Some(seam)
+        (cut.target_axis_rad, offset_m),
+    )
 }
 
 #[cfg(test)]

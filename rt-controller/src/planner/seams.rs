@@ -28,8 +28,8 @@ use robochop_shared::messages::{
 
 use super::cut_plan::{CutPoint, count_of, plan_largest};
 use super::geometry::{
-    EPS_M, centroid_xy, clip_half_plane, convex_hull, distance, dot, near_outline, object_polygon,
-    polygon_centroid, signed_area, sub, unit,
+    EPS_M, add_scaled, centroid_xy, clip_half_plane, convex_hull, distance, dot, near_outline,
+    object_polygon, polygon_centroid, signed_area, sub, unit,
 };
 use super::goals::CutStyle;
 use super::loop_config::LoopConfig;
@@ -97,15 +97,17 @@ impl Seam {
     /// a pair that slid with the blade may fall just outside its outline.
     /// `axis_at_cut_rad` is the cut piece's principal axis when the cut was
     /// planned: when the mask's axis has turned from it since, the pair
-    /// turned, and the seam turns with it and runs through the mask's
-    /// centroid.
+    /// turned, and the seam turns with it and runs `offset_m` from the
+    /// mask's centroid along its normal (the cut line's signed distance
+    /// from the cut piece's centroid: zero for an even cut, through the
+    /// centroid; a long cut's lies off it).
     pub fn on(
         detections: &Detections,
         food: FoodClass,
         board_xy_m: [f64; 2],
         angle_rad: f64,
         tolerance_m: f64,
-        axis_at_cut_rad: f64,
+        (axis_at_cut_rad, offset_m): (f64, f64),
     ) -> Option<Self> {
         let owner = detections
             .objects()
@@ -122,10 +124,10 @@ impl Seam {
             pair_axis_rad: axis_at_cut_rad,
         };
         if seam.turn_with(owner) {
-            // A pair that turned has moved too; an even cut went through
-            // the piece's centroid, so the seam now runs through its
-            // mask's (a long cut's offset from it: `record_seam`).
-            seam.board_xy_m = seam.pair_centroid_m;
+            // A pair that turned has moved too: the seam keeps its place
+            // against the pair's centroid, turned with it.
+            let normal = unit(seam.angle_rad + std::f64::consts::FRAC_PI_2);
+            seam.board_xy_m = add_scaled(seam.pair_centroid_m, normal, offset_m);
         }
         Some(seam)
     }
@@ -424,7 +426,7 @@ mod tests {
             [0.0, 0.0],
             std::f64::consts::FRAC_PI_2,
             0.006,
-            0.0,
+            (0.0, 0.0),
         )
         .expect("the cut point is on the mask");
         let split = split(&d, &[seam]);
@@ -485,7 +487,7 @@ mod tests {
                 [0.0, 0.0],
                 std::f64::consts::FRAC_PI_2,
                 0.006,
-                0.0,
+                (0.0, 0.0),
             )
             .expect("on the mask")
         };
@@ -495,8 +497,10 @@ mod tests {
     #[test]
     fn a_seam_follows_its_pair_and_is_dropped_once_the_pieces_read_apart() {
         let d = pair();
-        let mut seams =
-            vec![Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.5, 0.006, 0.0).expect("on the mask")];
+        let mut seams = vec![
+            Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.5, 0.006, (0.0, 0.0))
+                .expect("on the mask"),
+        ];
         let moved = scene(&[bar(FoodClass::Apple, [0.03, 0.01], 0.0, 0.08, 0.03)]);
         assert!(follow(&mut seams, &moved).is_empty());
         assert!((seams[0].board_xy_m[0] - 0.03).abs() < 1e-6);
@@ -521,8 +525,8 @@ mod tests {
         // turned the stuck pair by 50 degrees and moved it 1 cm.
         let turn = 50f64.to_radians();
         let d = long_pair([0.01, 0.0], turn);
-        let seam =
-            Seam::on(&d, FoodClass::Cucumber, [0.0, 0.0], 0.0, 0.006, 0.0).expect("on the mask");
+        let seam = Seam::on(&d, FoodClass::Cucumber, [0.0, 0.0], 0.0, 0.006, (0.0, 0.0))
+            .expect("on the mask");
         assert!((seam.angle_rad - turn).abs() < 1e-3, "{seam:?}");
         assert!(distance(seam.board_xy_m, [0.01, 0.0]) < 1e-6, "{seam:?}");
         // Each piece is one half: its centroid 1 cm off the pair's, square
@@ -539,8 +543,9 @@ mod tests {
     #[test]
     fn a_seam_follows_a_turn_over_looks_and_not_a_round_pairs_noise() {
         let d = long_pair([0.0, 0.0], 0.0);
-        let mut seams =
-            vec![Seam::on(&d, FoodClass::Cucumber, [0.0, 0.0], 0.0, 0.006, 0.0).expect("seam")];
+        let mut seams = vec![
+            Seam::on(&d, FoodClass::Cucumber, [0.0, 0.0], 0.0, 0.006, (0.0, 0.0)).expect("seam"),
+        ];
         // 6 degrees a look: noise alone, then a turn once it adds up.
         follow(&mut seams, &long_pair([0.0, 0.0], 6f64.to_radians()));
         assert_eq!(seams[0].angle_rad, 0.0);
@@ -548,7 +553,8 @@ mod tests {
         assert!((seams[0].angle_rad - 12f64.to_radians()).abs() < 1e-3);
         // A round pair's axis says nothing: the seam keeps its direction.
         let round = scene(&[bar(FoodClass::Apple, [0.0, 0.0], 0.9, 0.05, 0.045)]);
-        let seam = Seam::on(&round, FoodClass::Apple, [0.0, 0.0], 0.3, 0.006, 0.0).expect("seam");
+        let seam =
+            Seam::on(&round, FoodClass::Apple, [0.0, 0.0], 0.3, 0.006, (0.0, 0.0)).expect("seam");
         assert_eq!(seam.angle_rad, 0.3);
         assert_eq!(seam.board_xy_m, [0.0, 0.0]);
     }
@@ -620,7 +626,8 @@ mod tests {
         let d = pair();
         let seam = Seam {
             food: FoodClass::Cucumber,
-            ..Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.0, 0.006, 0.0).expect("on the mask")
+            ..Seam::on(&d, FoodClass::Apple, [0.0, 0.0], 0.0, 0.006, (0.0, 0.0))
+                .expect("on the mask")
         };
         assert_eq!(split_view(&d, &[seam]).objects().len(), 1);
     }

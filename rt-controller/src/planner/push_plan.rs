@@ -28,7 +28,14 @@
 //!   says it does not clear ([`PushPlan::clears`]); the loop re-observes and
 //!   gives up after [`LoopConfig::max_clear_rounds`].
 //! - A target whose footprint would reach over a wall is pushed straight
-//!   away from it by the footprint's overshoot ([`plan_wall_push`]).
+//!   away from it by the footprint's overshoot, or turned up to 45 deg,
+//!   preferring a direction where it passes clear of every other piece on
+//!   its way, then one where it lands clear ([`plan_wall_push`]). A target
+//!   shoves whatever lies in its path: when no direction passes clear, the
+//!   pieces in the straight push's path (the other half of its last cut,
+//!   most often) are pushed on ahead of it first, along the same direction
+//!   ([`plan_wall_pushes`], [`plan_room_pushes`]); pressed together, two
+//!   pieces read as one. Pieces known glued to the target move with it.
 //! - The blade should go down where its edge lands clear of every piece
 //!   but the pushed one and the one it is pushed from
 //!   ([`LANDING_MARGIN_M`] each side): lowered onto a piece it stops on
@@ -65,6 +72,9 @@ pub enum PushReason {
     /// A neighbour with no room to move lies in the footprint: the target
     /// moves away from it instead.
     AwayFromNeighbour,
+    /// A piece lies where the target's wall push would shove it: it is
+    /// pushed on ahead first ([`plan_room_pushes`]).
+    MakeRoom,
 }
 
 impl PushReason {
@@ -468,7 +478,11 @@ pub fn plan_target_away_push(
 /// Plans the push of the target `target_index` by `shift_board_m` (from
 /// [`super::collision::wall_check`]) so its footprint keeps off the walls,
 /// plus up to [`LoopConfig::push_clearance_m`] more where the far side
-/// leaves room.
+/// leaves room. Straight off the wall, or turned up to 45 deg (pushed
+/// further, so the part away from the wall is the same) when straight would
+/// shove the target against another piece: first a direction whose target
+/// passes clear of every other piece on its way ([`sweeps_clear`]), then
+/// one where it only lands clear; each first with its blade landing clear.
 pub fn plan_wall_push(
     detections: &Detections,
     target_index: usize,
@@ -477,86 +491,339 @@ pub fn plan_wall_push(
     board: &BoardGeometry,
     config: &LoopConfig,
 ) -> Option<PushPlan> {
-    let target = detections.objects().get(target_index)?;
-    let needed = shift_board_m[0].hypot(shift_board_m[1]);
-    if needed <= EPS_M {
-        return None;
+    let w = WallPush::new(
+        detections,
+        target_index,
+        footprint,
+        shift_board_m,
+        board,
+        config,
+    )?;
+    Some(w.plan(w.best_deviation()))
+}
+
+/// The wall push of [`plan_wall_push`], and before it the pushes that make
+/// room for it ([`plan_room_pushes`]) when no direction passes clear and
+/// the straight one can be cleared so; else that push alone. Empty when no
+/// push is needed. The pieces in `glued` (known glued to the target) move
+/// with it, and are in nobody's way.
+pub fn plan_wall_pushes(
+    detections: &Detections,
+    target_index: usize,
+    glued: &[usize],
+    footprint: &BladeFootprint,
+    shift_board_m: [f64; 2],
+    board: &BoardGeometry,
+    config: &LoopConfig,
+) -> Vec<PushPlan> {
+    let Some(w) = WallPush::new(
+        detections,
+        target_index,
+        footprint,
+        shift_board_m,
+        board,
+        config,
+    ) else {
+        return Vec::new();
+    };
+    let w = WallPush {
+        moving: [&[target_index], glued].concat(),
+        ..w
+    };
+    let best = w.plan(w.best_deviation());
+    if sweeps_clear(detections, &best, &w.moving, config) {
+        return vec![best];
     }
-    let away = [shift_board_m[0] / needed, shift_board_m[1] / needed];
-    let lim = limits(board, config);
-    let t_c = centroid_xy(target);
-    let hull = convex_hull(&object_polygon(target));
-    // Straight off the wall, or turned up to 45 deg (pushed further, so the
-    // part away from the wall is the same) when straight would shove the
-    // target against another piece.
-    let shift_along = |d: [f64; 2]| {
-        let cos = dot(d, away).max(1e-3);
-        let need = needed / cos;
-        let room = max_shift_inside(&footprint.corners_board_m, d, lim);
+    let straight = w.plan(0.0);
+    match plan_room_pushes(detections, &straight, &w.moving, board, config) {
+        Some(mut pushes) if !pushes.is_empty() => {
+            pushes.push(straight);
+            pushes
+        }
+        _ => vec![best],
+    }
+}
+
+/// The outline `plan`'s piece sweeps from where it lies to where the push
+/// should leave it (the convex hull of both).
+fn swept_outline(detections: &Detections, plan: &PushPlan) -> Option<Vec<[f64; 2]>> {
+    let hull = convex_hull(&object_polygon(
+        detections.objects().get(plan.pushed_index)?,
+    ));
+    let d = unit(plan.direction_rad);
+    let landed: Vec<[f64; 2]> = hull
+        .iter()
+        .map(|p| add_scaled(*p, d, plan.object_shift_m))
+        .collect();
+    Some(convex_hull(&[hull, landed].concat()))
+}
+
+/// The pieces but those in `moving` (the pushed piece and those that move
+/// with it) within [`LoopConfig::push_clearance_m`] of what `plan`'s piece
+/// sweeps on its way: it shoves each of them along.
+fn in_the_sweep(
+    detections: &Detections,
+    plan: &PushPlan,
+    moving: &[usize],
+    config: &LoopConfig,
+) -> Vec<usize> {
+    let Some(swept) = swept_outline(detections, plan) else {
+        return Vec::new();
+    };
+    detections
+        .objects()
+        .iter()
+        .enumerate()
+        .filter(|&(i, o)| {
+            i != plan.pushed_index
+                && !moving.contains(&i)
+                && !separated(
+                    &swept,
+                    &convex_hull(&object_polygon(o)),
+                    config.push_clearance_m,
+                )
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Whether `plan`'s piece passes clear of every other piece but those in
+/// `moving` on its way.
+pub fn sweeps_clear(
+    detections: &Detections,
+    plan: &PushPlan,
+    moving: &[usize],
+    config: &LoopConfig,
+) -> bool {
+    in_the_sweep(detections, plan, moving, config).is_empty()
+}
+
+/// A target pushed off a wall: what every direction tried shares.
+struct WallPush<'a> {
+    detections: &'a Detections,
+    target_index: usize,
+    footprint: &'a BladeFootprint,
+    config: &'a LoopConfig,
+    /// How far the footprint reaches over the wall, m, and the unit
+    /// direction straight away from it.
+    needed_m: f64,
+    away: [f64; 2],
+    /// The board's inner half extents, and those less the wall clearance.
+    half_extents_m: [f64; 2],
+    lim: [f64; 2],
+    centroid: [f64; 2],
+    hull: Vec<[f64; 2]>,
+    /// The target and the pieces that move with it.
+    moving: Vec<usize>,
+}
+
+impl<'a> WallPush<'a> {
+    fn new(
+        detections: &'a Detections,
+        target_index: usize,
+        footprint: &'a BladeFootprint,
+        shift_board_m: [f64; 2],
+        board: &BoardGeometry,
+        config: &'a LoopConfig,
+    ) -> Option<Self> {
+        let target = detections.objects().get(target_index)?;
+        let needed_m = shift_board_m[0].hypot(shift_board_m[1]);
+        if needed_m <= EPS_M {
+            return None;
+        }
+        Some(Self {
+            detections,
+            target_index,
+            footprint,
+            config,
+            needed_m,
+            away: [shift_board_m[0] / needed_m, shift_board_m[1] / needed_m],
+            half_extents_m: board.half_extents_m(),
+            lim: limits(board, config),
+            centroid: centroid_xy(target),
+            hull: convex_hull(&object_polygon(target)),
+            moving: vec![target_index],
+        })
+    }
+
+    fn direction(&self, dev: f64) -> [f64; 2] {
+        unit(self.away[1].atan2(self.away[0]) + dev)
+    }
+
+    /// How far the target moves along `d`: far enough that its part away
+    /// from the wall is the straight push's, plus the clearance where the
+    /// far side leaves room.
+    fn shift_along(&self, d: [f64; 2]) -> f64 {
+        let need = self.needed_m / dot(d, self.away).max(1e-3);
+        let room = max_shift_inside(&self.footprint.corners_board_m, d, self.lim);
         if room > need {
-            need + config.push_clearance_m.min(room - need)
+            need + self.config.push_clearance_m.min(room - need)
         } else {
             need
         }
-    };
-    let step = config.push_direction_step_deg.to_radians().max(1e-3);
-    let away_rad = away[1].atan2(away[0]);
-    let mut candidates = vec![0.0];
-    let mut k = 1.0;
-    while k * step <= std::f64::consts::FRAC_PI_4 + 1e-12 {
-        candidates.extend([k * step, -k * step]);
-        k += 1.0;
     }
-    // The wall behind the target: the board's inner extent against `d`.
-    let h = board.half_extents_m();
-    let start_along = |d: [f64; 2]| {
-        let behind = -(h[0] * d[0].abs() + h[1] * d[1].abs());
-        start_point(&hull, t_c, d, behind, config)
-    };
-    let lands =
-        |d: [f64; 2]| blade_lands_clear(detections, start_along(d).1, d, &[target_index], config);
-    let fits = |dev: f64, blade_clear: bool| {
-        let d = unit(away_rad + dev);
-        let shift = shift_along(d);
-        lands_clear(
-            detections,
-            &hull,
+
+    /// The push turned `dev` from straight off the wall.
+    fn plan(&self, dev: f64) -> PushPlan {
+        let d = self.direction(dev);
+        let shift = self.shift_along(d);
+        // The wall behind the target: the board's inner extent against `d`.
+        let [hx, hy] = self.half_extents_m;
+        let behind = -(hx * d[0].abs() + hy * d[1].abs());
+        let (standoff_m, start) = start_point(&self.hull, self.centroid, d, behind, self.config);
+        let travel = standoff_m + self.config.blade_thickness_m / 2.0 + shift;
+        let end = add_scaled(start, d, travel);
+        let clears = [start, end]
+            .iter()
+            .flat_map(|c| blade_ends(*c, d, self.config.blade_length_m))
+            .all(|p| inside(p, self.lim));
+        PushPlan {
+            reason: PushReason::Wall,
+            pushed_index: self.target_index,
+            object_centroid_board_m: self.centroid,
+            direction_rad: d[1].atan2(d[0]),
+            deviation_rad: dev,
+            start_board_m: start,
+            end_board_m: end,
+            standoff_m,
+            object_shift_m: shift,
+            clears,
+        }
+    }
+
+    /// Straight, then turned by [`LoopConfig::push_direction_step_deg`]
+    /// either way up to 45 deg, nearest straight first.
+    fn deviations(&self) -> Vec<f64> {
+        let step = self.config.push_direction_step_deg.to_radians().max(1e-3);
+        let mut candidates = vec![0.0];
+        let mut k = 1.0;
+        while k * step <= std::f64::consts::FRAC_PI_4 + 1e-12 {
+            candidates.extend([k * step, -k * step]);
+            k += 1.0;
+        }
+        candidates
+    }
+
+    /// Whether the target pushed along `plan` stays inside the walls'
+    /// clearance and lands (or, `sweep`, passes) clear of every other
+    /// piece; with `blade`, its blade also lands clear.
+    fn fits(&self, plan: &PushPlan, sweep: bool, blade: bool) -> bool {
+        let d = unit(plan.direction_rad);
+        let inside_walls = self
+            .hull
+            .iter()
+            .all(|p| inside(add_scaled(*p, d, plan.object_shift_m), self.lim));
+        let clear = if sweep {
+            sweeps_clear(self.detections, plan, &self.moving, self.config)
+        } else {
+            lands_clear(
+                self.detections,
+                &self.hull,
+                d,
+                plan.object_shift_m,
+                &self.moving,
+                self.config.push_clearance_m,
+            )
+        };
+        inside_walls
+            && clear
+            && (!blade
+                || blade_lands_clear(
+                    self.detections,
+                    plan.start_board_m,
+                    d,
+                    &self.moving,
+                    self.config,
+                ))
+    }
+
+    /// The first deviation by (passes clear, blade lands clear), (passes
+    /// clear), (lands clear, blade lands clear), (lands clear); straight
+    /// when none fits.
+    fn best_deviation(&self) -> f64 {
+        let plans: Vec<PushPlan> = self
+            .deviations()
+            .into_iter()
+            .map(|dev| self.plan(dev))
+            .collect();
+        [(true, true), (true, false), (false, true), (false, false)]
+            .into_iter()
+            .find_map(|(sweep, blade)| {
+                plans
+                    .iter()
+                    .find(|p| self.fits(p, sweep, blade))
+                    .map(|p| p.deviation_rad)
+            })
+            .unwrap_or(0.0)
+    }
+}
+
+/// The pushes that make room where the wall push `wall` would shove its
+/// target against other pieces (any piece but those in `moving`, which
+/// move with it, within
+/// [`LoopConfig::push_clearance_m`] of the outline it sweeps from where it
+/// lies to where it is predicted): each such piece pushed on ahead along the
+/// wall push's direction until that sweep clears it by the same clearance,
+/// with the blade lowered between the two. Empty when the target lands clear anyway; `None` when a piece in
+/// the way cannot be moved so (its place or the blade's would leave the
+/// walls' clearance, the blade would be lowered onto a third piece, or the
+/// piece would land on one), and the wall push is then run alone.
+pub fn plan_room_pushes(
+    detections: &Detections,
+    wall: &PushPlan,
+    moving: &[usize],
+    board: &BoardGeometry,
+    config: &LoopConfig,
+) -> Option<Vec<PushPlan>> {
+    let objects = detections.objects();
+    let target = objects.get(wall.pushed_index)?;
+    let d = unit(wall.direction_rad);
+    let swept = swept_outline(detections, wall)?;
+    let (_, t_hi) = project(&convex_hull(&object_polygon(target)), d);
+    let lim = limits(board, config);
+    let mut pushes = Vec::new();
+    for i in in_the_sweep(detections, wall, moving, config) {
+        let piece = objects.get(i)?;
+        let hull = convex_hull(&object_polygon(piece));
+        let shift = clearance_shift_m(&hull, &swept, d, config.push_clearance_m)?;
+        let centroid = centroid_xy(piece);
+        let (standoff_m, start) = start_point(&hull, centroid, d, t_hi, config);
+        let end = add_scaled(
+            start,
             d,
-            shift,
-            &[target_index],
-            config.push_clearance_m,
-        ) && hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim))
-            && (!blade_clear || lands(d))
-    };
-    // A direction whose blade lands clear first, else one whose target
-    // does.
-    let dev = candidates
-        .iter()
-        .copied()
-        .find(|&dev| fits(dev, true))
-        .or_else(|| candidates.iter().copied().find(|&dev| fits(dev, false)))
-        .unwrap_or(0.0);
-    let d = unit(away_rad + dev);
-    let shift = shift_along(d);
-    let (standoff_m, start) = start_along(d);
-    let travel = standoff_m + config.blade_thickness_m / 2.0 + shift;
-    let end = add_scaled(start, d, travel);
-    let clears = [start, end]
-        .iter()
-        .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
-        .all(|p| inside(p, lim));
-    Some(PushPlan {
-        reason: PushReason::Wall,
-        pushed_index: target_index,
-        object_centroid_board_m: t_c,
-        direction_rad: d[1].atan2(d[0]),
-        deviation_rad: dev,
-        start_board_m: start,
-        end_board_m: end,
-        standoff_m,
-        object_shift_m: shift,
-        clears,
-    })
+            standoff_m + config.blade_thickness_m / 2.0 + shift,
+        );
+        let fits = hull.iter().all(|p| inside(add_scaled(*p, d, shift), lim))
+            && [start, end]
+                .iter()
+                .flat_map(|c| blade_ends(*c, d, config.blade_length_m))
+                .all(|p| inside(p, lim))
+            && blade_lands_clear(detections, start, d, &[wall.pushed_index, i], config)
+            && lands_clear(
+                detections,
+                &hull,
+                d,
+                shift,
+                &[wall.pushed_index, i],
+                config.push_clearance_m,
+            );
+        if !fits {
+            return None;
+        }
+        pushes.push(PushPlan {
+            reason: PushReason::MakeRoom,
+            pushed_index: i,
+            object_centroid_board_m: centroid,
+            direction_rad: wall.direction_rad,
+            deviation_rad: 0.0,
+            start_board_m: start,
+            end_board_m: end,
+            standoff_m,
+            object_shift_m: shift,
+            clears: true,
+        });
+    }
+    Some(pushes)
 }
 
 #[cfg(test)]
@@ -709,6 +976,71 @@ mod tests {
         // Still as far off the wall as needed.
         let away = shift_board_m[0].hypot(shift_board_m[1]);
         assert!(dir[1] * p.object_shift_m <= -away + 1e-9);
+    }
+
+    #[test]
+    fn a_piece_in_the_wall_push_path_is_pushed_on_ahead_first() {
+        let c = LoopConfig::default();
+        let board = BoardGeometry::default(); // |y| <= 0.25 inside
+        // Two halves of a cut, 5 mm apart across y, the target against the
+        // +y wall: its blade along y reaches over the wall, and every push
+        // off it (straight, or turned up to 45 deg) sweeps the other half.
+        let target = square(0.0, 0.2, 0.02);
+        let half = square(0.0, 0.155, 0.02);
+        let fp = BladeFootprint::new([0.0, 0.2], std::f64::consts::FRAC_PI_2, 0.18, 0.002, 0.01);
+        let WallCheck::Shift { shift_board_m } = wall_check(&fp, &board, c.wall_clearance_m) else {
+            panic!("the footprint should reach over the wall");
+        };
+        let d = scene(&[target, half]);
+        // Alone, the wall push turns to land beside the half, but still
+        // shoves it on its way.
+        let turned = plan_wall_push(&d, 0, &fp, shift_board_m, &board, &c).unwrap();
+        assert!(turned.deviation_rad.abs() > 1e-6, "{turned:?}");
+        assert!(!sweeps_clear(&d, &turned, &[0], &c));
+        let pushes = plan_wall_pushes(&d, 0, &[], &fp, shift_board_m, &board, &c);
+        assert_eq!(pushes.len(), 2, "{pushes:?}");
+        let (room, wall) = (pushes[0], pushes[1]);
+        assert_eq!((room.reason, room.pushed_index), (PushReason::MakeRoom, 1));
+        assert!(!room.reason.moves_target());
+        assert_eq!((wall.reason, wall.deviation_rad), (PushReason::Wall, 0.0));
+        assert_eq!(room.direction_rad, wall.direction_rad);
+        // The blade goes down in the 5 mm gap, half way.
+        assert!((room.standoff_m - 0.0025).abs() < 1e-6, "{room:?}");
+        // The half ends clear of all the target sweeps on its way.
+        let dir = unit(wall.direction_rad);
+        let from = convex_hull(&object_polygon(&target));
+        let to = moved(
+            &target,
+            [dir[0] * wall.object_shift_m, dir[1] * wall.object_shift_m],
+        );
+        let swept = convex_hull(&[from, to].concat());
+        let after = moved(
+            &half,
+            [dir[0] * room.object_shift_m, dir[1] * room.object_shift_m],
+        );
+        assert!(separated(&after, &swept, c.push_clearance_m - 1e-9));
+        let lim = [0.175 - c.wall_clearance_m, 0.25 - c.wall_clearance_m];
+        assert!(after.iter().all(|q| inside(*q, lim)), "{after:?}");
+
+        // Known glued to the target, the half moves with it: no room to make.
+        let pushes = plan_wall_pushes(&d, 0, &[1], &fp, shift_board_m, &board, &c);
+        assert_eq!(pushes.len(), 1, "{pushes:?}");
+        assert_eq!(pushes[0].reason, PushReason::Wall);
+
+        // Alone on the board: the wall push, nothing else.
+        let alone = scene(&[target]);
+        let pushes = plan_wall_pushes(&alone, 0, &[], &fp, shift_board_m, &board, &c);
+        assert_eq!(pushes.len(), 1);
+        assert_eq!(pushes[0].reason, PushReason::Wall);
+
+        // A third piece where the half would go: no room can be made, and
+        // the turned wall push runs alone, as before.
+        let beyond = square(0.0, 0.04, 0.02);
+        let crowded = scene(&[target, half, beyond]);
+        let pushes = plan_wall_pushes(&crowded, 0, &[], &fp, shift_board_m, &board, &c);
+        assert_eq!(pushes.len(), 1, "{pushes:?}");
+        assert_eq!(pushes[0].reason, PushReason::Wall);
+        assert!(pushes[0].deviation_rad.abs() > 1e-6);
     }
 
     #[test]

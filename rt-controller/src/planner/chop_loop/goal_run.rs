@@ -27,7 +27,7 @@ use crate::planner::piece_tracking::{
 };
 use crate::planner::push_plan::{
     MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
-    plan_wall_push,
+    plan_wall_pushes,
 };
 use crate::planner::run_record::{Decision, DecisionRecord, Note, RecordSink, RunEvent};
 use crate::planner::seams::{GluedPair, Seam, glued_to};
@@ -892,23 +892,24 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// The blade would reach over a wall: push the target `shift_board_m`
-    /// away from it, since the blade cannot go down on the wall.
+    /// away from it, since the blade cannot go down on the wall; first the
+    /// pieces it would shove on its way, on ahead of it, where they can
+    /// move ([`plan_wall_pushes`]). Pieces glued to it move with it.
     fn wall_push(
         &self,
         plan: &CutPlan,
         footprint: &BladeFootprint,
         shift_board_m: [f64; 2],
     ) -> Vec<PushPlan> {
-        plan_wall_push(
+        plan_wall_pushes(
             self.run.current(),
             plan.target_index,
+            &glued_to(self.run.glued.as_slice(), plan.target_index),
             footprint,
             shift_board_m,
             self.run.board,
             &self.cfg,
         )
-        .into_iter()
-        .collect()
     }
 
     /// Pieces under the blade's footprint would be cut too: push each
@@ -1043,6 +1044,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 }
                 PushReason::Neighbour => {
                     format!("push object {} out of the blade's way", p.pushed_index)
+                }
+                PushReason::MakeRoom => {
+                    format!("push object {} out of the target's way", p.pushed_index)
                 }
             };
             self.run

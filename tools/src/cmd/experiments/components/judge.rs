@@ -64,7 +64,10 @@ enum Pending {
     Push {
         piece: Option<PieceId>,
         footprint: [[f64; 2]; 4],
-        wall: Option<(f64, [f64; 2])>,
+        /// For a push whose piece was not in the footprint (off a wall, or
+        /// out of the target's way): its planned shift and where it lay,
+        /// judged by how far it moved.
+        moved_by: Option<(f64, [f64; 2])>,
     },
     Disturb {
         food: FoodClass,
@@ -112,13 +115,13 @@ impl<'a> Judge<'a> {
             Pending::Push {
                 piece,
                 footprint,
-                wall,
+                moved_by,
             } => {
                 let Some(id) = piece else { return };
                 let Some(now) = truth.piece(id) else {
                     return;
                 };
-                match wall {
+                match moved_by {
                     Some((shift, from)) => {
                         let moved = (now.centroid_board_m[0] - from[0])
                             .hypot(now.centroid_board_m[1] - from[1]);
@@ -246,7 +249,7 @@ impl<'a> Judge<'a> {
         self.pending.push(Pending::Push {
             piece: piece.map(|p| p.id),
             footprint: rec.footprint.corners_board_m,
-            wall: (plan.reason == PushReason::Wall).then(|| {
+            moved_by: matches!(plan.reason, PushReason::Wall | PushReason::MakeRoom).then(|| {
                 (
                     plan.object_shift_m,
                     piece.map_or(plan.object_centroid_board_m, |p| p.centroid_board_m),

@@ -32,8 +32,11 @@
 //!
 //! **Beside or across the line** ([`lay_beside_line`]): on the first look
 //! after a cut counted that way, it is noted whether the piece lay beside
-//! the cut's line rather than across it. The blade reached the board, so a
-//! piece that rolled from under it lies beside the line, whole; glued halves
+//! the cut's line rather than across it: after a cut of a whole round fruit
+//! or of any long produce (a short round of it lies with its axis across
+//! its outline, so its even cut runs along that axis and can roll it). The
+//! blade reached the board, so a piece that rolled from under it lies
+//! beside the line, whole; glued halves
 //! lie across the line (through the cut point, or through the end of the
 //! blade's slide when they slid with it) with at least
 //! [`STRADDLE_MIN_SHARE`] of their area on each side. Beside: no piece of
@@ -80,7 +83,9 @@ use crate::executor::SkillResult;
 /// lengthwise, where the blade presses along its round side (the paper's
 /// failure). A cut fruit lies on its flat face, and across a cucumber or
 /// carrot nothing rolls: a cut there that left no more pieces in view left
-/// them together, however they moved.
+/// them together, however they moved, unless its piece lies whole beside
+/// the line once the disturbs are spent ([`lay_beside_line`]: the style is
+/// judged on the mask's axes, which a short round has the other way about).
 pub fn rolls_possible(food: FoodClass, style: CutStyle, round: bool) -> bool {
     match food {
         FoodClass::Apple => round,
@@ -247,11 +252,31 @@ fn rolled_clear_of_cut(
     !across && whole
 }
 
+/// Whether a piece of `food` under `1 / WHOLE_AREA_RATIO` of the target's
+/// area lies within `reach_m` of `cut`'s point or the end of its slide, on
+/// `detections`: a part of the target, so the cut split it.
+fn part_near_cut(detections: &Detections, food: FoodClass, plan: &CutPlan, reach_m: f64) -> bool {
+    let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
+    detections
+        .objects()
+        .iter()
+        .filter(|o| o.food_class() == Some(food))
+        .filter(|o| f64::from(o.area_board_m2) * WHOLE_AREA_RATIO < plan.target_area_m2)
+        .any(|o| {
+            let poly = object_polygon(o);
+            poly.len() >= 3 && points.iter().any(|&xy| near_outline(xy, &poly, reach_m))
+        })
+}
+
 /// Whether the piece of `food` that `cut` went into lay beside the cut's
 /// line, not across it, on `first_look` (the first observation after the
-/// cut): only where the cut could roll it (`round`: its target was a whole
-/// round fruit), with pieces within twice `roll_tolerance_m` of the cut
-/// taken as near. See the module doc.
+/// cut), with pieces within twice `roll_tolerance_m` of the cut taken as
+/// near: only where the piece could leave the blade (`round`: its target
+/// was a whole round fruit). That is every cut of long produce, not only
+/// those [`rolls_possible`] allows: the style is judged on the mask's axes,
+/// and a short round lies with its axis across its outline, so its even cut
+/// runs along that axis and can roll it; there a part of the target near
+/// the line also says the cut split it. See the module doc.
 pub fn lay_beside_line(
     first_look: &Detections,
     food: FoodClass,
@@ -260,7 +285,15 @@ pub fn lay_beside_line(
     roll_tolerance_m: f64,
 ) -> bool {
     let reach_m = 2.0 * roll_tolerance_m;
-    rolls_possible(food, cut.style, round) && rolled_clear_of_cut(first_look, food, cut, reach_m)
+    let beside = rolled_clear_of_cut(first_look, food, cut, reach_m);
+    if rolls_possible(food, cut.style, round) {
+        beside
+    } else {
+        // Where the style says nothing rolls, a part of the target by the
+        // line says the cut split it, and a mask near the line with the
+        // target's area is others merged.
+        food != FoodClass::Apple && beside && !part_near_cut(first_look, food, cut, reach_m)
+    }
 }
 
 /// What to believe about the last cut once the disturbs are spent and its
@@ -563,10 +596,27 @@ mod tests {
                 beside: false,
             },
             LineRow {
-                situation: "cut across: nothing rolls, whatever lies beside",
+                situation: "carrot cut across, whole beside the line: a short round rolled",
                 target: carrot(AT),
                 style: CutStyle::Even,
                 first_look: vec![carrot([AT[0] + 0.07, AT[1]])],
+                beside: true,
+            },
+            LineRow {
+                situation: "carrot cut across, a half by the line: it split, others merged",
+                target: carrot(AT),
+                style: CutStyle::Even,
+                first_look: vec![
+                    bar(FoodClass::Carrot, [AT[0] + 0.032, AT[1]], 0.0, 0.06, 0.025),
+                    carrot([AT[0] + 0.07, AT[1]]),
+                ],
+                beside: false,
+            },
+            LineRow {
+                situation: "carrot cut across, glued halves across the line",
+                target: carrot(AT),
+                style: CutStyle::Even,
+                first_look: vec![carrot(AT)],
                 beside: false,
             },
             LineRow {
@@ -580,7 +630,7 @@ mod tests {
                 situation: "half apple beside the line: a cut fruit does not roll",
                 target: half_apple(AT),
                 style: CutStyle::Even,
-                first_look: vec![half_apple([AT[0] + 0.045, AT[1] + 0.045])],
+                first_look: vec![half_apple([AT[0] + 0.045, AT[1]])],
                 beside: false,
             },
         ];

@@ -494,6 +494,7 @@ pub fn plan_wall_push(
     let w = WallPush::new(
         detections,
         target_index,
+        &[],
         footprint,
         shift_board_m,
         board,
@@ -519,16 +520,13 @@ pub fn plan_wall_pushes(
     let Some(w) = WallPush::new(
         detections,
         target_index,
+        glued,
         footprint,
         shift_board_m,
         board,
         config,
     ) else {
         return Vec::new();
-    };
-    let w = WallPush {
-        moving: [&[target_index], glued].concat(),
-        ..w
     };
     let best = w.plan(w.best_deviation());
     if sweeps_clear(detections, &best, &w.moving, config) {
@@ -618,9 +616,12 @@ struct WallPush<'a> {
 }
 
 impl<'a> WallPush<'a> {
+    /// The push of `target_index` off the wall; the pieces in `glued`
+    /// move with it.
     fn new(
         detections: &'a Detections,
         target_index: usize,
+        glued: &[usize],
         footprint: &'a BladeFootprint,
         shift_board_m: [f64; 2],
         board: &BoardGeometry,
@@ -642,7 +643,7 @@ impl<'a> WallPush<'a> {
             lim: limits(board, config),
             centroid: centroid_xy(target),
             hull: convex_hull(&object_polygon(target)),
-            moving: vec![target_index],
+            moving: [&[target_index], glued].concat(),
         })
     }
 

@@ -403,6 +403,13 @@ mod tests {
         bar(FoodClass::Carrot, c, 0.0, 0.12, 0.0125)
     }
 
+    /// A short round of cucumber (1.9 cm long, 4.1 cm across) lying on its
+    /// side at `c`: its mask is longest across its axis (the axis runs
+    /// along y), so its even cut runs along the axis.
+    fn short_round(c: [f64; 2]) -> DetectedObject {
+        bar(FoodClass::Cucumber, c, 0.0, 0.041, 0.019)
+    }
+
     /// A whole apple (7 cm, round by [`is_round`]) at `c`.
     fn apple(c: [f64; 2]) -> DetectedObject {
         bar(FoodClass::Apple, c, 0.0, 0.07, 0.07)
@@ -596,10 +603,10 @@ mod tests {
                 beside: false,
             },
             LineRow {
-                situation: "carrot cut across, whole beside the line: a short round rolled",
-                target: carrot(AT),
+                situation: "short round of cucumber cut even, rolled beside the line",
+                target: short_round(AT),
                 style: CutStyle::Even,
-                first_look: vec![carrot([AT[0] + 0.07, AT[1]])],
+                first_look: vec![short_round([AT[0] + 0.035, AT[1]])],
                 beside: true,
             },
             LineRow {

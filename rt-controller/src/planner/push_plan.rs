@@ -726,6 +726,7 @@ impl<'a> WallPush<'a> {
                 self.config.push_clearance_m,
             )
         };
+        // The blade stops on any piece it is lowered onto, glued or not.
         inside_walls
             && clear
             && (!blade
@@ -733,7 +734,7 @@ impl<'a> WallPush<'a> {
                     self.detections,
                     plan.start_board_m,
                     d,
-                    &self.moving,
+                    &[self.target_index],
                     self.config,
                 ))
     }

@@ -201,6 +201,20 @@ fn lands_clear(
         .all(|(_, o)| separated(&moved, &convex_hull(&object_polygon(o)), margin_m))
 }
 
+/// The turns from a push's direct direction tried, rad: none, then
+/// [`LoopConfig::push_direction_step_deg`] either way, up to `max_rad`,
+/// nearest the direct one first.
+fn turns_up_to(config: &LoopConfig, max_rad: f64) -> Vec<f64> {
+    let step = config.push_direction_step_deg.to_radians().max(1e-3);
+    let mut turns = vec![0.0];
+    let mut k = 1.0;
+    while k * step <= max_rad + 1e-12 {
+        turns.extend([k * step, -k * step]);
+        k += 1.0;
+    }
+    turns
+}
+
 /// Inner half extents of the board less the wall clearance, m.
 fn limits(board: &BoardGeometry, config: &LoopConfig) -> [f64; 2] {
     let h = board.half_extents_m();
@@ -321,15 +335,7 @@ pub fn plan_neighbour_push(
         footprint.angle_rad + std::f64::consts::FRAC_PI_2
     };
     let lim = limits(board, config);
-    let step = config.push_direction_step_deg.to_radians();
-    let max_dev = config.push_max_deviation_deg.to_radians();
-    let mut deviations = vec![0.0];
-    let mut k = 1.0;
-    while k * step <= max_dev + 1e-12 {
-        deviations.push(k * step);
-        deviations.push(-k * step);
-        k += 1.0;
-    }
+    let deviations = turns_up_to(config, config.push_max_deviation_deg.to_radians());
     let plan_along = |dev: f64, shift: f64| {
         let direction_rad = direct_rad + dev;
         let d = unit(direction_rad);
@@ -695,14 +701,7 @@ impl<'a> WallPush<'a> {
     /// Straight, then turned by [`LoopConfig::push_direction_step_deg`]
     /// either way up to 45 deg, nearest straight first.
     fn deviations(&self) -> Vec<f64> {
-        let step = self.config.push_direction_step_deg.to_radians().max(1e-3);
-        let mut candidates = vec![0.0];
-        let mut k = 1.0;
-        while k * step <= std::f64::consts::FRAC_PI_4 + 1e-12 {
-            candidates.extend([k * step, -k * step]);
-            k += 1.0;
-        }
-        candidates
+        turns_up_to(self.config, std::f64::consts::FRAC_PI_4)
     }
 
     /// Whether the target pushed along `plan` stays inside the walls'

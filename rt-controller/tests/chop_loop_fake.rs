@@ -1015,6 +1015,75 @@ fn a_look_showing_more_pieces_than_the_cuts_can_make_is_held_to_the_cuts() {
     );
 }
 
+/// A camera that sees every piece on the first look, then never sees the
+/// piece lying at `hidden_at` again (as it merges a whole piece with the
+/// one it touches in view).
+struct MissesAPieceAfterTheFirstLook {
+    board: FakeBoard,
+    hidden_at: [f64; 2],
+    looks: u32,
+}
+
+impl LoopIo for MissesAPieceAfterTheFirstLook {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        let d = self.board.observe()?;
+        self.looks += 1;
+        if self.looks == 1 {
+            return Ok(d);
+        }
+        let mut seen = Detections::new(d.frame_sequence, d.capture_time_s);
+        for o in d.objects() {
+            let c = o.centroid_board_m;
+            let off =
+                (f64::from(c[0]) - self.hidden_at[0]).hypot(f64::from(c[1]) - self.hidden_at[1]);
+            if off > 0.02 {
+                seen.push(*o).expect("fewer than before");
+            }
+        }
+        Ok(seen)
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        self.board.run_skill(request)
+    }
+}
+
+/// Two apples seen on the first look, one of them never again while the
+/// cucumber's goal runs and after: the apple's goal starts from the two the
+/// first look showed (no piece is made or removed before a cut), so "the
+/// apple into 3" takes one cut, not two.
+#[test]
+fn a_goal_starts_from_the_most_pieces_seen_before_its_first_cut() {
+    let hidden_at = [0.1, 0.17];
+    let mut io = MissesAPieceAfterTheFirstLook {
+        board: FakeBoard::new(
+            vec![
+                cucumber([-0.05, -0.1], 0.0),
+                apple([-0.05, 0.08]),
+                apple(hidden_at),
+            ],
+            Script::default(),
+        ),
+        hidden_at,
+        looks: 0,
+    };
+    let goals = [
+        goal(FoodClass::Cucumber, 2, CutStyle::Even),
+        goal(FoodClass::Apple, 3, CutStyle::Even),
+    ];
+    let (r, events) = run_with(&mut io, &goals, LoopConfig::default());
+    let report = r.expect("the run completes");
+    assert_eq!(report.goals[1].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(report.goals[1].observed_at_start, 2, "{events:#?}");
+    assert_eq!(io.board.true_count(FoodClass::Apple), 3, "{events:#?}");
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::StartRaised { from: 1, to: 2 })),
+        "{events:#?}"
+    );
+}
+
 /// A board whose disturbs do nothing (the pieces stay glued).
 struct GlueAfterDisturb {
     board: FakeBoard,

@@ -47,7 +47,10 @@
 //!    after a separating push has moved the pieces), is no longer counted
 //!    and is planned again, at most [`LoopConfig::max_roll_replans`] times
 //!    in a goal.
-//! 3. *Target.* The count, never below the start plus the cuts counted when
+//! 3. *Target.* The goal's start is the most pieces of its food any look
+//!    has shown before the goal's first cut (no goal cuts a food before its
+//!    own, and nothing makes or removes a piece before a cut: a look showing
+//!    fewer merged touching pieces). The count, never below the start plus the cuts counted when
 //!    the record is trusted (pieces do not merge on a board; the camera
 //!    merges touching ones), and then never above the start plus one piece
 //!    per piece the goal's cuts went through, counted or not (a cut makes
@@ -307,6 +310,7 @@ impl ChopLoop {
             seams: Vec::new(),
             last_sequence: None,
             truncated_observations: 0,
+            most_seen: [0; FoodClass::ALL.len()],
         };
         let result = run.all(goals);
         if let Err(e) = &result {
@@ -343,6 +347,9 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     last_sequence: Option<u64>,
     /// Observations in which vision dropped pieces for the message's capacity.
     truncated_observations: u32,
+    /// Per food (by [`FoodClass::id`]), the most pieces any look has shown.
+    /// A food's goal starts from it: no goal cuts a food before its own.
+    most_seen: [u32; FoodClass::ALL.len()],
 }
 
 impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
@@ -417,6 +424,11 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         count_of(self.current(), food)
     }
 
+    /// The most pieces of `food` any look so far has shown.
+    fn most_seen(&self, food: FoodClass) -> u32 {
+        self.most_seen[usize::from(food.id())]
+    }
+
     /// True when `skills` skills and the observation after them fit in the budget.
     fn room_for(&self, skills: u32) -> bool {
         // The `+ 1` observation: `total + skills + 1 <= max`.
@@ -479,6 +491,10 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     }
                     let view = split(&d, &self.seams);
                     (self.view, self.glued) = (view.detections, view.glued);
+                    for food in FoodClass::ALL {
+                        let most = &mut self.most_seen[usize::from(food.id())];
+                        *most = (*most).max(count_of(&self.view, food));
+                    }
                     return Ok(d);
                 }
                 Err(e) => {

@@ -212,6 +212,16 @@ pub enum Note {
         /// Where the blocked piece lies, board frame, m.
         blocked_board_xy_m: [f64; 2],
     },
+    /// Before the goal's first cut a look showed more pieces of the food
+    /// than the goal started from: nothing makes or removes a piece before
+    /// a cut, so the fewer were touching pieces the camera merged. The goal
+    /// counts from the most seen.
+    StartRaised {
+        /// The count the goal started from.
+        from: u32,
+        /// The most pieces seen since, before any cut.
+        to: u32,
+    },
     /// More pieces than expected (a cut that did not report the board
     /// still split the piece, or a push separated stuck ones).
     CountRose {

@@ -109,7 +109,8 @@ pub(super) struct GoalRun<'g, 'a, I: ?Sized, S: ?Sized> {
     goal: &'g Goal,
     food: FoodClass,
     cfg: LoopConfig,
-    /// Pieces of the food seen when work on the goal began.
+    /// Pieces of the food before the goal's first cut: the most any look
+    /// has shown until then ([`Self::raise_start`]).
     start: u32,
     /// Pieces the loop expects to see: one more than before the last
     /// counted cut, or what was seen since.
@@ -224,6 +225,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     /// seen than it should have left, else stop at the target, else plan,
     /// clear and cut.
     fn step(&mut self) -> Result<Flow, LoopError> {
+        self.raise_start()?;
         let n = self.count();
         if n < self.expected
             && let Some(cut) = self.last_cut.clone()
@@ -239,6 +241,22 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             Cleared::Plan(planned) => self.cut(n, planned),
             Cleared::Flow(flow) => Ok(flow),
         }
+    }
+
+    /// Until the goal's first cut, the start follows the most pieces any
+    /// look has shown (the goals before this one never cut its food): no
+    /// piece is made or removed before a cut, so a look showing fewer
+    /// merged touching pieces in view.
+    fn raise_start(&mut self) -> Result<(), LoopError> {
+        let most = self.run.most_seen(self.food);
+        if self.cuts_run == 0 && most > self.start {
+            self.note(Note::StartRaised {
+                from: self.start,
+                to: most,
+            })?;
+            self.start = most;
+        }
+        Ok(())
     }
 
     /// Notes a look that shows more pieces than the cuts can have made

@@ -135,7 +135,8 @@ pub struct GoalReport {
     pub goal: Goal,
     /// How it ended.
     pub outcome: GoalOutcome,
-    /// Pieces seen when work on it began.
+    /// Pieces the goal counted from: the most any look showed before its
+    /// first cut (see the chop loop's rule 3).
     pub observed_at_start: u32,
     /// Pieces seen when it ended.
     pub observed_at_end: u32,

@@ -57,6 +57,11 @@ pub struct FoodTarget {
     pub style: Option<&'static str>,
     /// Pieces at the end (ground truth).
     pub final_true: u32,
+    /// Pieces the loop's goal counted from (its report's
+    /// `observed_at_start`): where it differs from `initial`, the camera
+    /// miscounted the whole pieces before any cut. `None`: no goal, or the
+    /// loop stopped before its report.
+    pub loop_start: Option<u32>,
 }
 
 impl FoodTarget {
@@ -69,6 +74,7 @@ impl FoodTarget {
             target: 0,
             style: None,
             final_true: 0,
+            loop_start: None,
         }
     }
 }
@@ -108,10 +114,16 @@ impl MultiTrial {
             self.foods
                 .iter()
                 .filter(|f| f.target > 0)
-                .map(|f| format!(
-                    "{} {}->{} got {}",
-                    f.food, f.initial, f.target, f.final_true
-                ))
+                .map(|f| {
+                    let from = match f.loop_start {
+                        Some(n) if n != f.initial => format!(" (counted from {n})"),
+                        _ => String::new(),
+                    };
+                    format!(
+                        "{} {}->{} got {}{from}",
+                        f.food, f.initial, f.target, f.final_true
+                    )
+                })
                 .collect::<Vec<_>>()
                 .join(", "),
             self.outcome.stuck_pieces,
@@ -214,6 +226,7 @@ fn draw_target(
         target,
         style: Some(style_name(style)),
         final_true: 0,
+        loop_start: None,
     };
     (Some(goal), per_food)
 }
@@ -306,6 +319,12 @@ impl MultiObject<'_> {
         for f in &mut per_food {
             if let Some(food) = FoodClass::from_name(f.food) {
                 f.final_true = true_count_of(&o, food);
+                f.loop_start = o.report.as_ref().and_then(|r| {
+                    r.goals
+                        .iter()
+                        .find(|g| g.goal.food == food)
+                        .map(|g| g.observed_at_start)
+                });
             }
         }
         let trial = MultiTrial {

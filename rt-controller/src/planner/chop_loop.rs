@@ -48,16 +48,17 @@
 //!    and is planned again, at most [`LoopConfig::max_roll_replans`] times
 //!    in a goal.
 //! 3. *Target.* The goal's start is the most pieces of its food any look
-//!    has shown before the goal's first cut (no goal cuts a food before its
-//!    own, and nothing makes or removes a piece before a cut: a look showing
-//!    fewer merged touching pieces). The count, never below the start plus the cuts counted when
-//!    the record is trusted (pieces do not merge on a board; the camera
-//!    merges touching ones), and then never above the start plus one piece
-//!    per piece the goal's cuts went through, counted or not (a cut makes
-//!    at most one piece more of each piece it cuts; a look showing more is
-//!    the camera reading one piece as two), at or above the target ends the
-//!    goal: reached, or exceeded. Otherwise the expectation follows what is
-//!    seen (a push can merge two pieces in view or part stuck ones).
+//!    has shown before the goal's first cut: no goal cuts another's food,
+//!    so nothing makes or removes a piece of it before then, and a look
+//!    showing fewer saw touching pieces merged. The count, never below the
+//!    start plus the cuts counted when the record is trusted (pieces do not
+//!    merge on a board; the camera merges touching ones), and then never
+//!    above the start plus one piece per piece the goal's cuts went
+//!    through, counted or not (a cut makes at most one piece more of each
+//!    piece it cuts; a look showing more is the camera reading one piece as
+//!    two), at or above the target ends the goal: reached, or exceeded.
+//!    Otherwise the expectation follows what is seen (a push can merge two
+//!    pieces in view or part stuck ones).
 //! 4. *Plan and clear.* Plan the cut on the largest piece ([`plan_cut`]:
 //!    a cut leaving a piece too small to count, or longer than the blade,
 //!    is refused; the next largest piece is planned on instead, since which

@@ -244,9 +244,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// Until the goal's first cut, the start follows the most pieces any
-    /// look has shown (the goals before this one never cut its food): no
-    /// piece is made or removed before a cut, so a look showing fewer
-    /// merged touching pieces in view.
+    /// look has shown (the module doc's rule 3), with a note when it rises.
     fn raise_start(&mut self) -> Result<(), LoopError> {
         let most = self.run.most_seen(self.food);
         if self.cuts_run == 0 && most > self.start {

@@ -348,8 +348,8 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     last_sequence: Option<u64>,
     /// Observations in which vision dropped pieces for the message's capacity.
     truncated_observations: u32,
-    /// Per food (by [`FoodClass::id`]), the most pieces any look has shown.
-    /// A food's goal starts from it: no goal cuts a food before its own.
+    /// Per food (by [`FoodClass::id`]), the most pieces any look has shown:
+    /// where a food's goal starts (rule 3).
     most_seen: [u32; FoodClass::ALL.len()],
 }
 

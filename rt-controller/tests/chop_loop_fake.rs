@@ -1084,6 +1084,80 @@ fn a_goal_starts_from_the_most_pieces_seen_before_its_first_cut() {
     );
 }
 
+/// A board on which the first push presses the pieces lying below
+/// `below_y_m` together (a push elsewhere jostled them, as a wall-side
+/// push shoves pieces into one another): the camera sees one mask.
+struct PressedTogetherByThePush {
+    board: FakeBoard,
+    below_y_m: f64,
+    pushes: u32,
+}
+
+impl LoopIo for PressedTogetherByThePush {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        let result = self.board.run_skill(request)?;
+        if request.kind() == Some(SkillKind::Push) {
+            self.pushes += 1;
+            if self.pushes == 1 {
+                for p in &mut self.board.pieces {
+                    if polygon_centroid(&p.polygon)[1] < self.below_y_m {
+                        p.stuck_group = Some(900);
+                    }
+                }
+            }
+        }
+        Ok(result)
+    }
+}
+
+/// Three small apple pieces a push pressed together read as one mask
+/// larger than the piece the goal was cutting, which no seam between two
+/// pieces explains: the loop cuts the piece it meant to, not the mask,
+/// since a cut through it would cut them all.
+#[test]
+fn a_mask_holding_several_pieces_pressed_together_is_planned_on_last() {
+    let small = |x: f64| ellipse(FoodClass::Apple, [x, -0.12], 0.0, 0.02, 0.016, 24);
+    let mut io = PressedTogetherByThePush {
+        board: FakeBoard::new(
+            vec![
+                apple_wedge([0.0, 0.0]),
+                cucumber([0.0, 0.07], 0.0),
+                small(0.08),
+                small(0.145),
+                small(0.21),
+            ],
+            Script::default(),
+        ),
+        below_y_m: -0.05,
+        pushes: 0,
+    };
+    let (r, events) = run_with(
+        &mut io,
+        &[goal(FoodClass::Apple, 5, CutStyle::Even)],
+        LoopConfig::default(),
+    );
+    let report = r.expect("the run completes");
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::SeveralPieces { .. })),
+        "{events:#?}"
+    );
+    let cuts = requests_of(&io.board, SkillKind::Cut);
+    assert_eq!(cuts.len(), 1, "{events:#?}");
+    assert!(
+        cuts[0].target_board_m[1] > -0.05,
+        "cut the pressed pieces: {:?}",
+        cuts[0].target_board_m
+    );
+    assert_eq!(io.board.true_count(FoodClass::Apple), 5, "{events:#?}");
+}
+
 /// A board whose disturbs do nothing (the pieces stay glued).
 struct GlueAfterDisturb {
     board: FakeBoard,

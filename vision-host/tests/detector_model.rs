@@ -121,6 +121,14 @@ fn the_photos_configuration_names_the_photo_trained_model() {
         "{:?}",
         config.models.detector
     );
+    // Its operating point was chosen on real photographs (MODEL.md), above
+    // the renders' default.
+    assert!(
+        config.detector.conf_threshold
+            > robochop_vision::detector::DetectorConfig::default().conf_threshold,
+        "{}",
+        config.detector.conf_threshold
+    );
 }
 
 /// `file` (in `models/detector/`) against Ultralytics' predictions in the

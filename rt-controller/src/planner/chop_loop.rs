@@ -97,10 +97,7 @@
 //!    or, while the count is still short, any two pieces no longer seen
 //!    alone (one the push shoved along, two a piece of another food was
 //!    pushed into), is two pieces pressed together, split at the joined
-//!    outline's waist and known glued, since cutting it would cut both; a
-//!    mask still holding several pieces no seam could split (two or more
-//!    no longer seen alone lay where it is, each smaller than it, none of
-//!    its size) is planned on last, since cutting it would cut them all; a pushed piece
+//!    outline's waist and known glued, since cutting it would cut both; a pushed piece
 //!    still where it was is held (or is part of the piece beside it): it is
 //!    not pushed again in the goal and, when of the goal's food, is glued
 //!    to the target as above. A push that changes the count starts the
@@ -315,7 +312,6 @@ impl ChopLoop {
             last_sequence: None,
             truncated_observations: 0,
             most_seen: [0; FoodClass::ALL.len()],
-            several_at: Vec::new(),
         };
         let result = run.all(goals);
         if let Err(e) = &result {
@@ -355,10 +351,6 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     /// Per food (by [`FoodClass::id`]), the most pieces any look has shown:
     /// where a food's goal starts (rule 3).
     most_seen: [u32; FoodClass::ALL.len()],
-    /// Where masks lay, after a round of pushes, that hold several pieces
-    /// pressed together ([`super::piece_tracking::several_pieces`]):
-    /// planned on last (rule 4).
-    several_at: Vec<[f64; 2]>,
 }
 
 impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {

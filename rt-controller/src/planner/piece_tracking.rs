@@ -176,49 +176,6 @@ pub fn pair_merge_seams(before: &Detections, after: &Detections, food: FoodClass
     seams
 }
 
-/// Where the masks of `food` in `after` lie that hold several pieces of
-/// `before` the camera no longer sees on their own, after a round of
-/// `pushes` that [`pair_merge_seams`] could not account for: three pieces
-/// pressed together, or two pushed so far that their old centroids lie
-/// beyond its reach. The evidence: at least two pieces not seen alone any
-/// more lay within [`MET_WITHIN_M`] of the mask's outline, the reach
-/// widened by the round's longest push, each smaller than the mask by more
-/// than [`SUM_AREA_FRACTION`]; and no such piece has the mask's own area
-/// within that fraction (then the mask may be that piece, moved). No seam
-/// is kept, since where the pieces meet is not known, but cutting the mask
-/// would cut them all.
-pub fn several_pieces(
-    before: &Detections,
-    after: &Detections,
-    food: FoodClass,
-    pushes: &[PushPlan],
-) -> Vec<[f64; 2]> {
-    let (was, now) = (of_food(before, food), of_food(after, food));
-    let shift_m = pushes.iter().map(|p| p.object_shift_m).fold(0.0, f64::max);
-    let reach_m = MET_WITHIN_M + shift_m;
-    now.iter()
-        .filter(|joined| {
-            let poly = object_polygon(joined);
-            let joined_m2 = f64::from(joined.area_board_m2);
-            let gone: Vec<f64> = was
-                .iter()
-                .filter(|o| near_outline(centroid_xy(o), &poly, reach_m))
-                .filter(|o| !seen_alone(&now, o, joined))
-                .map(|o| f64::from(o.area_board_m2))
-                .collect();
-            let smaller = gone
-                .iter()
-                .filter(|&&a| joined_m2 > (1.0 + SUM_AREA_FRACTION) * a)
-                .count();
-            let may_be_one = gone
-                .iter()
-                .any(|&a| (joined_m2 - a).abs() <= SUM_AREA_FRACTION * a);
-            smaller >= 2 && !may_be_one
-        })
-        .map(centroid_xy)
-        .collect()
-}
-
 /// Farthest a mask may lie from the cut point or the end of the blade's
 /// slide to be one the cut's pieces are in, m: the slide carries them 2 cm.
 const NEAR_CUT_M: f64 = 0.03;
@@ -743,48 +700,6 @@ mod tests {
         let seam = seams[0];
         assert!(seam.angle_rad.cos().abs() < 0.1, "{seam:?}");
         assert!(seam.board_xy_m[0].abs() < 0.002, "{seam:?}");
-    }
-
-    #[test]
-    fn three_pieces_pressed_together_are_several_and_no_pair_splits_them() {
-        // The piece at x = 0.12 is pushed 9 cm along -x and shoves the one
-        // at x = 0.06 into the one at the origin: one 12 x 3 cm mask.
-        let before = scene(&[
-            bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
-            bar(FOOD, [0.06, 0.0], 0.0, 0.04, 0.03),
-            bar(FOOD, [0.12, 0.0], 0.0, 0.04, 0.03),
-        ]);
-        let after = scene(&[bar(FOOD, [0.04, 0.0], 0.0, 0.12, 0.03)]);
-        let pushes = [push(2, [0.12, 0.0], PI, 0.09)];
-        assert!(pair_merge_seams(&before, &after, FOOD).is_empty());
-        let several = several_pieces(&before, &after, FOOD, &pushes);
-        assert_eq!(several.len(), 1, "{several:?}");
-        assert!(distance(several[0], [0.04, 0.0]) < 1e-6, "{several:?}");
-    }
-
-    #[test]
-    fn a_target_whose_neighbours_were_pushed_away_is_one_piece() {
-        // A 8 x 4 cm piece and two 3 x 2 cm neighbours pushed 5 cm off its
-        // side. Whether the large piece stayed or moved 2 cm with them, its
-        // mask is its own size: not several pieces.
-        let before = scene(&[
-            bar(FOOD, [0.0, 0.0], 0.0, 0.08, 0.04),
-            bar(FOOD, [0.06, 0.03], 0.0, 0.03, 0.02),
-            bar(FOOD, [0.06, -0.03], 0.0, 0.03, 0.02),
-        ]);
-        let pushes = [
-            push(1, [0.06, 0.03], 0.0, 0.05),
-            push(2, [0.06, -0.03], 0.0, 0.05),
-        ];
-        for target_x in [0.0, 0.02] {
-            let after = scene(&[
-                bar(FOOD, [target_x, 0.0], 0.0, 0.08, 0.04),
-                bar(FOOD, [0.11, 0.03], 0.0, 0.03, 0.02),
-                bar(FOOD, [0.11, -0.03], 0.0, 0.03, 0.02),
-            ]);
-            let several = several_pieces(&before, &after, FOOD, &pushes);
-            assert!(several.is_empty(), "target at {target_x}: {several:?}");
-        }
     }
 
     #[test]

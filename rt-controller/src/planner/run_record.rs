@@ -189,13 +189,6 @@ pub enum Note {
         /// The seam's direction, rad.
         seam_angle_rad: f64,
     },
-    /// After a round of pushes a mask holds several pieces pressed
-    /// together that no seam could split ([`super::piece_tracking::several_pieces`]):
-    /// it is planned on last, since a cut through it cuts them all.
-    SeveralPieces {
-        /// The mask's centroid, board frame, m.
-        board_xy_m: [f64; 2],
-    },
     /// The blade's slide after a cut carried one of its pieces against a
     /// neighbour, and the camera reads the two as one mask: the mask is
     /// split at the waist of the joined outline

@@ -23,7 +23,7 @@ use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
 use crate::planner::piece_tracking::{
-    cut_merge_seam, lies_at, pair_merge_seams, push_merge_seams, several_pieces, unmoved_pieces,
+    cut_merge_seam, lies_at, pair_merge_seams, push_merge_seams, unmoved_pieces,
 };
 use crate::planner::push_plan::{
     MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
@@ -724,13 +724,6 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 let seams = pair_merge_seams(before, self.run.current(), food);
                 self.keep_push_merges(food, &seams)?;
             }
-            if short(self.run) {
-                for xy in several_pieces(before, self.run.current(), food, pushes) {
-                    self.run
-                        .note(food, Note::SeveralPieces { board_xy_m: xy })?;
-                    self.run.several_at.push(xy);
-                }
-            }
         }
         Ok(())
     }
@@ -1026,11 +1019,10 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// The cut on the largest piece of the food not lying where a piece
-    /// in `tried` lay ([`Self::untried_piece`]); on the largest piece when
-    /// every piece is in it.
+    /// in `tried` lay; on the largest piece when every piece is in it.
     fn plan_untried(&self, tried: &[[f64; 2]]) -> Result<CutPlan, CutRefusal> {
         let view = self.run.current();
-        if tried.is_empty() && self.run.several_at.is_empty() {
+        if tried.is_empty() {
             return plan_cut(view, self.food, self.goal.style, &self.cfg);
         }
         match self.untried_piece(tried) {
@@ -1040,29 +1032,12 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     }
 
     /// The largest piece of the food not lying at a place in `tried`
-    /// ([`lies_at`]), one that holds several pieces only when no other is
-    /// left (a cut through it cuts them all).
+    /// ([`lies_at`]).
     fn untried_piece(&self, tried: &[[f64; 2]]) -> Option<usize> {
         let view = self.run.current();
-        let untried: Vec<usize> = pieces_by_area(view, self.food)
+        pieces_by_area(view, self.food)
             .into_iter()
-            .filter(|&i| view.objects().get(i).is_some_and(|o| !lies_at(o, tried)))
-            .collect();
-        untried
-            .iter()
-            .copied()
-            .find(|&i| !self.holds_several(i))
-            .or_else(|| untried.first().copied())
-    }
-
-    /// Whether piece `index` of the current view lies where a mask holding
-    /// several pieces lay (the run's `several_at`).
-    fn holds_several(&self, index: usize) -> bool {
-        self.run
-            .current()
-            .objects()
-            .get(index)
-            .is_some_and(|o| lies_at(o, &self.run.several_at))
+            .find(|&i| view.objects().get(i).is_some_and(|o| !lies_at(o, tried)))
     }
 
     /// Where `plan`'s target lies in the current view, board frame, m.
@@ -1124,7 +1099,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let detections = self.run.current();
         pieces_by_area(detections, self.food)
             .into_iter()
-            .filter(|&i| i != blocked && !self.holds_several(i))
+            .filter(|&i| i != blocked)
             .filter(|&i| {
                 detections.objects().get(i).is_some_and(|o| {
                     f64::from(o.area_board_m2) >= min_area_m2 && !lies_at(o, &self.missed_at)

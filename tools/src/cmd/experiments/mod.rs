@@ -202,8 +202,6 @@ pub struct NoteCounts {
     pub cut_not_counted: u32,
     /// Cuts refused by the planner.
     pub cut_refused: u32,
-    /// Masks found to hold several pieces after a push, planned on last.
-    pub several_pieces: u32,
 }
 
 impl NoteCounts {
@@ -218,7 +216,6 @@ impl NoteCounts {
                     Note::TargetMoved { .. } => n.target_moved += 1,
                     Note::CutNotCounted { .. } => n.cut_not_counted += 1,
                     Note::CutRefused { .. } => n.cut_refused += 1,
-                    Note::SeveralPieces { .. } => n.several_pieces += 1,
                     _ => {}
                 }
             }

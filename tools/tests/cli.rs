@@ -503,6 +503,9 @@ fn bench_vision_real_names_what_is_wrong_with_the_set() {
     refused(&["--split", "valid"], "valid");
     refused(&[], "no images");
     refused(&["--max-images", "0"], "--max-images");
+    refused(&["--max-false-per-image=-1"], "--max-false-per-image");
+    // Detections under the configured score are never seen.
+    refused(&["--thresholds", "0.4,0.1"], "conf_threshold");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -153,6 +153,15 @@ struct VisionRealArgs {
     /// Measure only the first N images (by name).
     #[arg(long)]
     max_images: Option<usize>,
+    /// Also report the figures at these score thresholds (comma-separated,
+    /// none below the configuration's), from the same pass, and choose the
+    /// lowest within --max-false-per-image: run it on a validation split.
+    #[arg(long, value_delimiter = ',')]
+    thresholds: Vec<f32>,
+    /// False detections per image without the target a threshold may give
+    /// to be chosen.
+    #[arg(long, default_value_t = 0.1)]
+    max_false_per_image: f64,
     /// Print the report as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -480,6 +489,8 @@ fn run_vision_real(args: &VisionRealArgs) -> Result<ExitCode> {
         board_frame: args.board_frame.clone(),
         config: args.config.clone(),
         max_images: args.max_images,
+        thresholds: args.thresholds.clone(),
+        max_false_per_image: args.max_false_per_image,
     })?;
     eprintln!(
         "{} split, {} images: {} AP50 {:.3} ({} boxes in {} images, recall {:.2} at score {}); {:.2} false detections per image on the {} images without one",
@@ -496,6 +507,30 @@ fn run_vision_real(args: &VisionRealArgs) -> Result<ExitCode> {
     );
     if let Some(b) = &report.board_frame {
         eprintln!("{}: {:?}", b.image, b.objects_by_food);
+    }
+    for r in &report.by_threshold {
+        eprintln!(
+            "  at score {}: AP50 {:.3} (recall {:.2}), {:.3} false per image without one{}",
+            r.threshold,
+            r.target_ap50,
+            r.target_recall,
+            r.false_detections_per_image_without_target,
+            r.board_frame_objects_by_food
+                .as_ref()
+                .map_or(String::new(), |m| format!(", board photograph {m:?}")),
+        );
+    }
+    if !report.by_threshold.is_empty() {
+        match report.chosen_threshold {
+            Some(t) => eprintln!(
+                "chosen: {t}, the lowest with at most {} false detections per image (set [detector] conf_threshold = {t})",
+                report.max_false_per_image
+            ),
+            None => eprintln!(
+                "chosen: none; no threshold tried keeps to {} false detections per image",
+                report.max_false_per_image
+            ),
+        }
     }
     let foods: Vec<String> = report.false_detections_by_food.keys().cloned().collect();
     let mut panels = vec![Panel::Lines {

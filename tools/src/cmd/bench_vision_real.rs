@@ -12,7 +12,12 @@
 //!
 //! Reported: AP50 of the target class (apple) on the split, false
 //! detections per image on the split's images that hold no target, and
-//! what the whole pipeline finds on a board photograph.
+//! what the whole pipeline finds on a board photograph. With thresholds
+//! to try, the same figures at each of them from the one pass (a
+//! detection above a threshold is found the same at any lower one), and
+//! the lowest threshold whose false detections stay within a limit: how a
+//! configuration's `[detector] conf_threshold` is chosen on a validation
+//! split.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -41,6 +46,27 @@ pub struct RealPhotoOptions {
     pub config: Option<PathBuf>,
     /// Measure only the first this many images (sorted by name).
     pub max_images: Option<usize>,
+    /// Score thresholds to report the figures at, none below the
+    /// configured one.
+    pub thresholds: Vec<f32>,
+    /// False detections per image without a target a threshold may give
+    /// to be chosen.
+    pub max_false_per_image: f64,
+}
+
+/// The figures at one score threshold.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AtThreshold {
+    /// The score a detection needs.
+    pub threshold: f32,
+    /// AP at IoU 0.5 over the detections above it.
+    pub target_ap50: f64,
+    /// Recall reached at it.
+    pub target_recall: f64,
+    /// Detections above it on the images without a target, per image.
+    pub false_detections_per_image_without_target: f64,
+    /// The board photograph's objects above it, by food.
+    pub board_frame_objects_by_food: Option<BTreeMap<String, usize>>,
 }
 
 /// What the pipeline found on the board photograph.
@@ -96,6 +122,12 @@ pub struct RealPhotoReport {
     pub detect_ms_p50: f64,
     /// The board photograph, when one was given.
     pub board_frame: Option<BoardFrameResult>,
+    /// The figures at each threshold asked for, lowest first.
+    pub by_threshold: Vec<AtThreshold>,
+    /// The false detections per image a threshold may give to be chosen.
+    pub max_false_per_image: f64,
+    /// The lowest threshold of `by_threshold` within that limit.
+    pub chosen_threshold: Option<f32>,
     /// The goals, for the reader.
     pub goals: String,
 }
@@ -108,6 +140,7 @@ struct Labelled {
 }
 
 /// One detection of the target, for the curve.
+#[derive(Clone, Copy)]
 struct Scored {
     confidence: f32,
     true_positive: bool,
@@ -117,6 +150,13 @@ struct Scored {
 pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
     if options.max_images == Some(0) {
         return Err(BadInput("--max-images must be at least 1".into()).into());
+    }
+    if options.max_false_per_image.is_nan() || options.max_false_per_image < 0.0 {
+        return Err(BadInput(format!(
+            "--max-false-per-image {}: must be 0 or more",
+            options.max_false_per_image
+        ))
+        .into());
     }
     let names = class_names(&options.dataset.join("data.yaml"))?;
     let target_id = names
@@ -138,6 +178,7 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         .check_model_files()
         .map_err(|e| BadInput(e.to_string()))?;
     let detector_config = config.detector_config();
+    let thresholds = thresholds_from(&options.thresholds, detector_config.conf_threshold)?;
     let mut detector = detector_knowing(&config, &food, &options.target_class)?;
     let mut images = labelled_images(&options.dataset, &options.split, target_id)?;
     if let Some(n) = options.max_images {
@@ -154,9 +195,17 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         Some(p) => Some(board_frame(&config, p)?),
         None => None,
     };
+    let by_threshold: Vec<AtThreshold> = thresholds
+        .iter()
+        .map(|&t| tally.at(t, without_target(&images), board_frame.as_ref()))
+        .collect();
+    let chosen_threshold = by_threshold
+        .iter()
+        .find(|r| r.false_detections_per_image_without_target <= options.max_false_per_image)
+        .map(|r| r.threshold);
     let (ap, curve) = average_precision(&mut tally.scored, tally.target_boxes);
     let recall = curve.last().map_or(0.0, |p| p[0]);
-    let without = images.iter().filter(|l| l.targets.is_empty()).count();
+    let without = without_target(&images);
     let mut ms = tally.detect_ms.clone();
     ms.sort_by(f64::total_cmp);
     Ok(RealPhotoReport {
@@ -180,11 +229,35 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         other_food_detections_with_target: tally.other_food_with_target,
         detect_ms_p50: ms.get(ms.len() / 2).copied().unwrap_or(0.0),
         board_frame,
+        by_threshold,
+        max_false_per_image: options.max_false_per_image,
+        chosen_threshold,
         goals: "apple AP50 at least 0.7 on the Fruits test split; at most 0.1 false detections per \
                 image on its images without an apple; on the authors' board frame exactly the two \
                 carrot pieces"
             .to_string(),
     })
+}
+
+/// The images with no target.
+fn without_target(images: &[Labelled]) -> usize {
+    images.iter().filter(|l| l.targets.is_empty()).count()
+}
+
+/// `asked`, sorted and deduplicated; refused when one lies below the
+/// configured threshold (detections under it are never seen) or above 1.
+fn thresholds_from(asked: &[f32], configured: f32) -> Result<Vec<f32>, BadInput> {
+    let mut t = asked.to_vec();
+    t.sort_by(f32::total_cmp);
+    t.dedup();
+    match t.iter().find(|&&x| x.is_nan() || x < configured || x > 1.0) {
+        Some(bad) => Err(BadInput(format!(
+            "--thresholds {bad}: each must lie between the configured \
+             [detector] conf_threshold ({configured}) and 1; lower that \
+             to try lower ones"
+        ))),
+        None => Ok(t),
+    }
 }
 
 /// Counts over the images.
@@ -193,6 +266,8 @@ struct Tally {
     scored: Vec<Scored>,
     target_boxes: usize,
     false_without: usize,
+    /// The scores of the detections on images without a target.
+    false_scores: Vec<f32>,
     false_by_food: BTreeMap<String, usize>,
     other_food_with_target: usize,
     detect_ms: Vec<f64>,
@@ -234,6 +309,7 @@ impl Tally {
             self.false_without += found.len();
             for d in found {
                 *self.false_by_food.entry(d.class_name.clone()).or_default() += 1;
+                self.false_scores.push(d.confidence);
             }
             return;
         }
@@ -265,6 +341,38 @@ impl Tally {
                 confidence: d.confidence,
                 true_positive,
             });
+        }
+    }
+}
+
+impl Tally {
+    /// The figures over the detections scoring above `threshold`, with
+    /// `without` images holding no target. A detection's match does not
+    /// depend on the ones below it (matching goes most confident first),
+    /// so this is what a run at that threshold measures.
+    fn at(&self, threshold: f32, without: usize, frame: Option<&BoardFrameResult>) -> AtThreshold {
+        let mut kept: Vec<Scored> = self
+            .scored
+            .iter()
+            .filter(|s| s.confidence > threshold)
+            .copied()
+            .collect();
+        let (ap, curve) = average_precision(&mut kept, self.target_boxes);
+        let false_above = self.false_scores.iter().filter(|&&c| c > threshold).count();
+        AtThreshold {
+            threshold,
+            target_ap50: ap,
+            target_recall: curve.last().map_or(0.0, |p| p[0]),
+            false_detections_per_image_without_target: false_above as f64 / without.max(1) as f64,
+            board_frame_objects_by_food: frame.map(|f| {
+                let mut by_food = BTreeMap::new();
+                for (food, confidence, _) in &f.objects {
+                    if *confidence > threshold {
+                        *by_food.entry(food.clone()).or_default() += 1;
+                    }
+                }
+                by_food
+            }),
         }
     }
 }
@@ -494,6 +602,66 @@ mod tests {
             2,
         );
         assert!((ap - (0.5 * 0.5 + 0.5 * 0.5)).abs() < 1e-12, "{ap}");
+    }
+
+    #[test]
+    fn figures_at_a_higher_threshold_are_those_of_the_detections_above_it() {
+        let tally = Tally {
+            scored: vec![s(0.9, true), s(0.5, false), s(0.3, true)],
+            target_boxes: 2,
+            false_scores: vec![0.8, 0.35, 0.3],
+            ..Tally::default()
+        };
+        let frame = BoardFrameResult {
+            image: "frame.png".into(),
+            size_px: [8, 8],
+            objects_by_food: BTreeMap::new(),
+            objects: vec![
+                ("carrot".into(), 0.7, [0.0; 4]),
+                ("carrot".into(), 0.28, [0.0; 4]),
+            ],
+        };
+        let low = tally.at(0.25, 2, Some(&frame));
+        assert!((low.target_recall - 1.0).abs() < 1e-12);
+        assert!((low.false_detections_per_image_without_target - 1.5).abs() < 1e-12);
+        assert_eq!(
+            low.board_frame_objects_by_food
+                .as_ref()
+                .map(|m| m["carrot"]),
+            Some(2)
+        );
+        let high = tally.at(0.4, 2, Some(&frame));
+        // Only the 0.9 true positive and the 0.5 false one are left.
+        assert!((high.target_ap50 - 0.5).abs() < 1e-12, "{high:?}");
+        assert!((high.target_recall - 0.5).abs() < 1e-12);
+        assert!((high.false_detections_per_image_without_target - 0.5).abs() < 1e-12);
+        assert_eq!(
+            high.board_frame_objects_by_food
+                .as_ref()
+                .map(|m| m["carrot"]),
+            Some(1)
+        );
+        // The threshold is strict, as the decoder's.
+        assert_eq!(
+            tally
+                .at(0.8, 2, None)
+                .false_detections_per_image_without_target,
+            0.0
+        );
+    }
+
+    #[test]
+    fn thresholds_below_the_configured_one_are_refused() {
+        assert_eq!(
+            thresholds_from(&[0.5, 0.3, 0.3], 0.25).expect("valid"),
+            vec![0.3, 0.5]
+        );
+        let e = thresholds_from(&[0.2, 0.4], 0.25)
+            .expect_err("below")
+            .to_string();
+        assert!(e.contains("0.2") && e.contains("conf_threshold"), "{e}");
+        assert!(thresholds_from(&[1.5], 0.25).is_err());
+        assert!(thresholds_from(&[], 0.25).expect("none").is_empty());
     }
 
     #[test]

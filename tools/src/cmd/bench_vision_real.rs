@@ -621,26 +621,21 @@ mod tests {
                 ("carrot".into(), 0.28, [0.0; 4]),
             ],
         };
+        let carrots = |r: &AtThreshold| {
+            r.board_frame_objects_by_food
+                .as_ref()
+                .and_then(|m| m.get("carrot").copied())
+        };
         let low = tally.at(0.25, 2, Some(&frame));
         assert!((low.target_recall - 1.0).abs() < 1e-12);
         assert!((low.false_detections_per_image_without_target - 1.5).abs() < 1e-12);
-        assert_eq!(
-            low.board_frame_objects_by_food
-                .as_ref()
-                .map(|m| m["carrot"]),
-            Some(2)
-        );
+        assert_eq!(carrots(&low), Some(2));
         let high = tally.at(0.4, 2, Some(&frame));
         // Only the 0.9 true positive and the 0.5 false one are left.
         assert!((high.target_ap50 - 0.5).abs() < 1e-12, "{high:?}");
         assert!((high.target_recall - 0.5).abs() < 1e-12);
         assert!((high.false_detections_per_image_without_target - 0.5).abs() < 1e-12);
-        assert_eq!(
-            high.board_frame_objects_by_food
-                .as_ref()
-                .map(|m| m["carrot"]),
-            Some(1)
-        );
+        assert_eq!(carrots(&high), Some(1));
         // The threshold is strict, as the decoder's.
         assert_eq!(
             tally

@@ -195,9 +195,10 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         Some(p) => Some(board_frame(&config, p)?),
         None => None,
     };
+    let without = images.iter().filter(|l| l.targets.is_empty()).count();
     let by_threshold: Vec<AtThreshold> = thresholds
         .iter()
-        .map(|&t| tally.at(t, without_target(&images), board_frame.as_ref()))
+        .map(|&t| tally.at(t, without, board_frame.as_ref()))
         .collect();
     let chosen_threshold = by_threshold
         .iter()
@@ -205,7 +206,6 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         .map(|r| r.threshold);
     let (ap, curve) = average_precision(&mut tally.scored, tally.target_boxes);
     let recall = curve.last().map_or(0.0, |p| p[0]);
-    let without = without_target(&images);
     let mut ms = tally.detect_ms.clone();
     ms.sort_by(f64::total_cmp);
     Ok(RealPhotoReport {
@@ -237,11 +237,6 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
                 carrot pieces"
             .to_string(),
     })
-}
-
-/// The images with no target.
-fn without_target(images: &[Labelled]) -> usize {
-    images.iter().filter(|l| l.targets.is_empty()).count()
 }
 
 /// `asked`, sorted and deduplicated; refused when one lies below the
@@ -343,9 +338,7 @@ impl Tally {
             });
         }
     }
-}
 
-impl Tally {
     /// The figures over the detections scoring above `threshold`, with
     /// `without` images holding no target. A detection's match does not
     /// depend on the ones below it (matching goes most confident first),

@@ -18,7 +18,13 @@
 //! mask's axis turns ([`turn_rad`]: a disturb turns its blade in the cut,
 //! and can turn a stuck pair with it), and is dropped when the camera
 //! sees the pieces apart (the mask around the seam is much smaller than the
-//! pair was) or when nothing of that size is near any more.
+//! pair was) or when nothing of that size is near any more. A smaller mask
+//! that lies where the pair lay and that the seam still cuts through is the
+//! pair partly masked, not the pieces apart: each piece of a parted pair
+//! lies on its own side of a blade's line. A seam at the waist of two
+//! pieces pressed together ([`super::piece_tracking`]) is not a blade's
+//! line, and a piece's outline may cross it; the rule holds for those too,
+//! which the experiments measured as a gain (docs/figures.md).
 
 use robochop_shared::fixed_vec::FixedVec;
 use robochop_shared::food::FoodClass;
@@ -150,19 +156,63 @@ impl Seam {
     }
 }
 
-/// The mask of `seam`'s food that is its pair: about the pair's area, the
-/// nearest to where the pair was, within [`MAX_FOLLOW_M`].
-fn pair_of<'d>(detections: &'d Detections, seam: &Seam) -> Option<(usize, &'d DetectedObject)> {
-    detections
-        .objects()
-        .iter()
-        .enumerate()
-        .filter(|(_, o)| o.food_class() == Some(seam.food))
-        .filter(|(_, o)| same_area(f64::from(o.area_board_m2), seam.pair_area_m2))
-        .map(|(i, o)| (i, o, distance(centroid_xy(o), seam.pair_centroid_m)))
+/// How the camera reads a seam's pair in one look.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PairRead {
+    /// A mask of about the pair's area, the nearest within
+    /// [`MAX_FOLLOW_M`]: the pair, moved or not.
+    Whole,
+    /// A mask short of the pair's area that has not moved and that the
+    /// seam still runs through: the camera masked only part of the pair.
+    Partial,
+}
+
+/// A mask smaller than the pair that is still the pair holds more than
+/// this fraction of the pair's area: a piece seen apart holds about half.
+const MIN_PARTIAL_FRACTION: f64 = 0.5;
+
+/// Farthest a partly masked pair's centroid may lie from where the pair's
+/// was, m: a mask that covers most of an unmoved pair lies about where it
+/// did.
+const MAX_PARTIAL_SHIFT_M: f64 = 0.015;
+
+/// The mask of `seam`'s food that is its pair, and how it reads it. First
+/// a mask of about the pair's area, the nearest to where the pair was,
+/// within [`MAX_FOLLOW_M`]. Failing that, a partial read: the segmenter
+/// sometimes masks only part of a resting pair, and that is not the pieces
+/// seen apart. Pieces seen apart lie each on its own side of the cut's
+/// line; a mask that still holds more than half the pair, lies where the
+/// pair lay and that the seam cuts through (both sides at least
+/// [`MIN_SIDE_FRACTION`]) is the pair, partly masked.
+fn pair_of<'d>(
+    detections: &'d Detections,
+    seam: &Seam,
+) -> Option<(usize, &'d DetectedObject, PairRead)> {
+    let of_food = || {
+        detections
+            .objects()
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.food_class() == Some(seam.food))
+            .map(|(i, o)| (i, o, distance(centroid_xy(o), seam.pair_centroid_m)))
+    };
+    let whole = of_food()
+        .filter(|(_, o, _)| same_area(f64::from(o.area_board_m2), seam.pair_area_m2))
         .filter(|(_, _, d)| *d <= MAX_FOLLOW_M)
         .min_by(|a, b| a.2.total_cmp(&b.2))
-        .map(|(i, o, _)| (i, o))
+        .map(|(i, o, _)| (i, o, PairRead::Whole));
+    whole.or_else(|| {
+        of_food()
+            .filter(|(_, o, d)| {
+                let area_m2 = f64::from(o.area_board_m2);
+                *d <= MAX_PARTIAL_SHIFT_M
+                    && area_m2 > MIN_PARTIAL_FRACTION * seam.pair_area_m2
+                    && area_m2 < seam.pair_area_m2
+                    && split_object(o, seam).is_some()
+            })
+            .min_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|(i, o, _)| (i, o, PairRead::Partial))
+    })
 }
 
 fn same_area(a_m2: f64, b_m2: f64) -> bool {
@@ -171,19 +221,23 @@ fn same_area(a_m2: f64, b_m2: f64) -> bool {
 
 /// Moves each seam with its pair in the newest `detections`, and drops the
 /// seams whose pieces the camera now sees apart or cannot find. Returns the
-/// dropped ones.
+/// dropped ones. A partly masked pair ([`PairRead::Partial`]) has not
+/// moved, and its mask's centroid and axis are not the pair's: the seam
+/// stays as it was.
 pub fn follow(seams: &mut Vec<Seam>, detections: &Detections) -> Vec<Seam> {
     let mut dropped = Vec::new();
     seams.retain_mut(|seam| {
-        let Some((_, pair)) = pair_of(detections, seam) else {
+        let Some((_, pair, read)) = pair_of(detections, seam) else {
             dropped.push(*seam);
             return false;
         };
-        let c = centroid_xy(pair);
-        let shift = sub(c, seam.pair_centroid_m);
-        seam.board_xy_m = [seam.board_xy_m[0] + shift[0], seam.board_xy_m[1] + shift[1]];
-        seam.pair_centroid_m = c;
-        seam.turn_with(pair);
+        if read == PairRead::Whole {
+            let c = centroid_xy(pair);
+            let shift = sub(c, seam.pair_centroid_m);
+            seam.board_xy_m = [seam.board_xy_m[0] + shift[0], seam.board_xy_m[1] + shift[1]];
+            seam.pair_centroid_m = c;
+            seam.turn_with(pair);
+        }
         true
     });
     dropped
@@ -225,7 +279,7 @@ pub fn split(detections: &Detections, seams: &[Seam]) -> SplitView {
     let mut view = *detections;
     let mut glued = FixedVec::new();
     for seam in seams {
-        let Some((index, &owner)) = pair_of(&view, seam) else {
+        let Some((index, &owner, _)) = pair_of(&view, seam) else {
             continue;
         };
         let Some([a, b]) = split_object(&owner, seam) else {
@@ -417,18 +471,23 @@ mod tests {
         scene(&[bar(FoodClass::Apple, [0.0, 0.0], 0.0, 0.08, 0.03)])
     }
 
-    #[test]
-    fn a_seam_splits_the_pair_into_its_two_pieces() {
-        let d = pair();
-        let seam = Seam::on(
-            &d,
+    /// The seam of [`pair`]'s cut, square across it at x = 0.
+    fn square_seam(d: &Detections) -> Seam {
+        Seam::on(
+            d,
             FoodClass::Apple,
             [0.0, 0.0],
             std::f64::consts::FRAC_PI_2,
             0.006,
             (0.0, 0.0),
         )
-        .expect("the cut point is on the mask");
+        .expect("the cut point is on the mask")
+    }
+
+    #[test]
+    fn a_seam_splits_the_pair_into_its_two_pieces() {
+        let d = pair();
+        let seam = square_seam(&d);
         let split = split(&d, &[seam]);
         assert_eq!(split.glued.len(), 1);
         assert_eq!(split.glued.as_slice()[0].pieces, [0, 1]);
@@ -511,6 +570,28 @@ mod tests {
         ]);
         assert_eq!(follow(&mut seams, &apart).len(), 1);
         assert!(seams.is_empty());
+    }
+
+    #[test]
+    fn a_partly_masked_pair_keeps_its_seam_and_a_half_seen_alone_drops_it() {
+        // The 8 x 3 cm pair cut square along x = 0.
+        let seam = square_seam(&pair());
+        // The segmenter masks 5.5 of its 8 cm (69 % of the area, under the
+        // 70 % a whole read needs), over the seam: still the pair, and
+        // still split into two pieces, the seam where it was.
+        let partial = scene(&[bar(FoodClass::Apple, [-0.0125, 0.0], 0.0, 0.055, 0.03)]);
+        let mut seams = vec![seam];
+        assert!(follow(&mut seams, &partial).is_empty());
+        assert_eq!(seams, vec![seam]);
+        assert_eq!(count_of(&split_view(&partial, &seams), FoodClass::Apple), 2);
+        // One half seen alone where it lay: on one side of the line only.
+        let half = scene(&[bar(FoodClass::Apple, [-0.02, 0.0], 0.0, 0.04, 0.03)]);
+        assert_eq!(follow(&mut seams, &half).len(), 1);
+        // A mask of 60 % across the line that lies 2 cm off the pair is
+        // not the resting pair.
+        let mut seams = vec![seam];
+        let moved = scene(&[bar(FoodClass::Apple, [-0.005, 0.02], 0.0, 0.048, 0.03)]);
+        assert_eq!(follow(&mut seams, &moved).len(), 1);
     }
 
     /// Two 10 x 2 cm halves side by side along a lengthwise seam (the x

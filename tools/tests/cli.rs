@@ -40,6 +40,16 @@ fn last_json(out: &Output) -> Value {
     serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
 }
 
+/// `out` exited 0; else its stderr says why.
+fn assert_succeeded(out: &Output) {
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn assert_percentiles(v: &Value, what: &str) {
     for key in ["p50_us", "p99_us", "p999_us", "max_us"] {
         let x = v[key]
@@ -506,6 +516,73 @@ fn bench_vision_real_names_what_is_wrong_with_the_set() {
     refused(&["--max-false-per-image=-1"], "--max-false-per-image");
     // Detections under the configured score are never seen.
     refused(&["--thresholds", "0.4,0.1"], "conf_threshold");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_vision_real_measures_a_set_the_dataset_command_wrote() {
+    // Renders stand in for photographs: the set's own labels and
+    // layout (a flow map of names, images/val) as the dataset command
+    // writes them, and the shipped models, which know these scenes.
+    let dir = temp_dir("vision-real-renders");
+    let set = dir.join("set");
+    let set_arg = set.to_string_lossy().to_string();
+    let masks_dir = dir.join("masks");
+    let masks_arg = masks_dir.to_string_lossy().to_string();
+    let out = robochop(
+        &[
+            "dataset",
+            "--out",
+            &set_arg,
+            "--count",
+            "3",
+            "--seed",
+            "5",
+            "--val-fraction",
+            "1.0",
+        ],
+        &dir,
+    );
+    assert_succeeded(&out);
+    let out = robochop(
+        &[
+            "bench",
+            "vision-real",
+            "--dataset",
+            &set_arg,
+            "--split",
+            "val",
+            "--target",
+            "apple",
+            "--masks-dir",
+            &masks_arg,
+            "--json",
+        ],
+        &dir,
+    );
+    assert_succeeded(&out);
+    let v = last_json(&out);
+    let boxes = v["target_boxes"].as_u64().expect("boxes");
+    assert!(boxes > 0, "{v}");
+    let ap50 = v["target_ap50"].as_f64().expect("AP50");
+    assert!(ap50 > 0.9, "{v}");
+    // Ranking every detection can only add recall.
+    assert!(
+        v["target_ap50_ranked"].as_f64().expect("ranked AP50") >= ap50 - 1e-9,
+        "{v}"
+    );
+    let masks = &v["segmenter_mask_extent"];
+    assert_eq!(masks["masks"].as_u64(), Some(boxes), "{v}");
+    assert!(masks["box_iou_mean"].as_f64().expect("IoU") > 0.85, "{v}");
+    // A picture of each photo with a target.
+    let drawn = std::fs::read_dir(&masks_dir)
+        .expect("the masks folder")
+        .count();
+    assert_eq!(
+        drawn as u64,
+        v["images_with_target"].as_u64().expect("images"),
+        "{v}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

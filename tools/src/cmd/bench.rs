@@ -162,6 +162,10 @@ struct VisionRealArgs {
     /// to be chosen.
     #[arg(long, default_value_t = 0.1)]
     max_false_per_image: f64,
+    /// Write each photo with a target, with the pipeline's masks and the
+    /// labelled boxes (white) drawn, into this folder.
+    #[arg(long)]
+    masks_dir: Option<std::path::PathBuf>,
     /// Print the report as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
@@ -491,6 +495,7 @@ fn run_vision_real(args: &VisionRealArgs) -> Result<ExitCode> {
         max_images: args.max_images,
         thresholds: args.thresholds.clone(),
         max_false_per_image: args.max_false_per_image,
+        masks_dir: args.masks_dir.clone(),
     })?;
     eprintln!(
         "{} split, {} images: {} AP50 {:.3} ({} boxes in {} images, recall {:.2} at score {}); {:.2} false detections per image on the {} images without one",
@@ -505,8 +510,26 @@ fn run_vision_real(args: &VisionRealArgs) -> Result<ExitCode> {
         report.false_detections_per_image_without_target,
         report.images_without_target,
     );
+    eprintln!(
+        "  every detection above score {} ranked (Ultralytics' and COCO's AP50): AP50 {:.3} (recall {:.2})",
+        bench_vision_real::RANKED_CONF,
+        report.target_ap50_ranked,
+        report.target_recall_ranked,
+    );
     if let Some(b) = &report.board_frame {
         eprintln!("{}: {:?}", b.image, b.objects_by_food);
+    }
+    match &report.segmenter_mask_extent {
+        Some(m) => eprintln!(
+            "segmenter on the {} {} boxes found: mask box IoU with the label mean {:.3}, median {:.3}, {:.0} % at least 0.75; mask area over label box {:.2}",
+            m.masks,
+            report.target[1],
+            m.box_iou_mean,
+            m.box_iou_p50,
+            100.0 * m.share_box_iou_at_least_0_75,
+            m.fill_mean,
+        ),
+        None => eprintln!("segmenter: no labelled box was found, no mask judged"),
     }
     for r in &report.by_threshold {
         eprintln!(

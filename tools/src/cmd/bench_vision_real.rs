@@ -12,12 +12,19 @@
 //!
 //! Reported: AP50 of the target class (apple) on the split, false
 //! detections per image on the split's images that hold no target, and
-//! what the whole pipeline finds on a board photograph. With thresholds
+//! what the whole pipeline finds on a board photograph. AP50 is given
+//! twice: over the detections the configured score threshold keeps (what
+//! the planner sees), and over every detection scoring above
+//! [`RANKED_CONF`], as Ultralytics' `val` and COCO rank them (how well the
+//! detector orders true above false, whatever the threshold). With thresholds
 //! to try, the same figures at each of them from the one pass (a
 //! detection above a threshold is found the same at any lower one), and
 //! the lowest threshold whose false detections stay within a limit: how a
 //! configuration's `[detector] conf_threshold` is chosen on a validation
-//! split.
+//! split. The segmenter is judged on the same photos by its masks' extent
+//! ([`mask_extent`]).
+
+mod mask_extent;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -27,9 +34,17 @@ use robochop_vision::config::{VisionHostConfig, resolve_path};
 use robochop_vision::detector::names::ClassNames;
 use robochop_vision::detector::{Detection, Detector};
 use robochop_vision::image_file::{has_image_extension, read_rgb};
+use robochop_vision::overlay::{draw_scene, polygon_outline};
+use robochop_vision::pipeline::VisionPipeline;
 use serde::Serialize;
 
+use mask_extent::{MaskExtent, MaskTally, Masked};
+
 use crate::output::{BadInput, progress_bar};
+
+/// The score above which every detection is ranked for the
+/// threshold-free AP50 (Ultralytics' `val` default).
+pub const RANKED_CONF: f32 = 0.001;
 
 /// What to measure.
 #[derive(Debug, Clone)]
@@ -52,6 +67,9 @@ pub struct RealPhotoOptions {
     /// False detections per image without a target a threshold may give
     /// to be chosen.
     pub max_false_per_image: f64,
+    /// Write each photo with a target, its masks and its labelled boxes
+    /// (white) drawn, into this folder.
+    pub masks_dir: Option<PathBuf>,
 }
 
 /// The figures at one score threshold.
@@ -103,8 +121,14 @@ pub struct RealPhotoReport {
     pub target_boxes: usize,
     /// Target detections, true and false.
     pub target_detections: usize,
-    /// AP at IoU 0.5, all-point interpolated (PASCAL VOC 2010 on).
+    /// AP at IoU 0.5, all-point interpolated (PASCAL VOC 2010 on), over
+    /// the detections above the configured threshold.
     pub target_ap50: f64,
+    /// The same over every detection above [`RANKED_CONF`] (Ultralytics'
+    /// and COCO's AP50: the ranking, not the operating point).
+    pub target_ap50_ranked: f64,
+    /// Recall reached over those.
+    pub target_recall_ranked: f64,
     /// Recall reached at the threshold.
     pub target_recall: f64,
     /// The precision-recall curve, `[recall, precision]`, best first.
@@ -122,6 +146,9 @@ pub struct RealPhotoReport {
     pub detect_ms_p50: f64,
     /// The board photograph, when one was given.
     pub board_frame: Option<BoardFrameResult>,
+    /// The segmenter on the labelled targets the whole pipeline found:
+    /// its masks' boxes against the labels' (`None` when it found none).
+    pub segmenter_mask_extent: Option<MaskExtent>,
     /// The figures at each threshold asked for, lowest first.
     pub by_threshold: Vec<AtThreshold>,
     /// The false detections per image a threshold may give to be chosen.
@@ -137,6 +164,17 @@ struct Labelled {
     image: PathBuf,
     /// Target boxes `[x0, y0, x1, y1]`, normalised to the image.
     targets: Vec<[f64; 4]>,
+}
+
+impl Labelled {
+    /// The target boxes in pixels of an image `size` (width, height).
+    fn targets_px(&self, size: [u32; 2]) -> Vec<[f64; 4]> {
+        let (w, h) = (f64::from(size[0]), f64::from(size[1]));
+        self.targets
+            .iter()
+            .map(|b| [b[0] * w, b[1] * h, b[2] * w, b[3] * h])
+            .collect()
+    }
 }
 
 /// One detection of the target, for the curve.
@@ -180,14 +218,35 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
     let detector_config = config.detector_config();
     let thresholds = thresholds_from(&options.thresholds, detector_config.conf_threshold)?;
     let mut detector = detector_knowing(&config, &food, &options.target_class)?;
+    let configured = detector_config.conf_threshold;
     let mut images = labelled_images(&options.dataset, &options.split, target_id)?;
     if let Some(n) = options.max_images {
         images.truncate(n);
     }
-    let mut tally = Tally::default();
+    let mut pipeline = config.load_pipeline()?;
+    if let Some(dir) = &options.masks_dir {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| BadInput(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    let mut tally = Tally {
+        threshold: configured,
+        ..Tally::default()
+    };
+    let mut masks = MaskTally::default();
     let bar = progress_bar(images.len(), "photos");
     for l in &images {
-        tally.measure(&mut detector, l, &food)?;
+        let image = read_rgb(&l.image)?;
+        tally.measure(&mut detector, &image, l, &food)?;
+        if !l.targets.is_empty() {
+            judge_masks(
+                &mut pipeline,
+                &image,
+                l,
+                &food,
+                &mut masks,
+                options.masks_dir.as_deref(),
+            )?;
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -204,12 +263,14 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         .iter()
         .find(|r| r.false_detections_per_image_without_target <= options.max_false_per_image)
         .map(|r| r.threshold);
-    let (ap, curve) = average_precision(&mut tally.scored, tally.target_boxes);
+    let mut kept = tally.scored_above(configured);
+    let (ap, curve) = average_precision(&mut kept, tally.target_boxes);
     let recall = curve.last().map_or(0.0, |p| p[0]);
+    let (ap_ranked, curve_ranked) = average_precision(&mut tally.scored, tally.target_boxes);
     let mut ms = tally.detect_ms.clone();
     ms.sort_by(f64::total_cmp);
     Ok(RealPhotoReport {
-        what: "the configured detector (the shipped one unless --config names another) on real labelled photographs; the whole pipeline on a board photograph"
+        what: "the configured detector (the shipped one unless --config names another) on real labelled photographs; the whole pipeline's masks on the photographs with a target, judged by their boxes; the whole pipeline on a board photograph"
             .to_string(),
         dataset: options.dataset.display().to_string(),
         split: options.split.clone(),
@@ -218,8 +279,10 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         images: images.len(),
         images_with_target: images.len() - without,
         target_boxes: tally.target_boxes,
-        target_detections: tally.scored.len(),
+        target_detections: kept.len(),
         target_ap50: ap,
+        target_ap50_ranked: ap_ranked,
+        target_recall_ranked: curve_ranked.last().map_or(0.0, |p| p[0]),
         target_recall: recall,
         precision_recall: curve,
         images_without_target: without,
@@ -229,6 +292,7 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         other_food_detections_with_target: tally.other_food_with_target,
         detect_ms_p50: ms.get(ms.len() / 2).copied().unwrap_or(0.0),
         board_frame,
+        segmenter_mask_extent: masks.summary(),
         by_threshold,
         max_false_per_image: options.max_false_per_image,
         chosen_threshold,
@@ -255,9 +319,12 @@ fn thresholds_from(asked: &[f32], configured: f32) -> Result<Vec<f32>, BadInput>
     }
 }
 
-/// Counts over the images.
+/// Counts over the images. The detector runs down to [`RANKED_CONF`]:
+/// `scored` and `false_scores` hold every detection, the counts only those
+/// above `threshold`, the configured one.
 #[derive(Default)]
 struct Tally {
+    threshold: f32,
     scored: Vec<Scored>,
     target_boxes: usize,
     false_without: usize,
@@ -268,13 +335,12 @@ struct Tally {
     detect_ms: Vec<f64>,
 }
 
-/// The configured detector, refused unless it detects `food` (the set's
-/// class `target`).
+/// The configured detector scoring down to [`RANKED_CONF`], refused
+/// unless it detects `food` (the set's class `target`).
 fn detector_knowing(config: &VisionHostConfig, food: &str, target: &str) -> Result<Detector> {
-    let detector = Detector::load(
-        resolve_path(&config.models.detector),
-        &config.detector_config(),
-    )?;
+    let mut detector_config = config.detector_config();
+    detector_config.conf_threshold = detector_config.conf_threshold.min(RANKED_CONF);
+    let detector = Detector::load(resolve_path(&config.models.detector), &detector_config)?;
     if detector.class_names().id_of(food).is_none() {
         let known: Vec<&str> = detector.class_names().iter().map(|(_, n)| n).collect();
         return Err(BadInput(format!(
@@ -288,10 +354,15 @@ fn detector_knowing(config: &VisionHostConfig, food: &str, target: &str) -> Resu
 
 impl Tally {
     /// Runs `detector` on one labelled image and adds what it found.
-    fn measure(&mut self, detector: &mut Detector, l: &Labelled, food: &str) -> Result<()> {
-        let image = read_rgb(&l.image)?;
+    fn measure(
+        &mut self,
+        detector: &mut Detector,
+        image: &image::RgbImage,
+        l: &Labelled,
+        food: &str,
+    ) -> Result<()> {
         let t = std::time::Instant::now();
-        let found = detector.detect(&image)?;
+        let found = detector.detect(image)?;
         self.detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
         self.add(l, &found, [image.width(), image.height()], food);
         Ok(())
@@ -301,22 +372,22 @@ impl Tally {
     fn add(&mut self, l: &Labelled, found: &[Detection], size: [u32; 2], food: &str) {
         self.target_boxes += l.targets.len();
         if l.targets.is_empty() {
-            self.false_without += found.len();
             for d in found {
-                *self.false_by_food.entry(d.class_name.clone()).or_default() += 1;
                 self.false_scores.push(d.confidence);
+                if d.confidence > self.threshold {
+                    self.false_without += 1;
+                    *self.false_by_food.entry(d.class_name.clone()).or_default() += 1;
+                }
             }
             return;
         }
-        let (w, h) = (f64::from(size[0]), f64::from(size[1]));
-        let truth: Vec<[f64; 4]> = l
-            .targets
-            .iter()
-            .map(|b| [b[0] * w, b[1] * h, b[2] * w, b[3] * h])
-            .collect();
+        let truth = l.targets_px(size);
         let mut used = vec![false; truth.len()];
         let mut mine: Vec<&Detection> = found.iter().filter(|d| d.class_name == food).collect();
-        self.other_food_with_target += found.len() - mine.len();
+        self.other_food_with_target += found
+            .iter()
+            .filter(|d| d.class_name != food && d.confidence > self.threshold)
+            .count();
         mine.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
         for d in mine {
             let b = d.bbox_px.map(f64::from);
@@ -339,17 +410,22 @@ impl Tally {
         }
     }
 
+    /// The target detections scoring above `threshold` (strictly, as the
+    /// decoder keeps them).
+    fn scored_above(&self, threshold: f32) -> Vec<Scored> {
+        self.scored
+            .iter()
+            .filter(|s| s.confidence > threshold)
+            .copied()
+            .collect()
+    }
+
     /// The figures over the detections scoring above `threshold`, with
     /// `without` images holding no target. A detection's match does not
     /// depend on the ones below it (matching goes most confident first),
     /// so this is what a run at that threshold measures.
     fn at(&self, threshold: f32, without: usize, frame: Option<&BoardFrameResult>) -> AtThreshold {
-        let mut kept: Vec<Scored> = self
-            .scored
-            .iter()
-            .filter(|s| s.confidence > threshold)
-            .copied()
-            .collect();
+        let mut kept = self.scored_above(threshold);
         let (ap, curve) = average_precision(&mut kept, self.target_boxes);
         let false_above = self.false_scores.iter().filter(|&&c| c > threshold).count();
         AtThreshold {
@@ -368,6 +444,47 @@ impl Tally {
             }),
         }
     }
+}
+
+/// Runs the whole pipeline on a photo with targets and adds its masks of
+/// `food` to `masks`; with `draw_into`, saves the photo there with the
+/// masks and the labelled boxes (white) drawn.
+fn judge_masks(
+    pipeline: &mut VisionPipeline,
+    image: &image::RgbImage,
+    l: &Labelled,
+    food: &str,
+    masks: &mut MaskTally,
+    draw_into: Option<&Path>,
+) -> Result<()> {
+    let result = pipeline.process(image)?;
+    let truth = l.targets_px([image.width(), image.height()]);
+    let found: Vec<Masked<'_>> = result
+        .objects
+        .iter()
+        .map(|o| Masked {
+            food: &o.detection.class_name,
+            confidence: o.detection.confidence,
+            bbox_px: o.detection.bbox_px,
+            mask: &o.mask,
+        })
+        .collect();
+    masks.add(&truth, &found, food);
+    let Some(dir) = draw_into else {
+        return Ok(());
+    };
+    let mut drawn = draw_scene(image, &result);
+    for t in &truth {
+        let corners = [[t[0], t[1]], [t[2], t[1]], [t[2], t[3]], [t[0], t[3]]];
+        polygon_outline(&mut drawn, &corners, image::Rgb([255, 255, 255]), 2);
+    }
+    // The whole stem: Roboflow's names hold dots (`23_jpg.rf.<hash>.jpg`).
+    let photo = &l.image;
+    let stem = photo.file_stem().unwrap_or(photo.as_os_str());
+    let path = dir.join(format!("{}.png", stem.to_string_lossy()));
+    drawn
+        .save(&path)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// The whole pipeline on a board photograph.
@@ -449,6 +566,16 @@ fn class_names(path: &Path) -> Result<Vec<String>> {
         let parsed =
             ClassNames::parse(rest).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
         parsed.iter().map(|(_, n)| n.to_string()).collect()
+    } else if let Some(inner) = rest.strip_prefix('{').and_then(|r| r.strip_suffix('}')) {
+        // A flow map `{0: apple, 1: lime}` (this project's `dataset`
+        // writes one), quoted or not: its entries in id order.
+        let mut by_id = BTreeMap::new();
+        for entry in inner.split(',').filter(|e| !e.trim().is_empty()) {
+            let (id, name) = entry.split_once(':').ok_or_else(bad)?;
+            let id: u32 = id.trim().parse().map_err(|_| bad())?;
+            by_id.insert(id, unquote(name));
+        }
+        by_id.into_values().collect()
     } else {
         lines
             .take_while(|l| l.starts_with(' ') || l.starts_with('\t') || l.starts_with('-'))
@@ -639,6 +766,51 @@ mod tests {
     }
 
     #[test]
+    fn detections_under_the_configured_threshold_are_ranked_but_not_counted() {
+        let d = |class_name: &str, confidence: f32, bbox_px: [f32; 4]| Detection {
+            class_id: 0,
+            class_name: class_name.into(),
+            confidence,
+            bbox_px,
+        };
+        let mut tally = Tally {
+            threshold: 0.25,
+            ..Tally::default()
+        };
+        let empty = Labelled {
+            image: "lime.jpg".into(),
+            targets: Vec::new(),
+        };
+        tally.add(
+            &empty,
+            &[d("apple", 0.8, [0.0; 4]), d("apple", 0.1, [0.0; 4])],
+            [10, 10],
+            "apple",
+        );
+        assert_eq!(tally.false_without, 1);
+        assert_eq!(tally.false_by_food.get("apple"), Some(&1));
+        assert_eq!(tally.false_scores.len(), 2);
+        let apple = Labelled {
+            image: "apple.jpg".into(),
+            targets: vec![[0.0, 0.0, 0.5, 0.5]],
+        };
+        tally.add(
+            &apple,
+            &[
+                d("apple", 0.1, [0.0, 0.0, 5.0, 5.0]),
+                d("carrot", 0.2, [5.0, 5.0, 9.0, 9.0]),
+            ],
+            [10, 10],
+            "apple",
+        );
+        // The low-scored apple is the one true positive, ranked.
+        assert_eq!(tally.scored.len(), 1);
+        assert!(tally.scored[0].true_positive);
+        assert_eq!(tally.other_food_with_target, 0);
+        assert_eq!(tally.at(0.25, 1, None).target_recall, 0.0);
+    }
+
+    #[test]
     fn thresholds_below_the_configured_one_are_refused() {
         assert_eq!(
             thresholds_from(&[0.5, 0.3, 0.3], 0.25).expect("valid"),
@@ -670,6 +842,7 @@ mod tests {
                 vec!["Apple", "Lime"],
             ),
             ("names:\n  0: Apple\n  1: Lime\n", vec!["Apple", "Lime"]),
+            ("names: {1: 'Lime', 0: Apple}\n", vec!["Apple", "Lime"]),
         ] {
             std::fs::write(&file, text).expect("written");
             assert_eq!(class_names(&file).expect("names"), want, "{text}");

@@ -63,7 +63,9 @@ STRIDE = 4
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """Command-line options."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--data", required=True, type=Path, help="rendered data set folder (images/ and masks/)")
+    p.add_argument("--data", required=True, type=Path, nargs="+",
+                   help="rendered data set folders (images/ and masks/), one or more: for example the plain "
+                        "renders and the domain-randomised ones (make_dataset --randomise)")
     p.add_argument("--out", required=True, type=Path, help="run folder (created): log, checkpoint")
     p.add_argument("--export-dir", type=Path, default=None, help="write the ONNX files here")
     p.add_argument("--encoder-size", type=int, default=640, help="S: longest image side at the encoder")
@@ -77,6 +79,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--limit", type=int, default=0, help="use only this many training images (0 = all)")
+    p.add_argument("--colour-jitter", type=float, default=0.0,
+                   help="share of crops whose colours are scrambled (channels swapped, partly grey, "
+                        "brightness and contrast), so outlines must be learnt from more than colour")
     p.add_argument("--time-minutes", type=float, default=0.0, help="stop after this wall-clock budget (0 = none)")
     p.add_argument("--opset", type=int, default=17)
     return p.parse_args(argv)
@@ -284,20 +289,24 @@ IMAGE_EXTENSIONS = {".png", ".jpg", ".jpeg", ".bmp", ".webp", ".tif", ".tiff"}
 class Frames:
     """The data set held in memory at encoder scale: images uint8 [H,W,3], instance ids int32."""
 
-    def __init__(self, root: Path, split: str, encoder_size: int, limit: int, log) -> None:
-        img_dir = root / "images" / split
-        mask_dir = root / "masks" / split
-        # Any photo format the Rust side reads; instance masks stay 16-bit PNG.
-        paths = sorted(p for p in img_dir.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS) if img_dir.is_dir() else []
-        if limit > 0:
-            paths = paths[:limit]
-        if not paths:
-            raise SystemExit(f"no images under {img_dir}")
+    def __init__(self, roots: list[Path], split: str, encoder_size: int, limit: int, log) -> None:
+        """`limit` (0: none) caps the frames taken from each of `roots`."""
+        paths: list[tuple[Path, Path]] = []
+        for root in roots:
+            img_dir = root / "images" / split
+            mask_dir = root / "masks" / split
+            # Any photo format the Rust side reads; instance masks stay 16-bit PNG.
+            found = sorted(p for p in img_dir.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS) if img_dir.is_dir() else []
+            if limit > 0:
+                found = found[:limit]
+            if not found:
+                raise SystemExit(f"no images under {img_dir}")
+            paths += [(p, mask_dir) for p in found]
         self.images: list[np.ndarray] = []
         self.masks: list[np.ndarray] = []
         self.ids: list[np.ndarray] = []
         t0 = time.time()
-        for k, path in enumerate(paths):
+        for k, (path, mask_dir) in enumerate(paths):
             img = Image.open(path).convert("RGB")
             inst = Image.open(mask_dir / f"{path.stem}.png")
             scale = encoder_size / max(img.size)
@@ -357,6 +366,18 @@ def sample_prompt(rng: random.Random, ys: np.ndarray, xs: np.ndarray, other: np.
     return arr[:, :2], arr[:, 2]
 
 
+def jitter_colour(img: np.ndarray, rng: random.Random) -> np.ndarray:
+    """The crop with its colours scrambled: channels in a random order, mixed
+    part way to grey, and a random contrast and brightness. A red apple may
+    come out green or grey, so its colour stops telling where it ends."""
+    x = img[:, :, rng.sample(range(3), 3)].astype(np.float32)
+    grey = x.mean(axis=2, keepdims=True)
+    keep = rng.uniform(0.0, 1.0)
+    x = keep * x + (1.0 - keep) * grey
+    x = (x - 128.0) * rng.uniform(0.6, 1.4) + 128.0 + rng.uniform(-40.0, 40.0)
+    return np.clip(x, 0, 255).astype(np.uint8)
+
+
 def make_batch(frames: Frames, rng: random.Random, args):
     """Crops [B,3,c,c], per prompt: crop index, coords, labels and the target mask [P,c,c]."""
     c = args.crop
@@ -391,6 +412,9 @@ def make_batch(frames: Frames, rng: random.Random, args):
         present = [i for i in np.unique(crop_inst) if i > 0 and (crop_inst == i).sum() >= 40]
         if not present:
             continue
+        # No draw at all without jitter: the default model's recipe keeps its random stream.
+        if args.colour_jitter > 0 and rng.random() < args.colour_jitter:
+            crop_img = jitter_colour(crop_img, rng)
         b = len(crops)
         crops.append(normalise(crop_img))
         rng.shuffle(present)

@@ -99,9 +99,9 @@ fn shipped_files_have_sams_interfaces() {
     assert_eq!(e.layout(), DecoderLayout::EdgeSam);
 }
 
-#[test]
-fn box_prompts_segment_the_true_pieces() {
-    let mut s = segmenter("decoder.onnx");
+/// Mask IoU of `s`'s answer to each true piece's box, over two rendered
+/// scenes.
+fn box_prompt_ious(s: &mut Segmenter) -> Vec<f64> {
     let mut ious = Vec::new();
     for seed in [11u64, 12] {
         let (spec, frame, img) = scene(seed, (4, 8));
@@ -123,6 +123,12 @@ fn box_prompts_segment_the_true_pieces() {
             ious.push(p.to_mask().iou(&truth));
         }
     }
+    ious
+}
+
+#[test]
+fn box_prompts_segment_the_true_pieces() {
+    let ious = box_prompt_ious(&mut segmenter("decoder.onnx"));
     let mean = ious.iter().sum::<f64>() / ious.len() as f64;
     eprintln!(
         "box-prompt mask IoU over {} pieces: mean {mean:.3}",
@@ -130,6 +136,28 @@ fn box_prompts_segment_the_true_pieces() {
     );
     assert!(ious.len() >= 6);
     assert!(mean > 0.8, "mean IoU {mean:.3}");
+}
+
+#[test]
+fn the_colour_jitter_configuration_loads_a_segmenter_that_still_reads_renders() {
+    // For real cameras (models/segmenter/MODEL.md): worse than the default
+    // on renders, but a working SAM-layout segmenter.
+    let path = repo().join("models/segmenter/photos-colour-jitter.toml");
+    let c = robochop_vision::config::VisionHostConfig::load(&path).expect("parses");
+    c.validate().expect("valid");
+    c.check_model_files().expect("every model file is there");
+    let resolve = robochop_vision::config::resolve_path;
+    let mut s = Segmenter::load(
+        resolve(&c.models.encoder),
+        resolve(&c.models.decoder),
+        &config(),
+    )
+    .expect("segmenter loads");
+    assert_eq!(s.layout(), DecoderLayout::Sam);
+    let ious = box_prompt_ious(&mut s);
+    let mean = ious.iter().sum::<f64>() / ious.len() as f64;
+    eprintln!("colour-jitter box-prompt mask IoU: mean {mean:.3}");
+    assert!(mean > 0.7, "mean IoU {mean:.3}");
 }
 
 #[test]

@@ -211,6 +211,13 @@ impl CommandPort {
         let v = self.version;
         let header = CommandHeader::peek(v, bytes)?;
         let connected = self.state_destination().is_some();
+        // A Franka answers a recovery once the arm has recovered: a request
+        // right behind it, in this same cycle, finds the arm ready.
+        let arm = if requests.recover {
+            ArmCondition::Ready
+        } else {
+            arm
+        };
         match header.command {
             Command::Connect => self.connect(&ConnectRequest::decode(v, bytes)?),
             // Nothing but Connect before the handshake.
@@ -346,5 +353,48 @@ mod tests {
             port.state_destination(),
             Some(SocketAddr::from(([127, 0, 0, 1], 4242)))
         );
+    }
+
+    /// A controller that starts its motion the moment the recovery is
+    /// answered may land both requests in one cycle of the robot's, whose
+    /// arm was in its reflex when the cycle began: the Move still starts.
+    #[test]
+    fn a_move_right_behind_a_recovery_in_one_cycle_starts() {
+        let v = ProtocolVersion::V5;
+        let mut port = CommandPort::bind(SocketAddr::from(([127, 0, 0, 1], 0)), v).expect("binds");
+        let mut controller =
+            TcpStream::connect(port.local_addr().expect("an address")).expect("connects");
+        let connect = ConnectRequest {
+            command_id: 0,
+            version: v.number(),
+            udp_port: 4242,
+        };
+        write_message(&mut controller, v, &connect).expect("sent");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        port.poll(ArmCondition::Reflex);
+        let mut reader = MessageReader::default();
+        reader.next_message(&mut controller).expect("connect reply");
+        write_message(
+            &mut controller,
+            v,
+            &AutomaticErrorRecoveryRequest { command_id: 1 },
+        )
+        .expect("sent");
+        write_message(&mut controller, v, &MoveRequest::torque_control(2)).expect("sent");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let requests = port.poll(ArmCondition::Reflex);
+        assert!(requests.recover);
+        let recovery = AutomaticErrorRecoveryReply::decode(
+            v,
+            reader
+                .next_message(&mut controller)
+                .expect("recovery reply"),
+        )
+        .expect("decodes");
+        assert_eq!(recovery.status, AutomaticErrorRecoveryStatus::Success);
+        let start = MoveReply::decode(v, reader.next_message(&mut controller).expect("move reply"))
+            .expect("decodes");
+        assert_eq!(start.status, MoveStatus::MotionStarted);
+        assert!(port.motion_running());
     }
 }

@@ -329,22 +329,34 @@ impl CommandPort {
 mod tests {
     use super::*;
 
+    /// A protocol-5 robot's command port on loopback.
+    fn port() -> CommandPort {
+        CommandPort::bind(SocketAddr::from(([127, 0, 0, 1], 0)), ProtocolVersion::V5)
+            .expect("binds")
+    }
+
+    /// A controller that has sent its Connect (states to UDP port 4242).
+    fn connecting_controller(port: &CommandPort) -> TcpStream {
+        let mut controller =
+            TcpStream::connect(port.local_addr().expect("an address")).expect("connects");
+        let connect = ConnectRequest {
+            command_id: 0,
+            version: port.version.number(),
+            udp_port: 4242,
+        };
+        write_message(&mut controller, port.version, &connect).expect("sent");
+        controller
+    }
+
     /// A controller that connects right after a client left (a probe that
     /// only checked the port) is served, even when both wait in the
     /// listen queue at the robot's next cycle.
     #[test]
     fn a_client_right_after_one_that_left_is_not_turned_away() {
-        let v = ProtocolVersion::V5;
-        let mut port = CommandPort::bind(SocketAddr::from(([127, 0, 0, 1], 0)), v).expect("binds");
+        let mut port = port();
         let address = port.local_addr().expect("an address");
         drop(TcpStream::connect(address).expect("the probe connects"));
-        let mut controller = TcpStream::connect(address).expect("the controller connects");
-        let connect = ConnectRequest {
-            command_id: 0,
-            version: v.number(),
-            udp_port: 4242,
-        };
-        write_message(&mut controller, v, &connect).expect("sent");
+        let _controller = connecting_controller(&port);
         // Let the probe's end and the request arrive before the one poll.
         std::thread::sleep(std::time::Duration::from_millis(50));
         port.poll(ArmCondition::Ready);
@@ -360,16 +372,9 @@ mod tests {
     /// arm was in its reflex when the cycle began: the Move still starts.
     #[test]
     fn a_move_right_behind_a_recovery_in_one_cycle_starts() {
-        let v = ProtocolVersion::V5;
-        let mut port = CommandPort::bind(SocketAddr::from(([127, 0, 0, 1], 0)), v).expect("binds");
-        let mut controller =
-            TcpStream::connect(port.local_addr().expect("an address")).expect("connects");
-        let connect = ConnectRequest {
-            command_id: 0,
-            version: v.number(),
-            udp_port: 4242,
-        };
-        write_message(&mut controller, v, &connect).expect("sent");
+        let mut port = port();
+        let v = port.version;
+        let mut controller = connecting_controller(&port);
         std::thread::sleep(std::time::Duration::from_millis(50));
         port.poll(ArmCondition::Reflex);
         let mut reader = MessageReader::default();

@@ -139,10 +139,10 @@ fn box_prompts_segment_the_true_pieces() {
 }
 
 #[test]
-fn the_colour_jitter_configuration_loads_a_segmenter_that_still_reads_renders() {
-    // For real cameras (models/segmenter/MODEL.md): worse than the default
-    // on renders, but a working SAM-layout segmenter.
-    let path = repo().join("models/segmenter/photos-colour-jitter.toml");
+fn the_photos_configuration_loads_the_colour_jitter_segmenter_that_still_reads_renders() {
+    // For real cameras (models/segmenter/MODEL.md): trained to find outlines
+    // beyond colour, and still a SAM-layout segmenter that reads renders.
+    let path = repo().join("models/detector/photos.toml");
     let c = robochop_vision::config::VisionHostConfig::load(&path).expect("parses");
     c.validate().expect("valid");
     c.check_model_files().expect("every model file is there");
@@ -153,11 +153,18 @@ fn the_colour_jitter_configuration_loads_a_segmenter_that_still_reads_renders() 
         &config(),
     )
     .expect("segmenter loads");
+    assert!(
+        c.models
+            .encoder
+            .ends_with("models/segmenter/encoder-colour-jitter.onnx"),
+        "{:?}",
+        c.models.encoder
+    );
     assert_eq!(s.layout(), DecoderLayout::Sam);
     let ious = box_prompt_ious(&mut s);
     let mean = ious.iter().sum::<f64>() / ious.len() as f64;
     eprintln!("colour-jitter box-prompt mask IoU: mean {mean:.3}");
-    assert!(mean > 0.7, "mean IoU {mean:.3}");
+    assert!(mean > 0.8, "mean IoU {mean:.3}");
 }
 
 #[test]

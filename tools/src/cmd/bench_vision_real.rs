@@ -286,7 +286,7 @@ pub fn run(options: &RealPhotoOptions) -> Result<RealPhotoReport> {
         target_recall: recall,
         precision_recall: curve,
         images_without_target: without,
-        false_detections_per_image_without_target: tally.false_without as f64
+        false_detections_per_image_without_target: tally.false_above(configured) as f64
             / without.max(1) as f64,
         false_detections_by_food: tally.false_by_food,
         other_food_detections_with_target: tally.other_food_with_target,
@@ -327,7 +327,6 @@ struct Tally {
     threshold: f32,
     scored: Vec<Scored>,
     target_boxes: usize,
-    false_without: usize,
     /// The scores of the detections on images without a target.
     false_scores: Vec<f32>,
     false_by_food: BTreeMap<String, usize>,
@@ -375,7 +374,6 @@ impl Tally {
             for d in found {
                 self.false_scores.push(d.confidence);
                 if d.confidence > self.threshold {
-                    self.false_without += 1;
                     *self.false_by_food.entry(d.class_name.clone()).or_default() += 1;
                 }
             }
@@ -410,6 +408,12 @@ impl Tally {
         }
     }
 
+    /// Detections on the images without a target scoring above
+    /// `threshold`.
+    fn false_above(&self, threshold: f32) -> usize {
+        self.false_scores.iter().filter(|&&c| c > threshold).count()
+    }
+
     /// The target detections scoring above `threshold` (strictly, as the
     /// decoder keeps them).
     fn scored_above(&self, threshold: f32) -> Vec<Scored> {
@@ -427,7 +431,7 @@ impl Tally {
     fn at(&self, threshold: f32, without: usize, frame: Option<&BoardFrameResult>) -> AtThreshold {
         let mut kept = self.scored_above(threshold);
         let (ap, curve) = average_precision(&mut kept, self.target_boxes);
-        let false_above = self.false_scores.iter().filter(|&&c| c > threshold).count();
+        let false_above = self.false_above(threshold);
         AtThreshold {
             threshold,
             target_ap50: ap,
@@ -548,9 +552,9 @@ fn average_precision(scored: &mut [Scored], truths: usize) -> (f64, Vec<[f64; 2]
     (ap, curve)
 }
 
-/// The class names of a YOLO `data.yaml`: `names: ['A', 'B']`, a block
-/// list (`- A`) or a map (`0: A`). One key in three forms needs no YAML
-/// parser (and serde_yaml, the usual one, is deprecated).
+/// The class names of a YOLO `data.yaml`: `names: ['A', 'B']`, a flow
+/// map (`{0: A}`), a block list (`- A`) or a block map (`0: A`). One key
+/// in four forms needs no YAML parser (and serde_yaml, the usual one, is deprecated).
 fn class_names(path: &Path) -> Result<Vec<String>> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| BadInput(format!("cannot read {}: {e}", path.display())))?;
@@ -787,7 +791,7 @@ mod tests {
             [10, 10],
             "apple",
         );
-        assert_eq!(tally.false_without, 1);
+        assert_eq!(tally.false_above(tally.threshold), 1);
         assert_eq!(tally.false_by_food.get("apple"), Some(&1));
         assert_eq!(tally.false_scores.len(), 2);
         let apple = Labelled {

@@ -96,7 +96,10 @@
 //!    another it met (its area their sum, the other no longer seen alone),
 //!    or, while the count is still short, any two pieces no longer seen
 //!    alone (one the push shoved along, two a piece of another food was
-//!    pushed into), is two pieces pressed together, split at the joined
+//!    pushed into), or, still short, a pushed piece with one it met whose
+//!    sum the mask holds though it reads little larger than the pushed
+//!    piece alone (a small piece pressed against a large one: the count
+//!    says some mask holds two), is two pieces pressed together, split at the joined
 //!    outline's waist and known glued, since cutting it would cut both; a pushed piece
 //!    still where it was is held (or is part of the piece beside it): it is
 //!    not pushed again in the goal and, when of the goal's food, is glued

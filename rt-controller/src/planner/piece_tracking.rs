@@ -80,14 +80,30 @@ const WAIST_TIE_M: f64 = 0.001;
 /// Between the seam directions tried, rad (5 degrees).
 const SEAM_ANGLE_STEP_RAD: f64 = std::f64::consts::PI / 36.0;
 
+/// What a joined mask must show beyond fitting its two pieces' sum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MergeEvidence {
+    /// Its area is above what the pushed piece alone can read as (its own
+    /// area and [`SUM_AREA_FRACTION`] more): the area alone says it is two.
+    Area,
+    /// The count says some mask holds two pieces and no mask shows it by
+    /// its area: a mask merely larger than the pushed piece may be it with
+    /// the piece it met, pressed together (they hide up to
+    /// [`PRESSED_HIDDEN_FRACTION`] of their sum, so a small piece pressed
+    /// against a large one adds little to its mask).
+    CountShort,
+}
+
 /// The seams of the masks of `food` in `after` that join a piece moved by
 /// one of `pushes` (planned on `before`) with another piece of `before`
-/// that the camera no longer sees on its own, at most one per mask.
+/// that the camera no longer sees on its own, at most one per mask, on
+/// the `evidence` given.
 pub fn push_merge_seams(
     before: &Detections,
     after: &Detections,
     food: FoodClass,
     pushes: &[PushPlan],
+    evidence: MergeEvidence,
 ) -> Vec<Seam> {
     let now = of_food(after, food);
     let mut seams: Vec<Seam> = Vec::new();
@@ -99,7 +115,7 @@ pub fn push_merge_seams(
             continue;
         }
         let end = push.predicted_centroid_board_m();
-        let Some(joined) = joined_mask(&now, pushed, end) else {
+        let Some(joined) = joined_mask(&now, pushed, end, evidence) else {
             continue;
         };
         if seams
@@ -252,13 +268,19 @@ fn of_food(detections: &Detections, food: FoodClass) -> Vec<DetectedObject> {
 }
 
 /// The mask of `now` near `end` (inside it or within [`NEAR_PUSH_END_M`]
-/// of its outline) larger than `pushed` alone; the nearest such.
+/// of its outline) larger than `pushed` alone, as `evidence` says; the
+/// nearest such.
 fn joined_mask<'a>(
     now: &'a [DetectedObject],
     pushed: &DetectedObject,
     end: [f64; 2],
+    evidence: MergeEvidence,
 ) -> Option<&'a DetectedObject> {
-    let alone = f64::from(pushed.area_board_m2) * (1.0 + SUM_AREA_FRACTION);
+    let margin = match evidence {
+        MergeEvidence::Area => SUM_AREA_FRACTION,
+        MergeEvidence::CountShort => 0.0,
+    };
+    let alone = f64::from(pushed.area_board_m2) * (1.0 + margin);
     now.iter()
         .filter(|o| f64::from(o.area_board_m2) > alone)
         .map(|o| {
@@ -600,6 +622,7 @@ mod tests {
             &pressed_together(),
             FOOD,
             &towards_the_resting_piece(),
+            MergeEvidence::Area,
         );
         assert_eq!(seams.len(), 1, "{seams:?}");
         let seam = seams[0];
@@ -622,9 +645,42 @@ mod tests {
             bar(FOOD, [0.10, 0.0], 0.0, 0.06, 0.03),
         ]);
         let after = scene(&[bar(FOOD, [0.03, 0.0], 0.0, 0.08, 0.03)]);
-        let seams = push_merge_seams(&before, &after, FOOD, &[push(1, [0.10, 0.0], PI, 0.06)]);
+        let seams = push_merge_seams(
+            &before,
+            &after,
+            FOOD,
+            &[push(1, [0.10, 0.0], PI, 0.06)],
+            MergeEvidence::Area,
+        );
         assert_eq!(seams.len(), 1);
         assert!((seams[0].board_xy_m[0] - 0.01).abs() < 1e-6, "{seams:?}");
+    }
+
+    #[test]
+    fn a_small_piece_pressed_against_a_large_one_is_found_once_the_count_says_so() {
+        // A 2 x 3 cm resting piece and a 6 x 3 cm pushed one pressed
+        // against it, reading only 13 % larger than the pushed piece alone
+        // (they hide 15 % of their sum): too little for the area alone to
+        // say two, enough once the count says some mask holds two.
+        let before = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.02, 0.03),
+            bar(FOOD, [0.10, 0.0], 0.0, 0.06, 0.03),
+        ]);
+        let after = scene(&[bar(FOOD, [0.024, 0.0], 0.0, 0.068, 0.03)]);
+        let pushes = [push(1, [0.10, 0.0], PI, 0.06)];
+        assert!(push_merge_seams(&before, &after, FOOD, &pushes, MergeEvidence::Area).is_empty());
+        let seams = push_merge_seams(&before, &after, FOOD, &pushes, MergeEvidence::CountShort);
+        assert_eq!(seams.len(), 1, "{seams:?}");
+        // The small piece's share of the mask (a quarter) on its side.
+        assert!((seams[0].board_xy_m[0] - 0.007).abs() < 1e-3, "{seams:?}");
+        // The pushed piece seen alone, moved and no larger, is no merge.
+        let apart = scene(&[
+            bar(FOOD, [0.0, 0.0], 0.0, 0.02, 0.03),
+            bar(FOOD, [0.04, 0.0], 0.0, 0.06, 0.03),
+        ]);
+        assert!(
+            push_merge_seams(&before, &apart, FOOD, &pushes, MergeEvidence::CountShort).is_empty()
+        );
     }
 
     #[test]
@@ -637,7 +693,13 @@ mod tests {
             bar(FOOD, [-0.16, 0.0], 0.0, 0.04, 0.03),
         ]);
         let after = scene(&[bar(FOOD, [-0.05, 0.0], 0.0, 0.08, 0.03)]);
-        let seams = push_merge_seams(&before, &after, FOOD, &[push(1, [-0.16, 0.0], 0.0, 0.09)]);
+        let seams = push_merge_seams(
+            &before,
+            &after,
+            FOOD,
+            &[push(1, [-0.16, 0.0], 0.0, 0.09)],
+            MergeEvidence::Area,
+        );
         assert_eq!(seams.len(), 1, "{seams:?}");
         assert!((seams[0].board_xy_m[0] + 0.05).abs() < 1e-6, "{seams:?}");
         assert_eq!(count_of(&split(&after, &seams).detections, FOOD), 2);
@@ -661,7 +723,13 @@ mod tests {
             [-0.02, 0.0],
         ];
         let after = scene(&[with_outline(&resting, &outline, 24e-4)]);
-        let seams = push_merge_seams(&before, &after, FOOD, &[push(1, [-0.10, 0.015], 0.0, 0.12)]);
+        let seams = push_merge_seams(
+            &before,
+            &after,
+            FOOD,
+            &[push(1, [-0.10, 0.015], 0.0, 0.12)],
+            MergeEvidence::Area,
+        );
         assert_eq!(seams.len(), 1, "{seams:?}");
         let seam = seams[0];
         // Within a step of the contact's direction, through the contact.
@@ -695,7 +763,13 @@ mod tests {
             .collect();
         let after = scene(&[outlined(FOOD, &disc)]);
         let from = centroid_xy(&before.objects()[0]);
-        let seams = push_merge_seams(&before, &after, FOOD, &[push(0, from, 0.0, 0.06)]);
+        let seams = push_merge_seams(
+            &before,
+            &after,
+            FOOD,
+            &[push(0, from, 0.0, 0.06)],
+            MergeEvidence::Area,
+        );
         assert_eq!(seams.len(), 1, "{seams:?}");
         let seam = seams[0];
         assert!(seam.angle_rad.cos().abs() < 0.1, "{seam:?}");
@@ -732,21 +806,39 @@ mod tests {
             bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
             bar(FOOD, [0.05, 0.0], 0.0, 0.04, 0.03),
         ]);
-        assert!(push_merge_seams(&before(), &apart, FOOD, &pushes).is_empty());
+        assert!(push_merge_seams(&before(), &apart, FOOD, &pushes, MergeEvidence::Area).is_empty());
         // Nothing was pushed: a large mask is not explained by a push.
-        assert!(push_merge_seams(&before(), &pressed_together(), FOOD, &[]).is_empty());
+        assert!(
+            push_merge_seams(
+                &before(),
+                &pressed_together(),
+                FOOD,
+                &[],
+                MergeEvidence::Area
+            )
+            .is_empty()
+        );
         // A mask far larger than the two pieces is not them.
         let huge = scene(&[bar(FOOD, [0.03, 0.0], 0.0, 0.14, 0.03)]);
-        assert!(push_merge_seams(&before(), &huge, FOOD, &pushes).is_empty());
+        assert!(push_merge_seams(&before(), &huge, FOOD, &pushes, MergeEvidence::Area).is_empty());
         // The resting piece still seen on its own was not met.
         let beside = scene(&[
             bar(FOOD, [0.0, 0.0], 0.0, 0.04, 0.03),
             bar(FOOD, [0.04, 0.0], 0.0, 0.08, 0.03),
         ]);
-        assert!(push_merge_seams(&before(), &beside, FOOD, &pushes).is_empty());
+        assert!(
+            push_merge_seams(&before(), &beside, FOOD, &pushes, MergeEvidence::Area).is_empty()
+        );
         // Another food's masks are not looked at.
         assert!(
-            push_merge_seams(&before(), &pressed_together(), FoodClass::Apple, &pushes).is_empty()
+            push_merge_seams(
+                &before(),
+                &pressed_together(),
+                FoodClass::Apple,
+                &pushes,
+                MergeEvidence::Area
+            )
+            .is_empty()
         );
     }
 

@@ -23,7 +23,7 @@ use crate::planner::goals::Goal;
 use crate::planner::loop_config::LoopConfig;
 use crate::planner::loop_report::{GoalOutcome, GoalReport, Unreachable};
 use crate::planner::piece_tracking::{
-    cut_merge_seam, lies_at, pair_merge_seams, push_merge_seams, unmoved_pieces,
+    MergeEvidence, cut_merge_seam, lies_at, pair_merge_seams, push_merge_seams, unmoved_pieces,
 };
 use crate::planner::push_plan::{
     MIN_PUSH_SHIFT_M, PushPlan, PushReason, plan_neighbour_push, plan_target_away_push,
@@ -704,9 +704,12 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     /// piece with another it met ([`push_merge_seams`]), and then, while
     /// the count is still short, those joining any two pieces no longer
     /// seen alone ([`pair_merge_seams`]: one the push shoved along, or two
-    /// a piece of another food was pushed into), are split at their seam
-    /// and the two are known glued, so the next cut is not planned on both
-    /// at once.
+    /// a piece of another food was pushed into), and last those that join
+    /// a pushed piece with one it met by the count alone
+    /// ([`MergeEvidence::CountShort`]: a small piece pressed against a
+    /// large one adds little to its mask), are split at their seam and the
+    /// two are known glued, so the next cut is not planned on both at
+    /// once: its line would run down their joint.
     fn split_push_merges(
         &mut self,
         before: &Detections,
@@ -718,10 +721,26 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             if !short(self.run) {
                 continue;
             }
-            let seams = push_merge_seams(before, self.run.current(), food, pushes);
+            let seams = push_merge_seams(
+                before,
+                self.run.current(),
+                food,
+                pushes,
+                MergeEvidence::Area,
+            );
             self.keep_push_merges(food, &seams)?;
             if short(self.run) {
                 let seams = pair_merge_seams(before, self.run.current(), food);
+                self.keep_push_merges(food, &seams)?;
+            }
+            if short(self.run) {
+                let seams = push_merge_seams(
+                    before,
+                    self.run.current(),
+                    food,
+                    pushes,
+                    MergeEvidence::CountShort,
+                );
                 self.keep_push_merges(food, &seams)?;
             }
         }

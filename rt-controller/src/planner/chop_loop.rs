@@ -93,7 +93,9 @@
 //!    rounds. A push planned to move its piece by nothing (no room at all)
 //!    is not run. After each round the loop reads what the pushes did
 //!    ([`super::piece_tracking`]): a mask that now joins a pushed piece with
-//!    another it met (its area their sum, the other no longer seen alone),
+//!    another it met (its area their sum, the other no longer seen alone;
+//!    or two others, when the count fell by two: it shoved one into the
+//!    next, and the seam parts it from both),
 //!    or, while the count is still short, any two pieces no longer seen
 //!    alone (one the push shoved along, two a piece of another food was
 //!    pushed into), or, still short, a pushed piece with one it met whose

@@ -97,7 +97,10 @@ pub enum MergeEvidence {
 /// The seams of the masks of `food` in `after` that join a piece moved by
 /// one of `pushes` (planned on `before`) with another piece of `before`
 /// that the camera no longer sees on its own, at most one per mask, on
-/// the `evidence` given.
+/// the `evidence` given. When the count fell by two or more, the pushed
+/// piece may have met two pieces (it shoved one into the next): the seam
+/// then parts it from both, and the two stay one mask for
+/// [`pair_merge_seams`] to split.
 pub fn push_merge_seams(
     before: &Detections,
     after: &Detections,
@@ -106,6 +109,7 @@ pub fn push_merge_seams(
     evidence: MergeEvidence,
 ) -> Vec<Seam> {
     let now = of_food(after, food);
+    let fell_by = of_food(before, food).len().saturating_sub(now.len());
     let mut seams: Vec<Seam> = Vec::new();
     for push in pushes {
         let Some(pushed) = before.objects().get(push.pushed_index) else {
@@ -124,13 +128,13 @@ pub fn push_merge_seams(
         {
             continue;
         }
-        let Some(met) = met_piece(before, &now, food, push, joined) else {
+        let Some(met) = met_pieces(before, &now, food, push, joined, fell_by.min(2)) else {
             continue;
         };
-        let share =
-            f64::from(pushed.area_board_m2) / f64::from(pushed.area_board_m2 + met.area_board_m2);
+        let pushed_m2 = f64::from(pushed.area_board_m2);
+        let share = pushed_m2 / (pushed_m2 + met.area_m2);
         let push_dir = Some(unit(push.direction_rad));
-        if let Some(seam) = narrowest_seam(food, joined, share, centroid_xy(met), push_dir) {
+        if let Some(seam) = narrowest_seam(food, joined, share, met.centroid_m, push_dir) {
             seams.push(seam);
         }
     }
@@ -297,19 +301,29 @@ fn joined_mask<'a>(
         .map(|(o, _)| o)
 }
 
-/// The piece of `before` the push pressed its piece against: not pushed,
-/// near the joined mask, no longer seen on its own in `now`, and with the
-/// pushed piece summing to the joined mask's area; the best fitting such.
-fn met_piece<'a>(
-    before: &'a Detections,
+/// What a push pressed its piece against: one piece of `before`, or two.
+struct Met {
+    /// Their area together, m^2.
+    area_m2: f64,
+    /// Their centroid together (area-weighted), board frame, m.
+    centroid_m: [f64; 2],
+}
+
+/// The pieces of `before` the push pressed its piece against, one or (when
+/// `most` is 2) two: not pushed, near the joined mask, no longer seen on
+/// their own in `now`, and with the pushed piece summing to the joined
+/// mask's area; the best fitting such.
+fn met_pieces(
+    before: &Detections,
     now: &[DetectedObject],
     food: FoodClass,
     push: &PushPlan,
     joined: &DetectedObject,
-) -> Option<&'a DetectedObject> {
+    most: usize,
+) -> Option<Met> {
     let pushed = before.objects().get(push.pushed_index)?;
     let reach = MET_WITHIN_M + push.object_shift_m.max(0.0);
-    before
+    let candidates: Vec<&DetectedObject> = before
         .objects()
         .iter()
         .enumerate()
@@ -317,12 +331,39 @@ fn met_piece<'a>(
         .map(|(_, o)| o)
         .filter(|o| distance(centroid_xy(o), centroid_xy(joined)) <= reach)
         .filter(|o| !seen_alone(now, o, joined))
-        .filter_map(|o| {
-            let sum = f64::from(pushed.area_board_m2 + o.area_board_m2);
-            sum_miss(f64::from(joined.area_board_m2), sum).map(|miss| (o, miss))
+        .collect();
+    let mut groups: Vec<Vec<&DetectedObject>> = candidates.iter().map(|&o| vec![o]).collect();
+    if most >= 2 {
+        for (k, &a) in candidates.iter().enumerate() {
+            for &b in &candidates[k + 1..] {
+                groups.push(vec![a, b]);
+            }
+        }
+    }
+    let joined_m2 = f64::from(joined.area_board_m2);
+    groups
+        .into_iter()
+        .filter_map(|group| {
+            let area_m2: f64 = group.iter().map(|o| f64::from(o.area_board_m2)).sum();
+            if area_m2 <= 0.0 {
+                return None;
+            }
+            let miss = sum_miss(joined_m2, f64::from(pushed.area_board_m2) + area_m2)?;
+            let moment = group.iter().fold([0.0, 0.0], |m, o| {
+                let (a, c) = (f64::from(o.area_board_m2), centroid_xy(o));
+                [m[0] + a * c[0], m[1] + a * c[1]]
+            });
+            let centroid_m = [moment[0] / area_m2, moment[1] / area_m2];
+            Some((
+                Met {
+                    area_m2,
+                    centroid_m,
+                },
+                miss,
+            ))
         })
         .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(o, _)| o)
+        .map(|(met, _)| met)
 }
 
 /// Whether a mask of `now` other than `joined` (an element of `now`) is
@@ -681,6 +722,31 @@ mod tests {
         assert!(
             push_merge_seams(&before, &apart, FOOD, &pushes, MergeEvidence::CountShort).is_empty()
         );
+    }
+
+    #[test]
+    fn a_pushed_piece_that_met_two_is_parted_from_both() {
+        // Two 2 x 3 cm pieces side by side along x (from -4 to 0 cm) and
+        // a 6 x 3 cm piece pushed 7 cm against them: one 10 x 3 cm mask,
+        // two pieces fewer. The seam parts the pushed piece from both, at
+        // x = 0 (its share of the sum: 18 of 30 cm^2), not from one of
+        // them (24 cm^2 would put it inside the pair, at x = -0.015).
+        let before = scene(&[
+            bar(FOOD, [-0.03, 0.0], 0.0, 0.02, 0.03),
+            bar(FOOD, [-0.01, 0.0], 0.0, 0.02, 0.03),
+            bar(FOOD, [0.10, 0.0], 0.0, 0.06, 0.03),
+        ]);
+        let after = scene(&[bar(FOOD, [0.01, 0.0], 0.0, 0.10, 0.03)]);
+        let pushes = [push(2, [0.10, 0.0], PI, 0.07)];
+        let seams = push_merge_seams(&before, &after, FOOD, &pushes, MergeEvidence::Area);
+        assert_eq!(seams.len(), 1, "{seams:?}");
+        assert!(seams[0].board_xy_m[0].abs() < 1e-3, "{seams:?}");
+        // The two it met stay one mask, which the pair rule then splits.
+        let parted = split(&after, &seams).detections;
+        let pair = pair_merge_seams(&before, &parted, FOOD);
+        assert_eq!(pair.len(), 1, "{pair:?}");
+        assert!((pair[0].board_xy_m[0] + 0.02).abs() < 1e-3, "{pair:?}");
+        assert_eq!(count_of(&split(&parted, &pair).detections, FOOD), 3);
     }
 
     #[test]

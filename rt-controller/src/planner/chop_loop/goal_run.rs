@@ -82,6 +82,24 @@ enum Parting {
     MetWholePiece(String),
 }
 
+/// One way to read a push round's merges ([`GoalRun::split_push_merges`]).
+#[derive(Clone, Copy)]
+enum MergeReading {
+    /// A pushed piece with what it met ([`push_merge_seams`]).
+    Pushed(MergeEvidence),
+    /// Any two pieces no longer seen alone ([`pair_merge_seams`]).
+    Pair,
+}
+
+impl MergeReading {
+    /// The readings tried while the count is short, surest first.
+    const IN_ORDER: [MergeReading; 3] = [
+        MergeReading::Pushed(MergeEvidence::Area),
+        MergeReading::Pair,
+        MergeReading::Pushed(MergeEvidence::CountShort),
+    ];
+}
+
 /// A planned cut, checked against the walls and the other pieces.
 struct Checked {
     plan: CutPlan,
@@ -716,31 +734,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         pushes: &[PushPlan],
     ) -> Result<(), LoopError> {
         for food in FoodClass::ALL {
-            let short =
-                |run: &Run<'a, I, S>| count_of(run.current(), food) < count_of(before, food);
-            if !short(self.run) {
-                continue;
-            }
-            let seams = push_merge_seams(
-                before,
-                self.run.current(),
-                food,
-                pushes,
-                MergeEvidence::Area,
-            );
-            self.keep_push_merges(food, &seams)?;
-            if short(self.run) {
-                let seams = pair_merge_seams(before, self.run.current(), food);
-                self.keep_push_merges(food, &seams)?;
-            }
-            if short(self.run) {
-                let seams = push_merge_seams(
-                    before,
-                    self.run.current(),
-                    food,
-                    pushes,
-                    MergeEvidence::CountShort,
-                );
+            for reading in MergeReading::IN_ORDER {
+                if count_of(self.run.current(), food) >= count_of(before, food) {
+                    break;
+                }
+                let now = self.run.current();
+                let seams = match reading {
+                    MergeReading::Pushed(evidence) => {
+                        push_merge_seams(before, now, food, pushes, evidence)
+                    }
+                    MergeReading::Pair => pair_merge_seams(before, now, food),
+                };
                 self.keep_push_merges(food, &seams)?;
             }
         }

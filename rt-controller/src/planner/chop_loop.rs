@@ -95,14 +95,15 @@
 //!    ([`super::piece_tracking`]): a mask that now joins a pushed piece with
 //!    another it met (its area their sum, the other no longer seen alone;
 //!    or two others, when the count fell by two: it shoved one into the
-//!    next, and the seam parts it from both),
-//!    or, while the count is still short, any two pieces no longer seen
-//!    alone (one the push shoved along, two a piece of another food was
-//!    pushed into), or, still short, a pushed piece with one it met whose
-//!    sum the mask holds though it reads little larger than the pushed
-//!    piece alone (a small piece pressed against a large one: the count
-//!    says some mask holds two), is two pieces pressed together, split at the joined
-//!    outline's waist and known glued, since cutting it would cut both; a pushed piece
+//!    next, and the seam parts it from both), or, while the count is still
+//!    short, any two pieces no longer seen alone (one the push shoved
+//!    along, two a piece of another food was pushed into), or, still
+//!    short, a pushed piece and one it met whose sum the mask holds though
+//!    it reads little larger than the pushed piece alone (a small piece
+//!    pressed against a large one: the count says some mask holds two), is
+//!    two pieces pressed together, split at the joined outline's waist and
+//!    known glued, since a cut of it would cut both, or run down their
+//!    joint and cut neither; a pushed piece
 //!    still where it was is held (or is part of the piece beside it): it is
 //!    not pushed again in the goal and, when of the goal's food, is glued
 //!    to the target as above. A push that changes the count starts the

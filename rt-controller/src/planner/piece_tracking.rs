@@ -676,39 +676,36 @@ mod tests {
         assert_eq!(view.glued.len(), 1);
     }
 
-    #[test]
-    fn the_seam_leaves_each_piece_its_own_area() {
-        // A 2 x 3 cm resting piece and a 6 x 3 cm pushed one pressed
-        // against it: the seam is at the small one's edge (x = 0.01), not
-        // halfway between the centroids.
+    /// A 2 x 3 cm piece resting at the origin and a 6 x 3 cm piece 10 cm
+    /// along +x (index 1), and its push 6 cm towards the small one.
+    fn small_and_pushed_large() -> (Detections, [PushPlan; 1]) {
         let before = scene(&[
             bar(FOOD, [0.0, 0.0], 0.0, 0.02, 0.03),
             bar(FOOD, [0.10, 0.0], 0.0, 0.06, 0.03),
         ]);
+        (before, [push(1, [0.10, 0.0], PI, 0.06)])
+    }
+
+    #[test]
+    fn the_seam_leaves_each_piece_its_own_area() {
+        // The large piece pressed against the small one: the seam is at
+        // the small one's edge (x = 0.01), not halfway between the
+        // centroids.
+        let (before, pushes) = small_and_pushed_large();
         let after = scene(&[bar(FOOD, [0.03, 0.0], 0.0, 0.08, 0.03)]);
-        let seams = push_merge_seams(
-            &before,
-            &after,
-            FOOD,
-            &[push(1, [0.10, 0.0], PI, 0.06)],
-            MergeEvidence::Area,
-        );
+        let seams = push_merge_seams(&before, &after, FOOD, &pushes, MergeEvidence::Area);
         assert_eq!(seams.len(), 1);
         assert!((seams[0].board_xy_m[0] - 0.01).abs() < 1e-6, "{seams:?}");
     }
 
     #[test]
     fn a_small_piece_pressed_against_a_large_one_is_found_once_the_count_says_so() {
-        // A 2 x 3 cm resting piece and a 6 x 3 cm pushed one pressed
-        // against it, reading only 13 % larger than the pushed piece alone
-        // (they hide 15 % of their sum): too little for the area alone to
-        // say two, enough once the count says some mask holds two.
-        let before = scene(&[
-            bar(FOOD, [0.0, 0.0], 0.0, 0.02, 0.03),
-            bar(FOOD, [0.10, 0.0], 0.0, 0.06, 0.03),
-        ]);
+        // The large piece pressed against the small one, reading only 13 %
+        // larger than itself alone (they hide 15 % of their sum): too
+        // little for the area alone to say two, enough once the count says
+        // some mask holds two.
+        let (before, pushes) = small_and_pushed_large();
         let after = scene(&[bar(FOOD, [0.024, 0.0], 0.0, 0.068, 0.03)]);
-        let pushes = [push(1, [0.10, 0.0], PI, 0.06)];
         assert!(push_merge_seams(&before, &after, FOOD, &pushes, MergeEvidence::Area).is_empty());
         let seams = push_merge_seams(&before, &after, FOOD, &pushes, MergeEvidence::CountShort);
         assert_eq!(seams.len(), 1, "{seams:?}");

@@ -12,6 +12,7 @@ use std::time::Instant;
 use image::RgbImage;
 use robochop_hil::lockstep::LockstepRig;
 use robochop_hil::plant::Plant;
+use robochop_hil::truth::GroundTruth;
 use robochop_rt::config::ControllerConfig;
 use robochop_rt::executor::CoreLink;
 use robochop_rt::executor::SkillResult;
@@ -27,7 +28,8 @@ use robochop_vision::pipeline::SceneResult;
 use robochop_vision::scene_detections::to_detections;
 
 /// One observation as vision saw it: the frame, the pipeline's result and
-/// the message the loop got.
+/// the message the loop got, beside the plant's truth at the capture (for
+/// the demo's record only; the loop never sees it).
 pub struct Observation {
     /// The frame's header (capture pose and time, sequence).
     pub header: FrameHeader,
@@ -37,6 +39,8 @@ pub struct Observation {
     pub result: SceneResult,
     /// What the loop received.
     pub detections: Detections,
+    /// The board as it truly was when the frame was captured.
+    pub truth: GroundTruth,
 }
 
 /// One control-cycle sample for the plots (every 10 ms).
@@ -151,6 +155,7 @@ impl LoopIo for LockstepIo<'_> {
         }
         // Let the arm come to rest, as a camera exposure would need.
         self.rig.settle(0.1);
+        let truth = self.rig.plant().truth();
         let frame = self.rig.plant_mut().capture();
         let header = frame.header;
         let image = RgbImage::from_raw(
@@ -184,6 +189,7 @@ impl LoopIo for LockstepIo<'_> {
                 image,
                 result,
                 detections,
+                truth,
             });
         }
         Ok(detections)

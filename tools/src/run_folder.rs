@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use image::{Rgb, RgbImage};
 use nalgebra::Point3;
+use robochop_hil::truth::GroundTruth;
 use robochop_rt::planner::run_record::{ActionRecord, Decision, DecisionRecord, RunEvent};
 use robochop_shared::food::FoodClass;
 use robochop_shared::messages::{DetectedObject, Detections, FrameHeader};
@@ -73,6 +74,28 @@ pub fn counts_text(detections: &Detections) -> String {
         .join(", ")
 }
 
+/// The plant's truth at each observation, one JSON line each (lockstep
+/// runs only).
+pub const TRUTH_FILE: &str = "truth.jsonl";
+
+/// "1 apple (0 seen)": the foods whose true count differs from what
+/// `detections` shows; empty when vision counted every food right.
+pub fn miscounts_text(detections: &Detections, truth: &GroundTruth) -> String {
+    FoodClass::ALL
+        .iter()
+        .filter_map(|f| {
+            let seen = detections
+                .objects()
+                .iter()
+                .filter(|d| d.food_class() == Some(*f))
+                .count();
+            let held = truth.count(*f);
+            (seen != held).then(|| format!("{held} {} ({seen} seen)", f.name()))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Whether a recorded skill ended `Done`.
 pub fn action_ok(a: &ActionRecord) -> bool {
     a.result.as_ref().is_some_and(|r| r.state == "Done")
@@ -88,9 +111,10 @@ impl RunPictures {
             for entry in entries.flatten() {
                 let name = entry.file_name();
                 let stale = name.to_str().is_some_and(|n| {
-                    n.strip_prefix("observation_")
-                        .and_then(|r| r.strip_suffix(".png"))
-                        .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
+                    n == TRUTH_FILE
+                        || n.strip_prefix("observation_")
+                            .and_then(|r| r.strip_suffix(".png"))
+                            .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
                 });
                 if stale {
                     let _ = std::fs::remove_file(entry.path());
@@ -150,6 +174,34 @@ impl RunPictures {
                     detections.frame_sequence
                 ),
             }),
+        }
+    }
+
+    /// The plant's truth when the last observation's frame was captured
+    /// (lockstep runs, where the plant is in this process): a count vision
+    /// got wrong is printed and added to the picture's caption, and every
+    /// observation's truth is kept in [`TRUTH_FILE`]. The loop never sees it.
+    pub fn plant_truth(&mut self, detections: &Detections, truth: &GroundTruth) {
+        let miscounts = miscounts_text(detections, truth);
+        if !miscounts.is_empty() {
+            eprintln!("    the plant holds {miscounts}");
+            if let Some(c) = self.captions.last_mut() {
+                let _ = write!(c.text, " (the plant holds {miscounts})");
+            }
+        }
+        let line = serde_json::json!({ "observation": self.observations, "truth": truth });
+        let path = self.dir.join(TRUTH_FILE);
+        let written = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .and_then(|mut f| {
+                use std::io::Write as _;
+                writeln!(f, "{line}")
+            });
+        if let Err(e) = written {
+            self.error
+                .get_or_insert(format!("writing {}: {e}", path.display()));
         }
     }
 
@@ -532,6 +584,25 @@ pub fn escape(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use robochop_shared::messages::DetectedObject;
+
+    #[test]
+    fn only_the_foods_vision_miscounted_are_named() {
+        let mut apple = DetectedObject::default();
+        apple.set_food_class(FoodClass::Apple);
+        let mut seen = Detections::new(1, 0.0);
+        seen.push(apple).expect("fits");
+        let truth = |apples: usize| GroundTruth {
+            time_s: 0.0,
+            pieces: Vec::new(),
+            counts: FoodClass::ALL
+                .iter()
+                .map(|&f| (f, if f == FoodClass::Apple { apples } else { 0 }))
+                .collect(),
+        };
+        assert_eq!(miscounts_text(&seen, &truth(1)), "");
+        assert_eq!(miscounts_text(&seen, &truth(2)), "2 apple (1 seen)");
+    }
 
     #[test]
     fn a_square_is_tinted_inside_only() {

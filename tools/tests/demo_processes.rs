@@ -274,6 +274,23 @@ fn the_lockstep_demo_writes_the_same_run_folder() {
     let t0 = Instant::now();
     let d = demo("lockstep", &["--lockstep"]);
     let (_, success) = check_run_folder(&d);
+    // The plant's truth, one line per observation, beside the pictures; the
+    // first look sees the one whole cucumber.
+    let truth = std::fs::read_to_string(d.out.join("truth.jsonl")).expect("truth.jsonl");
+    let lines: Vec<Value> = truth
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a truth line is JSON"))
+        .collect();
+    let observations = std::fs::read_dir(&d.out)
+        .expect("run folder")
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.file_name().to_string_lossy().starts_with("observation_"))
+        })
+        .count();
+    assert_eq!(lines.len(), observations, "{truth}");
+    assert_eq!(lines[0]["observation"], 1, "{truth}");
+    assert_eq!(lines[0]["truth"]["counts"]["Cucumber"], 1, "{truth}");
     eprintln!(
         "lockstep demo: success {success}, {:.1} s",
         t0.elapsed().as_secs_f64()

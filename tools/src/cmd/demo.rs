@@ -199,9 +199,9 @@ fn run_lockstep(
             image: o.image.clone(),
             drawn: overlay::draw_scene(&o.image, &o.result),
         };
-        hook_pictures
-            .borrow_mut()
-            .observation(&o.detections, Some(frame));
+        let mut pictures = hook_pictures.borrow_mut();
+        pictures.observation(&o.detections, Some(frame));
+        pictures.plant_truth(&o.detections, &o.truth);
     });
     let mut sink = Shared {
         pictures: Rc::clone(&pictures),

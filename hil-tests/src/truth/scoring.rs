@@ -14,7 +14,23 @@ use super::{GroundTruth, TruthPiece};
 use crate::board_world::PieceId;
 use crate::board_world::geometry::convex_polygons_separated;
 
+/// A piece whose footprint is smaller than this is a crumb, m^2 (1 cm^2,
+/// about 100 mask pixels from the observe pose): what a blade clips off
+/// the corner of a neighbour it only grazes. It counts as a piece, but no
+/// goal asks for one, and a third of the smallest piece the loop makes on
+/// purpose (its `min_piece_area_m2`, 3 cm^2) is too small for the camera to
+/// tell apart from the piece it lies against.
+pub const CRUMB_AREA_M2: f64 = 1e-4;
+
 impl GroundTruth {
+    /// Pieces of `food` smaller than [`CRUMB_AREA_M2`].
+    pub fn crumbs(&self, food: FoodClass) -> u32 {
+        self.pieces
+            .iter()
+            .filter(|p| p.food == food && p.area_m2 < CRUMB_AREA_M2)
+            .count() as u32
+    }
+
     /// Pieces of `food` still stuck to another piece.
     pub fn stuck_pieces(&self, food: FoodClass) -> u32 {
         self.pieces
@@ -123,6 +139,11 @@ mod tests {
         let t = w.truth();
         let p = &t.pieces[0];
         assert_eq!(t.stuck_pieces(FoodClass::Apple), 0);
+        assert_eq!(t.crumbs(FoodClass::Apple), 0);
+        let mut clipped = t.clone();
+        clipped.pieces[0].area_m2 = 0.5 * CRUMB_AREA_M2;
+        assert_eq!(clipped.crumbs(FoodClass::Apple), 1);
+        assert_eq!(clipped.crumbs(FoodClass::Carrot), 0);
         assert!(t.food_at(FoodClass::Apple, p.centroid_board_m));
         assert!(!t.food_at(FoodClass::Carrot, p.centroid_board_m));
         assert_eq!(

@@ -12,6 +12,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use robochop_hil::truth::GroundTruth;
 use robochop_rt::planner::chop_loop::{GoalOutcome, Unreachable};
 use robochop_rt::planner::run_record::{Note, RunEvent};
 use robochop_shared::food::FoodClass;
@@ -42,13 +43,17 @@ pub enum FailureClass {
     CutRefused,
     /// A cut made more pieces than planned (it split a neighbour too).
     OverCut,
+    /// The count is over by crumbs alone: a blade that grazed a neighbour
+    /// clipped a corner off it ([`robochop_hil::truth::scoring::CRUMB_AREA_M2`]),
+    /// too small for the camera to see beside its piece.
+    CrumbClipped,
     /// The run stopped on an error (observing, a skill, the record).
     Stopped,
 }
 
 impl FailureClass {
     /// Every class, in report order.
-    pub const ALL: [FailureClass; 9] = [
+    pub const ALL: [FailureClass; 10] = [
         FailureClass::VisionMiscount,
         FailureClass::StuckNeverParted,
         FailureClass::BladeNeverReachedBoard,
@@ -57,6 +62,7 @@ impl FailureClass {
         FailureClass::Budget,
         FailureClass::CutRefused,
         FailureClass::OverCut,
+        FailureClass::CrumbClipped,
         FailureClass::Stopped,
     ];
 
@@ -71,6 +77,7 @@ impl FailureClass {
             FailureClass::Budget => "action budget spent",
             FailureClass::CutRefused => "cut refused (piece too small)",
             FailureClass::OverCut => "a cut split more than planned",
+            FailureClass::CrumbClipped => "a crumb clipped off a neighbour",
             FailureClass::Stopped => "run stopped on an error",
         }
     }
@@ -87,6 +94,9 @@ pub struct GoalEvidence {
     pub outcome: GoalOutcome,
     /// The loop counted a cut by the record at least once for this food.
     pub counted_by_record: bool,
+    /// Crumbs of this food at the end, by the ground truth
+    /// ([`robochop_hil::truth::scoring::CRUMB_AREA_M2`]).
+    pub crumbs: u32,
 }
 
 /// The class of a trial whose task failed: `None` when it succeeded.
@@ -104,6 +114,17 @@ pub fn classify(success: bool, error: bool, goals: &[GoalEvidence]) -> Option<Fa
         .iter()
         .find(|g| g.true_count != g.target)
         .or_else(|| goals.first())?;
+    // Over by exactly its crumbs, on a count the loop stood by: the pieces
+    // the goal asked for are there, and a grazing blade made the rest.
+    let over_by_crumbs = missed.crumbs > 0
+        && missed.true_count == missed.target + missed.crumbs
+        && matches!(
+            missed.outcome,
+            GoalOutcome::Reached | GoalOutcome::Exceeded { .. }
+        );
+    if over_by_crumbs {
+        return Some(FailureClass::CrumbClipped);
+    }
     Some(match &missed.outcome {
         GoalOutcome::Unreachable { reason } => match reason {
             Unreachable::StuckAfterDisturbs { .. } => FailureClass::StuckNeverParted,
@@ -124,9 +145,9 @@ pub fn classify(success: bool, error: bool, goals: &[GoalEvidence]) -> Option<Fa
     })
 }
 
-/// The class of a finished task (see [`classify`]), from its outcome and
-/// its run record.
-pub fn of_task(o: &TaskOutcome, events: &[RunEvent]) -> Option<FailureClass> {
+/// The class of a finished task (see [`classify`]), from its outcome, its
+/// run record and the board it left.
+pub fn of_task(o: &TaskOutcome, events: &[RunEvent], truth: &GroundTruth) -> Option<FailureClass> {
     let goals: Vec<GoalEvidence> = o
         .report
         .as_ref()
@@ -138,6 +159,7 @@ pub fn of_task(o: &TaskOutcome, events: &[RunEvent]) -> Option<FailureClass> {
                     true_count: true_count_of(o, g.goal.food),
                     outcome: g.outcome.clone(),
                     counted_by_record: counted_by_record(events, g.goal.food),
+                    crumbs: truth.crumbs(g.goal.food),
                 })
                 .collect()
         })
@@ -223,6 +245,7 @@ mod tests {
             true_count,
             outcome,
             counted_by_record: false,
+            crumbs: 0,
         }
     }
 
@@ -322,6 +345,34 @@ mod tests {
                 "reached by a record count of a cut that did not split",
                 by_record,
                 RollMisjudged,
+            ),
+            (
+                "reached, and over by a crumb a grazing blade clipped off",
+                GoalEvidence {
+                    crumbs: 1,
+                    ..goal(4, 5, GoalOutcome::Reached)
+                },
+                CrumbClipped,
+            ),
+            (
+                "over by more than its crumbs: the camera merged pieces too",
+                GoalEvidence {
+                    crumbs: 1,
+                    ..goal(4, 6, GoalOutcome::Reached)
+                },
+                VisionMiscount,
+            ),
+            (
+                "a crumb beside a goal given up: the loop's reason stands",
+                GoalEvidence {
+                    crumbs: 1,
+                    ..goal(
+                        2,
+                        3,
+                        unreachable(Unreachable::BoardNotReached { attempts: 3 }),
+                    )
+                },
+                BladeNeverReachedBoard,
             ),
         ];
         for (situation, g, class) in cases {

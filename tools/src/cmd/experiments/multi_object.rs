@@ -311,11 +311,6 @@ impl MultiObject<'_> {
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
         let final_truth = probe.inner.plant().truth();
-        let stuck: u32 = spec
-            .goals
-            .iter()
-            .map(|g| final_truth.stuck_pieces(g.food))
-            .sum();
         for f in &mut per_food {
             if let Some(food) = FoodClass::from_name(f.food) {
                 f.final_true = true_count_of(&o, food);
@@ -334,7 +329,7 @@ impl MultiObject<'_> {
             foods: per_food,
             prompt,
             rerun,
-            outcome: TrialOutcome::of(&o, &events, stuck),
+            outcome: TrialOutcome::of(&o, &events, &final_truth),
         };
         say(&self.bar, trial.line());
         self.bar.inc(1);

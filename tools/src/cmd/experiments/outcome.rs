@@ -2,6 +2,7 @@
 //! truth's verdict, the stuck pieces left, whether the loop agreed, and the
 //! record's actions and notes.
 
+use robochop_hil::truth::GroundTruth;
 use robochop_rt::planner::chop_loop::GoalOutcome;
 use robochop_rt::planner::run_record::RunEvent;
 use robochop_shared::food::FoodClass;
@@ -38,9 +39,10 @@ pub struct TrialOutcome {
 }
 
 impl TrialOutcome {
-    /// From a task's outcome, its record and the stuck pieces left.
-    pub(super) fn of(o: &TaskOutcome, events: &[RunEvent], stuck: u32) -> Self {
+    /// From a task's outcome, its record and the board as it was left.
+    pub(super) fn of(o: &TaskOutcome, events: &[RunEvent], truth: &GroundTruth) -> Self {
         let agreed = loop_reached(o);
+        let stuck = o.goals.iter().map(|g| truth.stuck_pieces(g.food)).sum();
         Self {
             success: o.success,
             stuck_pieces: stuck,
@@ -50,7 +52,7 @@ impl TrialOutcome {
             notes: NoteCounts::of(events),
             unreachable: unreachable_reasons(o),
             error: o.error.clone(),
-            failure: failure_class::of_task(o, events),
+            failure: failure_class::of_task(o, events, truth),
             sim_time_s: o.sim_time_s,
         }
     }

@@ -197,7 +197,7 @@ impl SingleChop<'_> {
         };
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
-        let stuck = probe.inner.plant().truth().stuck_pieces(food);
+        let final_truth = probe.inner.plant().truth();
         let trial = SingleTrial {
             food: food.name(),
             style: style_name(style),
@@ -207,7 +207,7 @@ impl SingleChop<'_> {
             target: 2,
             true_count: true_count_of(&o, food),
             observed_count: observed_count_of(&o, food),
-            outcome: TrialOutcome::of(&o, &events, stuck),
+            outcome: TrialOutcome::of(&o, &events, &final_truth),
         };
         say(&self.bar, trial.line());
         self.bar.inc(1);

@@ -188,7 +188,7 @@ impl SinglePiece<'_> {
         };
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
-        let stuck = probe.inner.plant().truth().stuck_pieces(food);
+        let final_truth = probe.inner.plant().truth();
         let trial = PieceTrial {
             trial: t + 1,
             seed,
@@ -199,7 +199,7 @@ impl SinglePiece<'_> {
             true_count: true_count_of(&o, food),
             observed_count: observed_count_of(&o, food),
             rerun,
-            outcome: TrialOutcome::of(&o, &events, stuck),
+            outcome: TrialOutcome::of(&o, &events, &final_truth),
         };
         say(&self.bar, trial.line());
         self.bar.inc(1);

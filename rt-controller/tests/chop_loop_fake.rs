@@ -1436,6 +1436,37 @@ fn a_cut_that_missed_the_board_is_followed_by_one_on_another_piece() {
     );
 }
 
+/// The blade stops above the board on the largest piece once, and the only
+/// other piece is too thin for a long cut: the refusal is no reason to give
+/// up, so the missed piece is cut again (its retries allow it).
+#[test]
+fn a_missed_piece_is_cut_again_when_every_other_piece_is_refused() {
+    // 12 mm wide: halves of 6 mm, under the 10 mm minimum.
+    let thin = ellipse(FoodClass::Cucumber, [0.08, -0.12], 0.0, 0.05, 0.006, 24);
+    let half = ellipse(FoodClass::Cucumber, [-0.05, 0.08], 0.0, 0.06, 0.02, 24);
+    let pieces = vec![half, thin];
+    let script = Script {
+        board_misses: 1,
+        ..Script::default()
+    };
+    let mut board = FakeBoard::new(pieces, script);
+    let (report, events) = run(&mut board, &[goal(FoodClass::Cucumber, 3, CutStyle::Long)]);
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(board.true_count(FoodClass::Cucumber), 3);
+    let cuts = requests_of(&board, SkillKind::Cut);
+    assert_eq!(cuts.len(), 2, "{cuts:?}");
+    assert!(
+        cuts.iter().all(|c| c.target_board_m[1] > 0.0),
+        "both on the large piece: {cuts:?}"
+    );
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::PieceRefused { .. })),
+        "{events:#?}"
+    );
+}
+
 /// A board where every cut whose blade goes down within 3 cm of `at` stops
 /// above the board (something under the piece there holds it up).
 struct HeldUpAt {

@@ -114,7 +114,8 @@
 //! 5. *Cut and look.* A cut that does not reach the board is not counted
 //!    and is planned again, at most [`LoopConfig::max_cut_retries`] times
 //!    in a row, on another piece while one remains (the blade stopped on
-//!    something under or beside the target, and would again). One that
+//!    something under or beside the target, and would again) and the same
+//!    piece again when every other piece refuses its cut. One that
 //!    reached it and left no more masks than before is first read for a
 //!    piece the blade's slide carried against a neighbour
 //!    ([`super::piece_tracking::cut_merge_seam`]: one piece of the cut seen

@@ -104,7 +104,10 @@ pub struct LoopConfig {
     /// multi-object scenes gave up with a path that two more rounds clear.
     pub max_clear_rounds: u32,
     /// Times in a row the target may roll away from a cut before the goal
-    /// is reported unreachable. Default 3.
+    /// is reported unreachable. Default 6: a roll leaves the piece whole on
+    /// the board, so another try costs one cut and harms nothing, and the
+    /// paper's carrots rolled from 60 % of lengthwise cuts, so 3 replans
+    /// (4 cuts) left 0.6^4 = 13 % of such carrots uncut, and 6 leave 2.8 %.
     pub max_roll_replans: u32,
     /// After a cut that did not raise the count, the target counts as
     /// rolled away when no outline of its food passes within half this
@@ -151,7 +154,7 @@ impl Default for LoopConfig {
             clear_piece_min_fraction: 0.5,
             max_cut_retries: 2,
             max_clear_rounds: 5,
-            max_roll_replans: 3,
+            max_roll_replans: 6,
             roll_tolerance_m: 0.012,
             observe_retries: 2,
             max_actions: 120,

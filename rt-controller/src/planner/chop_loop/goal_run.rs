@@ -633,7 +633,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                         rounds = 0;
                         continue;
                     }
-                    None => return self.refused(refusal).map(Cleared::Flow),
+                    None => match self.missed_again(&refusal, &mut tried) {
+                        Some(xy) => {
+                            self.note(Note::PieceRefused {
+                                refusal,
+                                board_xy_m: xy,
+                            })?;
+                            rounds = 0;
+                            continue;
+                        }
+                        None => return self.refused(refusal).map(Cleared::Flow),
+                    },
                 },
             };
             self.glue_unmoved(plan.target_index);
@@ -821,16 +831,43 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     /// piece is cut does not change the count, and a narrower or shorter
     /// piece may take the cut this one cannot.
     fn refused_here(&self, refusal: &CutRefusal, tried: &[[f64; 2]]) -> Option<[f64; 2]> {
+        let xy = self.refused_xy(refusal)?;
+        let mut tried = tried.to_vec();
+        tried.push(xy);
+        self.untried_piece(&tried).map(|_| xy)
+    }
+
+    /// Every piece but those whose last cut stopped short of the board is
+    /// refused: the blade stopped on something once, which the retries
+    /// allow for, while a refused piece cannot be cut at all. So the missed
+    /// pieces are planned on again (they leave `tried`, the refused one
+    /// joins it), once; the place of the refused piece when there is one to
+    /// go back to.
+    fn missed_again(&self, refusal: &CutRefusal, tried: &mut Vec<[f64; 2]>) -> Option<[f64; 2]> {
+        if !tried.iter().any(|xy| self.missed_at.contains(xy)) {
+            return None;
+        }
+        let xy = self.refused_xy(refusal)?;
+        let mut again: Vec<[f64; 2]> = tried
+            .iter()
+            .copied()
+            .filter(|t| !self.missed_at.contains(t))
+            .collect();
+        again.push(xy);
+        self.untried_piece(&again)?;
+        *tried = again;
+        Some(xy)
+    }
+
+    /// Where the piece lies that `refusal` names; `None` when it names none.
+    fn refused_xy(&self, refusal: &CutRefusal) -> Option<[f64; 2]> {
         let index = match refusal {
             CutRefusal::NoObject { .. } => return None,
             CutRefusal::LineMissesObject { index }
             | CutRefusal::ChordLongerThanBlade { index, .. }
             | CutRefusal::PieceTooSmall { index, .. } => *index,
         };
-        let xy = self.run.current().objects().get(index).map(centroid_xy)?;
-        let mut tried = tried.to_vec();
-        tried.push(xy);
-        self.untried_piece(&tried).map(|_| xy)
+        self.run.current().objects().get(index).map(centroid_xy)
     }
 
     /// No cut can be planned on any piece (none left, or every piece's cut

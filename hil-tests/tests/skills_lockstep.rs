@@ -341,3 +341,90 @@ fn stalls_on_either_side_do_not_speed_the_arm_up() {
         assert!(speed < 0.3, "{side} stalls: TCP at {speed:.3} m/s");
     }
 }
+
+/// The session policy over the lockstep rig, as the chop loop runs it.
+struct Session<'r> {
+    rig: &'r mut LockstepRig,
+    settles: bool,
+}
+
+impl skills::session::SkillRunner for Session<'_> {
+    type End = robochop_rt::executor::SkillResult;
+
+    fn run_plan(&mut self, plan: SkillPlan) -> Self::End {
+        self.rig.run(plan, 20.0, |_| {})
+    }
+
+    fn result(end: &Self::End) -> Option<&robochop_rt::executor::SkillResult> {
+        Some(end)
+    }
+
+    fn stopped(&self) -> bool {
+        self.rig.core().stopped().is_some()
+    }
+
+    fn reset(&mut self) {
+        self.rig.core_mut().reset();
+    }
+
+    fn settle(&mut self) {
+        if self.settles {
+            self.rig.settle_to_rest(
+                skills::session::REST_SPEED_M_S,
+                skills::session::SETTLE_TIMEOUT_S,
+            );
+        }
+    }
+
+    fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {
+        use robochop_rt::executor::CoreLink;
+        Some(CoreLink::hold_setpoint(self.rig.core()).pose())
+    }
+}
+
+/// A move stopped by the speed guard leaves the arm still moving for a
+/// moment. The session lets it come to rest before its lift and the next
+/// skill; started at once, each would trip the guard again within a cycle
+/// (a push stopped at the speed limit once failed its lift, every later
+/// skill and the next look so).
+#[test]
+fn after_a_speed_stop_the_arm_comes_to_rest_before_the_next_move() {
+    let moves_on = |settles: bool| {
+        let mut config = ControllerConfig::default();
+        // Below the free moves' 0.25 m/s, above the contact moves' 0.08.
+        config.control.guards.max_tcp_speed_m_s = 0.2;
+        let plant = Plant::new(PlantConfig::default(), &scene(EMPTY)).expect("plant");
+        let mut rig = LockstepRig::new(plant, &config);
+        rig.settle(0.3);
+        let ctx = *rig.context();
+        let low = SkillPlan {
+            kind: SkillKind::Home,
+            segments: vec![SegmentSpec::MoveTo {
+                pose: ctx.blade_pose([0.0, 0.0], 0.05, 0.0),
+                limits: ctx.config.free_limits,
+                contact: false,
+            }],
+        };
+        let mut session = Session {
+            rig: &mut rig,
+            settles,
+        };
+        let first = skills::session::run_skill(&mut session, &ctx, low);
+        assert_eq!(first.failure, SkillFailure::Reflex, "{first:?}");
+        let next = SkillPlan {
+            kind: SkillKind::Home,
+            segments: vec![SegmentSpec::MoveTo {
+                pose: ctx.blade_pose([0.02, 0.0], ctx.config.lift_height_m, 0.0),
+                limits: ctx.config.contact_limits,
+                contact: false,
+            }],
+        };
+        skills::session::run_skill(&mut session, &ctx, next).state
+    };
+    assert_eq!(moves_on(true), SkillState::Done);
+    assert_eq!(
+        moves_on(false),
+        SkillState::Failed,
+        "without settling the next move trips the guard (else this test shows nothing)"
+    );
+}

@@ -399,6 +399,27 @@ impl<'a> Supervisor<'a> {
             .is_some_and(|r| r.stopped.is_some())
     }
 
+    /// Waits, the control thread holding, until its reports show the TCP
+    /// slower than `speed_m_s`, for at most `timeout`; whether it came to
+    /// rest.
+    pub fn wait_at_rest(&mut self, speed_m_s: f64, timeout: Duration) -> bool {
+        let t0 = Instant::now();
+        loop {
+            while self.remote.next_report().is_some() {}
+            if self
+                .remote
+                .last_report()
+                .is_some_and(|r| r.tcp_speed_m_s < speed_m_s)
+            {
+                return true;
+            }
+            if t0.elapsed() >= timeout || self.thread.is_finished() {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
     /// Clear a stop: the arm holds where it is.
     pub fn reset(&mut self) {
         self.remote.reset();

@@ -20,6 +20,7 @@ use robochop_rt::planner::chop_loop::{LoopIo, LoopIoError};
 use robochop_rt::skills::SkillPlan;
 use robochop_rt::skills::plan_for;
 use robochop_rt::skills::session::{self, SkillRunner};
+use robochop_rt::task::MAX_ROBOT_RECOVERIES;
 use robochop_shared::messages::{Detections, FrameHeader, SkillRequest, SkillState};
 use robochop_shared::model::PandaModel;
 use robochop_vision::VisionPipeline;
@@ -73,6 +74,8 @@ pub struct LockstepIo<'a> {
     /// Simulated seconds a skill may take before it is a timeout.
     pub skill_timeout_s: f64,
     stop: Option<&'a AtomicBool>,
+    /// Robot errors cleared so far this task.
+    robot_recoveries: u32,
 }
 
 impl<'a> LockstepIo<'a> {
@@ -98,6 +101,7 @@ impl<'a> LockstepIo<'a> {
             vision_wall_s: 0.0,
             skill_timeout_s: 60.0,
             stop: None,
+            robot_recoveries: 0,
         }
     }
 
@@ -137,6 +141,7 @@ impl<'a> LockstepIo<'a> {
             trace: &mut self.trace,
             board_z_m: self.board_z_m,
             timeout_s: self.skill_timeout_s,
+            recoveries: &mut self.robot_recoveries,
         };
         let ctx = *runner.rig.context();
         let r = session::run_skill(&mut runner, &ctx, plan);
@@ -207,6 +212,8 @@ struct RigRunner<'r> {
     trace: &'r mut Vec<TraceSample>,
     board_z_m: f64,
     timeout_s: f64,
+    /// The task's count of robot error recoveries.
+    recoveries: &'r mut u32,
 }
 
 impl SkillRunner for RigRunner<'_> {
@@ -236,11 +243,59 @@ impl SkillRunner for RigRunner<'_> {
         self.rig.core().stopped().is_some()
     }
 
+    /// As the deployed controller does (`robochop_rt::task`): a stop by a
+    /// robot error (a joint limit, a reflex) is cleared by the robot's
+    /// automatic error recovery, at most [`MAX_ROBOT_RECOVERIES`] times a
+    /// task, so the experiments measure the loop the arm runs.
     fn reset(&mut self) {
+        let arm = self.rig.plant_mut().arm_mut();
+        if arm.error_flags() != 0 && *self.recoveries < MAX_ROBOT_RECOVERIES {
+            *self.recoveries += 1;
+            arm.recover();
+        }
         self.rig.core_mut().reset();
+    }
+
+    fn settle(&mut self) {
+        self.rig
+            .settle_to_rest(session::REST_SPEED_M_S, session::SETTLE_TIMEOUT_S);
     }
 
     fn hold_pose(&mut self) -> Option<nalgebra::Isometry3<f64>> {
         Some(CoreLink::hold_setpoint(self.rig.core()).pose())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robochop_hil::plant::PlantConfig;
+    use robochop_hil::scene::SceneSpec;
+
+    /// A robot error is cleared as the deployed controller clears it, and
+    /// only so many times a task; past that the stop is left for a person.
+    #[test]
+    fn robot_errors_are_recovered_at_most_the_deployed_number_of_times() {
+        let scene = SceneSpec::from_toml_str("object = []\n").expect("scene");
+        let plant = Plant::new(PlantConfig::default(), &scene).expect("plant");
+        let mut rig = LockstepRig::new(plant, &ControllerConfig::default());
+        rig.settle(0.3);
+        let (mut trace, mut recoveries) = (Vec::new(), 0);
+        let mut runner = RigRunner {
+            rig: &mut rig,
+            trace: &mut trace,
+            board_z_m: 0.0,
+            timeout_s: 10.0,
+            recoveries: &mut recoveries,
+        };
+        for k in 0..=MAX_ROBOT_RECOVERIES {
+            runner.rig.plant_mut().arm_mut().reflex(0x1);
+            runner.rig.cycle(|_| {});
+            assert!(runner.stopped(), "the core stops on the error");
+            runner.settle();
+            runner.reset();
+            let cleared = runner.rig.plant().arm().error_flags() == 0;
+            assert_eq!(cleared, k < MAX_ROBOT_RECOVERIES, "error {}", k + 1);
+        }
     }
 }

@@ -177,4 +177,19 @@ impl LockstepRig {
             self.cycle(|_| {});
         }
     }
+
+    /// Hold until the controller sees the TCP slower than `speed_m_s`, for
+    /// at most `timeout_s` of simulated time; whether it came to rest.
+    pub fn settle_to_rest(&mut self, speed_m_s: f64, timeout_s: f64) -> bool {
+        let t_end = self.time_s() + timeout_s;
+        loop {
+            self.cycle(|_| {});
+            if self.core.diagnostics().tcp_velocity_m_s.norm() < speed_m_s {
+                return true;
+            }
+            if self.time_s() >= t_end {
+                return false;
+            }
+        }
+    }
 }

@@ -320,6 +320,13 @@ impl SkillRunner for SupervisorRunner<'_, '_> {
         self.supervisor.stopped()
     }
 
+    fn settle(&mut self) {
+        self.supervisor.wait_at_rest(
+            session::REST_SPEED_M_S,
+            Duration::from_secs_f64(session::SETTLE_TIMEOUT_S),
+        );
+    }
+
     /// A stop by a robot error (a reflex mid-cut, lost commands) is
     /// cleared by the robot's automatic error recovery, so the loop lifts
     /// and goes on as after any failed skill, at most

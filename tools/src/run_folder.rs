@@ -62,16 +62,18 @@ pub struct RunPictures {
 pub fn counts_text(detections: &Detections) -> String {
     FoodClass::ALL
         .iter()
-        .map(|f| {
-            let n = detections
-                .objects()
-                .iter()
-                .filter(|d| d.food_class() == Some(*f))
-                .count();
-            format!("{n} {}", f.name())
-        })
+        .map(|f| format!("{} {}", seen(detections, *f), f.name()))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// Pieces of `food` in `detections`.
+fn seen(detections: &Detections, food: FoodClass) -> usize {
+    detections
+        .objects()
+        .iter()
+        .filter(|d| d.food_class() == Some(food))
+        .count()
 }
 
 /// The plant's truth at each observation, one JSON line each (lockstep
@@ -84,12 +86,7 @@ pub fn miscounts_text(detections: &Detections, truth: &GroundTruth) -> String {
     FoodClass::ALL
         .iter()
         .filter_map(|f| {
-            let seen = detections
-                .objects()
-                .iter()
-                .filter(|d| d.food_class() == Some(*f))
-                .count();
-            let held = truth.count(*f);
+            let (seen, held) = (seen(detections, *f), truth.count(*f));
             (seen != held).then(|| format!("{held} {} ({seen} seen)", f.name()))
         })
         .collect::<Vec<_>>()
@@ -584,7 +581,6 @@ pub fn escape(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use robochop_shared::messages::DetectedObject;
 
     #[test]
     fn only_the_foods_vision_miscounted_are_named() {

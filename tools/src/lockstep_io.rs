@@ -248,10 +248,9 @@ impl SkillRunner for RigRunner<'_> {
     /// automatic error recovery, at most [`MAX_ROBOT_RECOVERIES`] times a
     /// task, so the experiments measure the loop the arm runs.
     fn reset(&mut self) {
-        let arm = self.rig.plant_mut().arm_mut();
-        if arm.error_flags() != 0 && *self.recoveries < MAX_ROBOT_RECOVERIES {
+        if self.rig.robot_error_flags() != 0 && *self.recoveries < MAX_ROBOT_RECOVERIES {
             *self.recoveries += 1;
-            arm.recover();
+            self.rig.recover_robot();
         }
         self.rig.core_mut().reset();
     }
@@ -294,7 +293,7 @@ mod tests {
             assert!(runner.stopped(), "the core stops on the error");
             runner.settle();
             runner.reset();
-            let cleared = runner.rig.plant().arm().error_flags() == 0;
+            let cleared = runner.rig.robot_error_flags() == 0;
             assert_eq!(cleared, k < MAX_ROBOT_RECOVERIES, "error {}", k + 1);
         }
     }

@@ -178,6 +178,18 @@ impl LockstepRig {
         }
     }
 
+    /// The robot's error flags in its newest state (0: none).
+    pub fn robot_error_flags(&self) -> u32 {
+        self.backend.plant().arm().error_flags()
+    }
+
+    /// The robot's automatic error recovery, through the robot backend as
+    /// the deployed controller calls it.
+    pub fn recover_robot(&mut self) {
+        // The lockstep plant's recovery cannot fail.
+        let _ = self.backend.recover();
+    }
+
     /// Hold until the controller sees the TCP slower than `speed_m_s`, for
     /// at most `timeout_s` of simulated time; whether it came to rest.
     pub fn settle_to_rest(&mut self, speed_m_s: f64, timeout_s: f64) -> bool {

@@ -194,7 +194,6 @@ struct LoopStats {
     max_wakeup_ns: u64,
     max_compute_ns: u64,
     tcp_z_m: f64,
-    tcp_speed_m_s: f64,
     robot_error_flags: u32,
     recover_requested: bool,
     shutdown: bool,
@@ -232,7 +231,6 @@ impl<B: RobotBackend> ControlLoop<B> {
                 self.stats.robot_error_flags = state.error_flags;
                 self.stats.tcp_z_m = self.core.diagnostics().position_error_m.z
                     + self.core.last_setpoint().position_m[2];
-                self.stats.tcp_speed_m_s = self.core.diagnostics().tcp_velocity_m_s.norm();
             }
             if let Some(b) = self.core.take_returned_buffer() {
                 let _ = self.returned.push(b);
@@ -315,7 +313,7 @@ impl<B: RobotBackend> ControlLoop<B> {
                 max_wakeup_us: stats.max_wakeup_ns as f64 / 1000.0,
                 max_compute_us: stats.max_compute_ns as f64 / 1000.0,
                 tcp_z_m: stats.tcp_z_m,
-                tcp_speed_m_s: stats.tcp_speed_m_s,
+                tcp_speed_m_s: self.core.diagnostics().tcp_velocity_m_s.norm(),
                 robot_error_flags: stats.robot_error_flags,
             };
             self.reports.try_send(report);

@@ -20,7 +20,7 @@ use robochop_rt::planner::chop_loop::{LoopIo, LoopIoError};
 use robochop_rt::skills::SkillPlan;
 use robochop_rt::skills::plan_for;
 use robochop_rt::skills::session::{self, SkillRunner};
-use robochop_rt::task::MAX_ROBOT_RECOVERIES;
+use robochop_rt::task::take_recovery;
 use robochop_shared::messages::{Detections, FrameHeader, SkillRequest, SkillState};
 use robochop_shared::model::PandaModel;
 use robochop_vision::VisionPipeline;
@@ -245,11 +245,11 @@ impl SkillRunner for RigRunner<'_> {
 
     /// As the deployed controller does (`robochop_rt::task`): a stop by a
     /// robot error (a joint limit, a reflex) is cleared by the robot's
-    /// automatic error recovery, at most [`MAX_ROBOT_RECOVERIES`] times a
+    /// automatic error recovery, at most
+    /// [`robochop_rt::task::MAX_ROBOT_RECOVERIES`] times a
     /// task, so the experiments measure the loop the arm runs.
     fn reset(&mut self) {
-        if self.rig.robot_error_flags() != 0 && *self.recoveries < MAX_ROBOT_RECOVERIES {
-            *self.recoveries += 1;
+        if take_recovery(self.rig.robot_error_flags(), self.recoveries) {
             self.rig.recover_robot();
         }
         self.rig.core_mut().reset();
@@ -270,6 +270,7 @@ mod tests {
     use super::*;
     use robochop_hil::plant::PlantConfig;
     use robochop_hil::scene::SceneSpec;
+    use robochop_rt::task::MAX_ROBOT_RECOVERIES;
 
     /// A robot error is cleared as the deployed controller clears it, and
     /// only so many times a task; past that the stop is left for a person.

@@ -64,6 +64,17 @@ pub struct IceoryxIo<'s, 'a> {
 /// person to look at the arm.
 pub const MAX_ROBOT_RECOVERIES: u32 = 3;
 
+/// Whether a stop with the robot's error `flags` is cleared by the robot's
+/// automatic error recovery: there is an error, and `recoveries` (the
+/// task's count, raised here when it is) is below [`MAX_ROBOT_RECOVERIES`].
+pub fn take_recovery(flags: u32, recoveries: &mut u32) -> bool {
+    if flags == 0 || *recoveries >= MAX_ROBOT_RECOVERIES {
+        return false;
+    }
+    *recoveries += 1;
+    true
+}
+
 impl<'s, 'a> IceoryxIo<'s, 'a> {
     /// Opens the detections subscriber (and, with
     /// [`IceoryxIoConfig::request_frames`], the plant-control publisher) on
@@ -333,11 +344,10 @@ impl SkillRunner for SupervisorRunner<'_, '_> {
     /// [`MAX_ROBOT_RECOVERIES`] times a task; any other stop is reset.
     fn reset(&mut self) {
         let flags = self.supervisor.robot_error_flags();
-        if flags == 0 || *self.recoveries >= MAX_ROBOT_RECOVERIES {
+        if !take_recovery(flags, self.recoveries) {
             self.supervisor.reset();
             return;
         }
-        *self.recoveries += 1;
         let names = crate::executor::robot_error_names(flags);
         match self.supervisor.recover_robot() {
             Ok(()) => eprintln!(

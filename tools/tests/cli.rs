@@ -89,6 +89,7 @@ fn doctor_json_lists_every_check_with_a_known_status() {
         "isolated-cpus",
         "dev-shm",
         "iceoryx2-stale",
+        "iceoryx2-abandoned",
         "onnx-runtime",
         "models",
         "config-files",

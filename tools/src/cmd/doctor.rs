@@ -137,6 +137,7 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode> {
         dev_shm(),
         logind_remove_ipc(),
         stale_iceoryx2(args.fix),
+        abandoned_services(args.fix),
         onnx_runtime(),
         models(&args.models),
         config_files(&configs, &args.scenes, &cell_files_to_check(&args.cells)),
@@ -651,6 +652,64 @@ fn stale_iceoryx2(fix: bool) -> Check {
                 dead.len()
             ),
         ),
+    }
+}
+
+/// Services a process killed while creating them left half-made (see
+/// `robochop_shared::ipc::abandoned`). Each RoboChop process repairs the
+/// ones it opens; this lists them all, and `--fix` removes them.
+fn abandoned_services(fix: bool) -> Check {
+    const NAME: &str = "iceoryx2-abandoned";
+    let layout = ipc::abandoned::Layout::global();
+    let found = match ipc::abandoned::find(&layout) {
+        Ok(found) => found,
+        Err(e) => {
+            return check(
+                NAME,
+                Status::Fail,
+                format!("cannot read {}: {e}", layout.services_dir.display()),
+            );
+        }
+    };
+    if found.is_empty() {
+        return check(NAME, Status::Pass, "no half-created iceoryx2 services");
+    }
+    let names: Vec<&str> = found.iter().map(|a| a.service_name.as_str()).collect();
+    if !fix {
+        return check(
+            NAME,
+            Status::Warn,
+            format!(
+                "{} services left half-created by killed processes: {}; the processes that open them repair them (or run `robochop doctor --fix`)",
+                found.len(),
+                names.join(", ")
+            ),
+        );
+    }
+    let failed: Vec<String> = found
+        .iter()
+        .filter_map(|a| {
+            ipc::abandoned::remove(a)
+                .err()
+                .map(|e| format!("{} ({e})", a.path.display()))
+        })
+        .collect();
+    if failed.is_empty() {
+        check(
+            NAME,
+            Status::Pass,
+            format!(
+                "removed {} half-created services: {}",
+                found.len(),
+                names.join(", ")
+            ),
+        )
+    } else {
+        check(
+            NAME,
+            Status::Fail,
+            format!("could not remove {}", failed.join(", ")),
+        )
     }
 }
 

@@ -10,6 +10,9 @@ use std::time::Duration;
 
 use iceoryx2::node::NodeBuilder;
 use iceoryx2::prelude::{Node, NodeName, ServiceName, SignalHandlingMode};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use iceoryx2::service::ipc;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
@@ -18,6 +21,8 @@ use crate::messages::{
     SkillRequest, SkillStatus, TorqueCommand,
 };
 use crate::services;
+
+pub mod abandoned;
 
 /// The iceoryx2 service flavour used between processes.
 pub type Service = ipc::Service;
@@ -75,15 +80,16 @@ macro_rules! topic_fn {
         $(#[$m])*
         pub fn $fn_name(node: &Node<Service>, instance: &str) -> Result<Topic<$payload>, IpcError> {
             let n = name(instance, $topic)?;
-            node.service_builder(&n)
-                .publish_subscribe::<$payload>()
-                .subscriber_max_buffer_size($buf)
-                .history_size(0)
-                .max_subscribers($subs)
-                .max_publishers($pubs)
-                .enable_safe_overflow(true)
-                .open_or_create()
-                .map_err(|e| IpcError::new(std::format!("open service {}", n.as_str()), e))
+            open_or_repair(node, &n, || {
+                node.service_builder(&n)
+                    .publish_subscribe::<$payload>()
+                    .subscriber_max_buffer_size($buf)
+                    .history_size(0)
+                    .max_subscribers($subs)
+                    .max_publishers($pubs)
+                    .enable_safe_overflow(true)
+                    .open_or_create()
+            })
         }
     };
 }
@@ -127,16 +133,55 @@ pub fn camera_frame(
     instance: &str,
 ) -> Result<Topic<[u8], FrameHeader>, IpcError> {
     let n = name(instance, services::CAMERA_FRAME)?;
-    node.service_builder(&n)
-        .publish_subscribe::<[u8]>()
-        .user_header::<FrameHeader>()
-        .subscriber_max_buffer_size(2)
-        .history_size(0)
-        .max_subscribers(4)
-        .max_publishers(2)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(|e| IpcError::new(std::format!("open service {}", n.as_str()), e))
+    open_or_repair(node, &n, || {
+        node.service_builder(&n)
+            .publish_subscribe::<[u8]>()
+            .user_header::<FrameHeader>()
+            .subscriber_max_buffer_size(2)
+            .history_size(0)
+            .max_subscribers(4)
+            .max_publishers(2)
+            .enable_safe_overflow(true)
+            .open_or_create()
+    })
+}
+
+/// Opens (or creates) a service; one a killed process left half-created
+/// ([`abandoned`]) is removed and created afresh, once.
+fn open_or_repair<T>(
+    node: &Node<Service>,
+    name: &ServiceName,
+    open: impl Fn() -> Result<T, PublishSubscribeOpenOrCreateError>,
+) -> Result<T, IpcError> {
+    let what = || std::format!("open service {}", name.as_str());
+    let hung = PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+        PublishSubscribeOpenError::HangsInCreation,
+    );
+    match open() {
+        Err(e) if e == hung => {
+            // The creator's tag goes with its node's cleanup; only then
+            // does its file count as abandoned.
+            let _ = node.blocking_cleanup_dead_nodes(Duration::from_millis(100));
+            let layout = abandoned::Layout::global();
+            match abandoned::remove_service(&layout, name.as_str()) {
+                Ok(true) => open().map_err(|e| IpcError::new(what(), e)),
+                Ok(false) => Err(IpcError {
+                    what: what(),
+                    detail: std::format!(
+                        "{e:?}: a process still holds it half-created (see `robochop doctor`)"
+                    ),
+                }),
+                Err(io) => Err(IpcError {
+                    what: what(),
+                    detail: std::format!(
+                        "{e:?}, and its half-created files in {} could not be removed: {io}",
+                        layout.services_dir.display()
+                    ),
+                }),
+            }
+        }
+        result => result.map_err(|e| IpcError::new(what(), e)),
+    }
 }
 
 /// Human-readable list of the services of an instance (for error messages).

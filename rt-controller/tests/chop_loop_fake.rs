@@ -1084,6 +1084,71 @@ fn a_goal_starts_from_the_most_pieces_seen_before_its_first_cut() {
     );
 }
 
+/// A camera that, from its second look on, reads the cucumber pieces
+/// lying beyond `merged_beyond_y_m` as one mask (they touch side by side),
+/// as the plant's camera reads pressed slices.
+struct MergesTwoAfterTheFirstLook {
+    board: FakeBoard,
+    merged_beyond_y_m: f64,
+    looks: u32,
+}
+
+impl LoopIo for MergesTwoAfterTheFirstLook {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        self.looks += 1;
+        if self.looks == 2 {
+            let beyond = self.merged_beyond_y_m;
+            for p in &mut self.board.pieces {
+                if p.food == FoodClass::Cucumber && polygon_centroid(&p.polygon)[1] > beyond {
+                    p.stuck_group = Some(99);
+                }
+            }
+        }
+        self.board.observe()
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        self.board.run_skill(request)
+    }
+}
+
+/// Three cucumber pieces seen apart, then two of them (side by side) read
+/// as one mask larger than the third: the record counts a piece no mask
+/// shows, so the largest mask may hold two, and a cut across it would cut
+/// both (one piece more than counted). The cut goes on the single piece,
+/// and the goal ends with exactly the pieces asked for.
+#[test]
+fn with_a_piece_hidden_in_a_merged_mask_a_smaller_single_piece_is_cut() {
+    let side_piece = |y: f64| ellipse(FoodClass::Cucumber, [0.0, y], 0.0, 0.07, 0.018, 24);
+    let mut io = MergesTwoAfterTheFirstLook {
+        board: FakeBoard::new(
+            vec![
+                apple([-0.09, -0.17]),
+                cucumber([0.0, 0.0], 0.0),
+                side_piece(0.14),
+                side_piece(0.177),
+            ],
+            Script::default(),
+        ),
+        merged_beyond_y_m: 0.1,
+        looks: 0,
+    };
+    let goals = [
+        goal(FoodClass::Apple, 2, CutStyle::Even),
+        goal(FoodClass::Cucumber, 4, CutStyle::Even),
+    ];
+    let (r, events) = run_with(&mut io, &goals, LoopConfig::default());
+    let report = r.expect("the run completes");
+    assert_eq!(report.goals[1].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(io.board.true_count(FoodClass::Cucumber), 4, "{events:#?}");
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::LargestMayHoldTwo { hidden: 1, .. })),
+        "{events:#?}"
+    );
+}
+
 /// A board whose disturbs do nothing (the pieces stay glued).
 struct GlueAfterDisturb {
     board: FakeBoard,

@@ -63,7 +63,12 @@
 //!    a cut leaving a piece too small to count, or longer than the blade,
 //!    is refused; the next largest piece is planned on instead, since which
 //!    piece is cut does not change the count, and the goal is unreachable
-//!    only when every piece refuses) and place the blade along its line. Check the blade's
+//!    only when every piece refuses) and place the blade along its line.
+//!    When the count (rule 3) holds pieces no mask shows, that many masks
+//!    hold two pieces or more, the largest the likeliest, and a cut across
+//!    one cuts both and makes a piece more than counted: those largest
+//!    masks are passed over for the next largest piece that can be cut
+//!    ([`super::run_record::Note::LargestMayHoldTwo`]). Check the blade's
 //!    footprint against the walls and the other pieces' contours. A piece
 //!    glued to the target (the other side of a kept seam) under the
 //!    footprint is no neighbour to push away, since pushing one moves

@@ -287,6 +287,16 @@ pub enum Note {
         /// The line cut instead, rad.
         turned_angle_rad: f64,
     },
+    /// The record counts pieces no mask shows, so some masks hold two
+    /// (or more) pieces, the largest most likely; a cut through such a mask
+    /// cuts both and makes one piece more than counted. The `hidden`
+    /// largest masks are passed over for a smaller piece.
+    LargestMayHoldTwo {
+        /// Pieces the record counts beyond the masks seen.
+        hidden: u32,
+        /// Index of the piece cut instead, in the detections.
+        instead_index: usize,
+    },
     /// The cut on one piece is refused (see [`CutRefusal`]): another piece
     /// of the food is planned on instead.
     PieceRefused {

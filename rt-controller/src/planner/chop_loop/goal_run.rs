@@ -621,7 +621,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         // last cut did not reach the board.
         let mut tried: Vec<[f64; 2]> = self.missed_at.clone();
         loop {
-            let plan = match self.plan_untried(&tried) {
+            let plan = match self.plan_likely_single(&tried)? {
                 Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
                 Err(refusal) => match self.refused_here(&refusal, &tried) {
                     Some(xy) => {
@@ -1088,6 +1088,45 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         match self.untried_piece(tried) {
             Some(i) => plan_cut_on(view, i, self.goal.style, &self.cfg),
             None => plan_cut(view, self.food, self.goal.style, &self.cfg),
+        }
+    }
+
+    /// Pieces the record counts that no mask of the current view shows
+    /// ([`count_with_record`]): the camera reads them merged with others.
+    fn hidden(&self) -> u32 {
+        let seen = self.run.count(self.food);
+        count_with_record(seen, self.start, self.cuts, self.cfg.trust_cut_record)
+            .saturating_sub(seen)
+    }
+
+    /// With `hidden` pieces in merged masks, the `hidden` largest masks
+    /// are the likeliest to hold two: a cut through one splits both and
+    /// leaves a piece more than the loop counts. Then the cut goes on the
+    /// next largest piece that can be cut, noted; else (nothing hidden, or
+    /// no smaller piece can be cut, or pieces were tried) as
+    /// [`Self::plan_untried`].
+    fn plan_likely_single(
+        &mut self,
+        tried: &[[f64; 2]],
+    ) -> Result<Result<CutPlan, CutRefusal>, LoopError> {
+        let hidden = self.hidden();
+        if hidden == 0 || !tried.is_empty() {
+            return Ok(self.plan_untried(tried));
+        }
+        let view = self.run.current();
+        let single = pieces_by_area(view, self.food)
+            .into_iter()
+            .skip(usize::try_from(hidden).unwrap_or(usize::MAX))
+            .find_map(|i| plan_cut_on(view, i, self.goal.style, &self.cfg).ok());
+        match single {
+            Some(plan) => {
+                self.note(Note::LargestMayHoldTwo {
+                    hidden,
+                    instead_index: plan.target_index,
+                })?;
+                Ok(Ok(plan))
+            }
+            None => Ok(self.plan_untried(tried)),
         }
     }
 

@@ -15,6 +15,7 @@
 //! Written by hand because iceoryx2 has no public call for it; only the
 //! file layout its public [`Config`] describes is relied on.
 
+use std::collections::BTreeSet;
 use std::fs;
 use std::io;
 use std::os::unix::fs::PermissionsExt;
@@ -79,17 +80,17 @@ pub struct Abandoned {
 /// Every abandoned service config in `layout` (none when iceoryx2 has not
 /// created its directories yet).
 pub fn find(layout: &Layout) -> io::Result<Vec<Abandoned>> {
-    let entries = match fs::read_dir(&layout.services_dir) {
-        Ok(entries) => entries,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e),
-    };
     let tags = tagged_hashes(layout)?;
     let now = SystemTime::now();
     let mut found = Vec::new();
-    for entry in entries {
+    for entry in entries_of(&layout.services_dir)? {
         let entry = entry?;
-        let Some(hash) = service_hash(layout, &entry.file_name().to_string_lossy()) else {
+        let name = entry.file_name();
+        let Some(hash) = hash_in(
+            layout,
+            &name.to_string_lossy(),
+            &layout.static_config_suffix,
+        ) else {
             continue;
         };
         if tags.contains(&hash) {
@@ -142,36 +143,38 @@ pub fn remove_service(layout: &Layout, service_name: &str) -> io::Result<bool> {
     Ok(removed)
 }
 
-/// The service hash in a static config's file name, if it is one.
-fn service_hash(layout: &Layout, file_name: &str) -> Option<String> {
+/// The entries of `dir`; none when iceoryx2 has not created it yet.
+fn entries_of(dir: &std::path::Path) -> io::Result<Vec<io::Result<fs::DirEntry>>> {
+    match fs::read_dir(dir) {
+        Ok(entries) => Ok(entries.collect()),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(e),
+    }
+}
+
+/// The service hash in an iceoryx2 file name `<prefix><hash><suffix>`.
+fn hash_in(layout: &Layout, file_name: &str, suffix: &str) -> Option<String> {
     file_name
         .strip_prefix(layout.prefix.as_str())?
-        .strip_suffix(layout.static_config_suffix.as_str())
+        .strip_suffix(suffix)
         .map(str::to_string)
 }
 
 /// Hashes of the services some node (live, or dead and not yet cleaned up)
 /// has tagged.
-fn tagged_hashes(layout: &Layout) -> io::Result<Vec<String>> {
-    let nodes = match fs::read_dir(&layout.nodes_dir) {
-        Ok(nodes) => nodes,
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e),
-    };
-    let mut hashes = Vec::new();
-    for node in nodes {
+fn tagged_hashes(layout: &Layout) -> io::Result<BTreeSet<String>> {
+    let mut hashes = BTreeSet::new();
+    for node in entries_of(&layout.nodes_dir)? {
         let Ok(tags) = fs::read_dir(node?.path()) else {
             continue; // not a folder, or removed meanwhile
         };
-        for tag in tags.flatten() {
-            let name = tag.file_name().to_string_lossy().into_owned();
-            if let Some(hash) = name
-                .strip_prefix(layout.prefix.as_str())
-                .and_then(|n| n.strip_suffix(layout.service_tag_suffix.as_str()))
-            {
-                hashes.push(hash.to_string());
-            }
-        }
+        hashes.extend(tags.flatten().filter_map(|tag| {
+            hash_in(
+                layout,
+                &tag.file_name().to_string_lossy(),
+                &layout.service_tag_suffix,
+            )
+        }));
     }
     Ok(hashes)
 }

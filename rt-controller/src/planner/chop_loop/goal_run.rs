@@ -621,7 +621,17 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         // last cut did not reach the board.
         let mut tried: Vec<[f64; 2]> = self.missed_at.clone();
         loop {
-            let plan = match self.plan_likely_single(&tried)? {
+            let planned = match self.plan_likely_single(&tried) {
+                Some((plan, hidden)) => {
+                    self.note(Note::LargestMayHoldTwo {
+                        hidden,
+                        instead_index: plan.target_index,
+                    })?;
+                    Ok(plan)
+                }
+                None => self.plan_untried(&tried),
+            };
+            let plan = match planned {
                 Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
                 Err(refusal) => match self.refused_here(&refusal, &tried) {
                     Some(xy) => {
@@ -1101,33 +1111,21 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
 
     /// With `hidden` pieces in merged masks, the `hidden` largest masks
     /// are the likeliest to hold two: a cut through one splits both and
-    /// leaves a piece more than the loop counts. Then the cut goes on the
-    /// next largest piece that can be cut, noted; else (nothing hidden, or
-    /// no smaller piece can be cut, or pieces were tried) as
-    /// [`Self::plan_untried`].
-    fn plan_likely_single(
-        &mut self,
-        tried: &[[f64; 2]],
-    ) -> Result<Result<CutPlan, CutRefusal>, LoopError> {
+    /// leaves a piece more than the loop counts. The cut then goes on the
+    /// next largest piece that can be cut, with `hidden`; `None` when
+    /// nothing is hidden, pieces were tried, or no smaller piece can be cut
+    /// (then [`Self::plan_untried`] as usual).
+    fn plan_likely_single(&self, tried: &[[f64; 2]]) -> Option<(CutPlan, u32)> {
         let hidden = self.hidden();
         if hidden == 0 || !tried.is_empty() {
-            return Ok(self.plan_untried(tried));
+            return None;
         }
         let view = self.run.current();
-        let single = pieces_by_area(view, self.food)
+        pieces_by_area(view, self.food)
             .into_iter()
             .skip(usize::try_from(hidden).unwrap_or(usize::MAX))
-            .find_map(|i| plan_cut_on(view, i, self.goal.style, &self.cfg).ok());
-        match single {
-            Some(plan) => {
-                self.note(Note::LargestMayHoldTwo {
-                    hidden,
-                    instead_index: plan.target_index,
-                })?;
-                Ok(Ok(plan))
-            }
-            None => Ok(self.plan_untried(tried)),
-        }
+            .find_map(|i| plan_cut_on(view, i, self.goal.style, &self.cfg).ok())
+            .map(|plan| (plan, hidden))
     }
 
     /// The largest piece of the food not lying at a place in `tried`

@@ -1370,6 +1370,76 @@ fn a_carrot_that_rolled_a_little_is_cut_again_after_the_disturbs() {
     assert_eq!(board.true_count(FoodClass::Carrot), 2);
 }
 
+/// A board whose first cut's halves fall apart, one of them (on the blade
+/// slide's side) never seen again: the other lies 1.5 cm off the cut's
+/// line, clear of it, as a rolled piece would.
+struct HalfUnseenAfterTheCut {
+    board: FakeBoard,
+    /// The unseen half's centroid, once the cut has split the piece.
+    hidden_at: Option<[f64; 2]>,
+}
+
+impl LoopIo for HalfUnseenAfterTheCut {
+    fn observe(&mut self) -> Result<Detections, LoopIoError> {
+        let d = self.board.observe()?;
+        let Some(h) = self.hidden_at else {
+            return Ok(d);
+        };
+        let mut seen = Detections::new(d.frame_sequence, d.capture_time_s);
+        for o in d.objects() {
+            let c = o.centroid_board_m;
+            if (f64::from(c[0]) - h[0]).hypot(f64::from(c[1]) - h[1]) > 0.01 {
+                seen.push(*o).expect("fewer than before");
+            }
+        }
+        Ok(seen)
+    }
+
+    fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
+        let result = self.board.run_skill(request)?;
+        if request.kind() == Some(SkillKind::Cut)
+            && self.hidden_at.is_none()
+            && self.board.true_count(FoodClass::Carrot) == 2
+        {
+            // This fake's blade slides along +normal (see the test of a
+            // carrot that rolled a little): the half on that side is the
+            // one unseen, the other falls 1.5 cm the other way.
+            let normal = unit(request.angle_rad + FRAC_PI_2);
+            for piece in &mut self.board.pieces {
+                let c = polygon_centroid(&piece.polygon);
+                if dot(c, normal) > dot(request.target_board_m, normal) {
+                    self.hidden_at = Some(c);
+                } else {
+                    translate(&mut piece.polygon, [-0.015 * normal[0], -0.015 * normal[1]]);
+                }
+            }
+        }
+        Ok(result)
+    }
+}
+
+/// A carrot halved lengthwise whose halves fall apart, one of them unseen:
+/// the piece by the cut is half the carrot's area, not a whole carrot
+/// rolled off the blade, so the cut counts (by the record, once the
+/// disturbs find nothing to part) and is not made again.
+#[test]
+fn a_half_by_the_cut_with_the_other_unseen_counts_the_cut() {
+    let mut io = HalfUnseenAfterTheCut {
+        board: FakeBoard::new(vec![thin_carrot()], Script::default()),
+        hidden_at: None,
+    };
+    let (report, events) = halve_carrot_lengthwise(&mut io, 2);
+    let notes = notes(&events);
+    assert!(io.hidden_at.is_some(), "the cut split the carrot");
+    assert!(
+        !notes.iter().any(|n| matches!(n, Note::RolledAway { .. })),
+        "{events:#?}"
+    );
+    assert_eq!(report.goals[0].outcome, GoalOutcome::Reached);
+    assert_eq!(report.actions.cut, 1);
+    assert_eq!(io.board.true_count(FoodClass::Carrot), 2);
+}
+
 /// A board whose disturbs part nothing and, once a push has moved the
 /// pieces, stop on the reflex: the blade, lowered where the seam was, meets
 /// the top of a piece the push moved under it.

@@ -21,14 +21,21 @@
 //! one lies more than half the tolerance from it and no outline of the food
 //! passes within half the tolerance of the seam (the cut point, or the end
 //! of the blade's slide when the nearest piece sits nearer that:
-//! [`seam_after`]). A roll is not counted and the cut is planned again.
-//! Anything else is taken for pieces held together: the cut counts, and the
-//! loop's disturbs try to part them. Why: stuck halves keep the cut inside
-//! their outline, or within vision's 5 mm error of it, and a pair that slid
-//! with the blade stays within the slide; a rolled piece has moved at least
-//! clear of the blade. Pieces the camera merges with others have their
-//! centroid well off the cut, so the outline decides, and the centroid only
-//! with the wide tolerance.
+//! [`seam_after`]), unless the pieces by the cut (outline within twice the
+//! tolerance of the cut point or the slide's end) are there but none has
+//! the target's area ([`WHOLE_AREA_RATIO`]). A roll is not counted and the
+//! cut is planned again. Anything else is taken for pieces held together:
+//! the cut counts, and the loop's disturbs try to part them. Why: stuck
+//! halves keep the cut inside their outline, or within vision's 5 mm error
+//! of it, and a pair that slid with the blade stays within the slide; a
+//! rolled piece has moved at least clear of the blade. Pieces the camera
+//! merges with others have their centroid well off the cut, so the outline
+//! decides, and the centroid only with the wide tolerance. And a piece that
+//! rolls stays whole: beside the line it reads with the target's area. A
+//! piece by the cut with another area is a part of the target (its other
+//! part merged with a neighbour in the picture, or missed) or the target's
+//! parts merged with a neighbour: the cut split it. Where nothing of the
+//! food is by the cut, the target rolled further, or out of view.
 //!
 //! **Beside or across the line** ([`lay_beside_line`]): on the first look
 //! after a cut counted that way, it is noted whether the piece lay beside
@@ -205,7 +212,12 @@ pub fn judge_cut(
         d > ROLL_CENTROID_FACTOR * roll_tolerance_m
             || (d > 0.5 * roll_tolerance_m && !covered(after, food, seam, 0.5 * roll_tolerance_m))
     });
-    if moved && rolls_possible(food, plan.style, round) {
+    let reach_m = 2.0 * roll_tolerance_m;
+    // A rolled piece is whole: pieces by the cut with none of the target's
+    // area are its parts, one of them hidden in the picture.
+    let by_cut = near_cut(after, food, plan, reach_m);
+    let parts_by_cut = !by_cut.is_empty() && !by_cut.iter().any(|&(_, a)| has_target_area(a, plan));
+    if moved && !parts_by_cut && rolls_possible(food, plan.style, round) {
         AfterCut::RolledAway { nearest_m: nearest }
     } else {
         AfterCut::HeldTogether
@@ -228,14 +240,7 @@ fn rolled_clear_of_cut(
 ) -> bool {
     let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
     let normal = unit(plan.angle_rad + std::f64::consts::FRAC_PI_2);
-    let near: Vec<(Vec<[f64; 2]>, f64)> = detections
-        .objects()
-        .iter()
-        .filter(|o| o.food_class() == Some(food))
-        .map(|o| (object_polygon(o), f64::from(o.area_board_m2)))
-        .filter(|(poly, _)| poly.len() >= 3 && signed_area(poly).abs() > 0.0)
-        .filter(|(poly, _)| points.iter().any(|&xy| near_outline(xy, poly, reach_m)))
-        .collect();
+    let near = near_cut(detections, food, plan, reach_m);
     let across = near.iter().any(|(poly, _)| {
         let total = signed_area(poly).abs();
         points.iter().any(|&xy| {
@@ -243,29 +248,43 @@ fn rolled_clear_of_cut(
             one_side.min(1.0 - one_side) >= STRADDLE_MIN_SHARE
         })
     });
-    let whole = near.iter().any(|&(_, area_m2)| {
-        area_m2 > 0.0
-            && plan.target_area_m2 > 0.0
-            && (area_m2 / plan.target_area_m2).max(plan.target_area_m2 / area_m2)
-                <= WHOLE_AREA_RATIO
-    });
-    !across && whole
+    !across && near.iter().any(|&(_, a)| has_target_area(a, plan))
+}
+
+/// The outlines of `food` on `detections` that pass within `reach_m` of
+/// `plan`'s cut point or the end of its slide, with their areas (m^2).
+fn near_cut(
+    detections: &Detections,
+    food: FoodClass,
+    plan: &CutPlan,
+    reach_m: f64,
+) -> Vec<(Vec<[f64; 2]>, f64)> {
+    let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
+    detections
+        .objects()
+        .iter()
+        .filter(|o| o.food_class() == Some(food))
+        .map(|o| (object_polygon(o), f64::from(o.area_board_m2)))
+        .filter(|(poly, _)| poly.len() >= 3 && signed_area(poly).abs() > 0.0)
+        .filter(|(poly, _)| points.iter().any(|&xy| near_outline(xy, poly, reach_m)))
+        .collect()
+}
+
+/// Whether a piece of `area_m2` has the area of `plan`'s target, within
+/// [`WHOLE_AREA_RATIO`] either way: the target, whole.
+fn has_target_area(area_m2: f64, plan: &CutPlan) -> bool {
+    area_m2 > 0.0
+        && plan.target_area_m2 > 0.0
+        && (area_m2 / plan.target_area_m2).max(plan.target_area_m2 / area_m2) <= WHOLE_AREA_RATIO
 }
 
 /// Whether a piece of `food` under `1 / WHOLE_AREA_RATIO` of the target's
 /// area lies within `reach_m` of `cut`'s point or the end of its slide, on
 /// `detections`: a part of the target, so the cut split it.
 fn part_near_cut(detections: &Detections, food: FoodClass, plan: &CutPlan, reach_m: f64) -> bool {
-    let points = [plan.cut_board_xy_m, plan.swept_board_xy_m()];
-    detections
-        .objects()
+    near_cut(detections, food, plan, reach_m)
         .iter()
-        .filter(|o| o.food_class() == Some(food))
-        .filter(|o| f64::from(o.area_board_m2) * WHOLE_AREA_RATIO < plan.target_area_m2)
-        .any(|o| {
-            let poly = object_polygon(o);
-            poly.len() >= 3 && points.iter().any(|&xy| near_outline(xy, &poly, reach_m))
-        })
+        .any(|&(_, area_m2)| area_m2 * WHOLE_AREA_RATIO < plan.target_area_m2)
 }
 
 /// Whether the piece of `food` that `cut` went into lay beside the cut's
@@ -445,6 +464,8 @@ mod tests {
         target: DetectedObject,
         style: CutStyle,
         after: Vec<DetectedObject>,
+        /// Pieces of the food seen before the cut.
+        seen_before: u32,
         expected: Kind,
     }
 
@@ -456,6 +477,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![half_carrot(up(0.008)), half_carrot(up(-0.008))],
+                seen_before: 1,
                 expected: Kind::Split,
             },
             CutRow {
@@ -463,6 +485,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![carrot(AT)],
+                seen_before: 1,
                 expected: Kind::Held,
             },
             CutRow {
@@ -470,6 +493,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![carrot(up(0.05))],
+                seen_before: 1,
                 expected: Kind::Rolled,
             },
             CutRow {
@@ -477,6 +501,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![apple([-0.1, -0.1])],
+                seen_before: 1,
                 expected: Kind::Rolled,
             },
             CutRow {
@@ -484,6 +509,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Even,
                 after: vec![carrot(up(0.05))],
+                seen_before: 1,
                 expected: Kind::Held,
             },
             CutRow {
@@ -491,6 +517,7 @@ mod tests {
                 target: apple(AT),
                 style: CutStyle::Even,
                 after: vec![apple(up(0.05))],
+                seen_before: 1,
                 expected: Kind::Rolled,
             },
             CutRow {
@@ -498,6 +525,7 @@ mod tests {
                 target: half_apple(AT),
                 style: CutStyle::Even,
                 after: vec![half_apple(up(0.05))],
+                seen_before: 1,
                 expected: Kind::Held,
             },
             CutRow {
@@ -505,6 +533,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![carrot(up(0.01))],
+                seen_before: 1,
                 expected: Kind::Held,
             },
             CutRow {
@@ -512,6 +541,7 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![carrot(up(0.025))],
+                seen_before: 1,
                 expected: Kind::Rolled,
             },
             CutRow {
@@ -519,19 +549,48 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![carrot(up(-0.02))],
+                seen_before: 1,
                 expected: Kind::Held,
             },
             CutRow {
-                situation: "centroid 4 cm off though the outline reaches the slide: rolled",
+                situation: "whole carrot 4 cm off, its outline by the end of the slide: rolled",
+                target: carrot(AT),
+                style: CutStyle::Long,
+                after: vec![carrot(up(-0.04))],
+                seen_before: 1,
+                expected: Kind::Rolled,
+            },
+            CutRow {
+                situation: "a half 2 cm off the cut, the other unseen: a part, so it split",
+                target: carrot(AT),
+                style: CutStyle::Long,
+                after: vec![half_carrot(up(0.02))],
+                seen_before: 1,
+                expected: Kind::Held,
+            },
+            CutRow {
+                situation: "twice the target's area 4 cm off, by the slide: parts merged, held",
                 target: carrot(AT),
                 style: CutStyle::Long,
                 after: vec![bar(FoodClass::Carrot, up(-0.04), 0.0, 0.12, 0.05)],
+                seen_before: 1,
+                expected: Kind::Held,
+            },
+            CutRow {
+                situation: "a merged mask by the cut and the whole carrot beside it: rolled",
+                target: carrot(AT),
+                style: CutStyle::Long,
+                after: vec![
+                    carrot(up(0.025)),
+                    bar(FoodClass::Carrot, up(-0.05), 0.0, 0.12, 0.05),
+                ],
+                seen_before: 2,
                 expected: Kind::Rolled,
             },
         ];
         for row in rows {
             let (food, plan, round) = cut_on(row.target, row.style);
-            let verdict = judge_cut(&scene(&row.after), food, 1, &plan, round, TOL);
+            let verdict = judge_cut(&scene(&row.after), food, row.seen_before, &plan, round, TOL);
             let kind = match verdict {
                 AfterCut::Split => Kind::Split,
                 AfterCut::HeldTogether => Kind::Held,

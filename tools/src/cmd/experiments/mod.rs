@@ -15,7 +15,9 @@
 //!   style.
 //!
 //! Every failed trial of single-chop, multi-object and single-piece gets
-//! one class ([`failure_class`]) in the JSON and a table in the markdown.
+//! one class ([`failure_class`]) in the JSON and a table in the markdown;
+//! multi-object and single-piece also read each cut against the plant
+//! ([`cut_audit`]).
 //!
 //! The loop never sees the truth: the snapshots are taken by a [`LoopIo`]
 //! wrapper ([`probe`]) after each observation has been handed over, and are
@@ -26,6 +28,7 @@
 //! [`LoopIo`]: robochop_rt::planner::chop_loop::LoopIo
 
 mod components;
+mod cut_audit;
 mod failure_class;
 mod multi_object;
 mod outcome;

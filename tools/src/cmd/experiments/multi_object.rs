@@ -21,6 +21,7 @@ use robochop_shared::messages::Detections;
 use robochop_vision::config::VisionHostConfig;
 use serde::Serialize;
 
+use super::cut_audit::{CutAudit, all_readings};
 use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, true_count_of};
 use super::probe::run_probe;
@@ -95,6 +96,8 @@ pub struct MultiTrial {
     /// The command that replays this trial with pictures (the scene is
     /// written beside the results).
     pub rerun: String,
+    /// The loop's reading of each of its cuts, against the plant.
+    pub cut_readings: CutAudit,
     /// How the task ended.
     #[serde(flatten)]
     pub outcome: TrialOutcome,
@@ -156,6 +159,8 @@ pub struct MultiObjectResult {
     pub targets_redrawn: u32,
     /// Failed trials by class.
     pub failure_classes: FailureTally,
+    /// The loop's reading of every cut of every trial, against the plant.
+    pub cut_readings: CutAudit,
     /// Every trial.
     pub trials: Vec<MultiTrial>,
     /// How targets were drawn, what the simulation makes easy.
@@ -329,6 +334,7 @@ impl MultiObject<'_> {
             foods: per_food,
             prompt,
             rerun,
+            cut_readings: CutAudit::of_probe(&events, &probe.snapshots, &final_truth),
             outcome: TrialOutcome::of(&o, &events, &final_truth),
         };
         say(&self.bar, trial.line());
@@ -401,6 +407,7 @@ fn summarise(
         paper_rate: paper_rate(),
         targets_redrawn: suite.redrawn,
         failure_classes: FailureTally::of(trials.iter().map(|t| t.outcome.failure)),
+        cut_readings: all_readings(trials.iter().map(|t| &t.cut_readings)),
         trials,
         notes: notes(&suite.foods, suite.redrawn),
     }
@@ -511,6 +518,8 @@ fn markdown(args: &ExperimentsArgs, foods: &[FoodClass], result: &MultiObjectRes
         100.0 * result.paper_rate
     );
     md.push_str(&result.failure_classes.markdown());
+    md.push('\n');
+    md.push_str(&result.cut_readings.markdown());
     md.push('\n');
     for note in &result.notes {
         let _ = writeln!(md, "- {note}");

@@ -19,6 +19,7 @@ use robochop_shared::food::FoodClass;
 use robochop_vision::config::VisionHostConfig;
 use serde::Serialize;
 
+use super::cut_audit::{CutAudit, all_readings};
 use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, observed_count_of, true_count_of};
 use super::probe::run_probe;
@@ -63,6 +64,8 @@ pub struct PieceTrial {
     /// The command that replays this trial with pictures (the scene is
     /// written beside the results).
     pub rerun: String,
+    /// The loop's reading of each of its cuts, against the plant.
+    pub cut_readings: CutAudit,
     /// How the task ended.
     #[serde(flatten)]
     pub outcome: TrialOutcome,
@@ -125,6 +128,8 @@ pub struct SinglePieceResult {
     pub targets_lowered: u32,
     /// Failed trials by class.
     pub failure_classes: FailureTally,
+    /// The loop's reading of every cut of every trial, against the plant.
+    pub cut_readings: CutAudit,
     /// Every trial.
     pub trials: Vec<PieceTrial>,
 }
@@ -199,6 +204,7 @@ impl SinglePiece<'_> {
             true_count: true_count_of(&o, food),
             observed_count: observed_count_of(&o, food),
             rerun,
+            cut_readings: CutAudit::of_probe(&events, &probe.snapshots, &final_truth),
             outcome: TrialOutcome::of(&o, &events, &final_truth),
         };
         say(&self.bar, trial.line());
@@ -243,6 +249,7 @@ pub(super) fn run(
         pieces_redrawn: suite.redrawn,
         targets_lowered: suite.lowered,
         failure_classes: FailureTally::of(trials.iter().map(|t| t.outcome.failure)),
+        cut_readings: all_readings(trials.iter().map(|t| &t.cut_readings)),
         trials,
     };
     write_outputs(
@@ -302,6 +309,8 @@ fn markdown(args: &ExperimentsArgs, result: &SinglePieceResult) -> String {
     }
     md.push('\n');
     md.push_str(&result.failure_classes.markdown());
+    md.push('\n');
+    md.push_str(&result.cut_readings.markdown());
     let failed: Vec<String> = result
         .trials
         .iter()

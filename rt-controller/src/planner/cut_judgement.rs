@@ -46,12 +46,15 @@
 //! beside the line, whole; glued halves
 //! lie across the line (through the cut point, or through the end of the
 //! blade's slide when they slid with it) with at least
-//! [`STRADDLE_MIN_SHARE`] of their area on each side. Beside: no piece of
-//! the food within twice the tolerance of either point lies across the line
-//! through either, and one of them has the target's area (within
+//! [`STRADDLE_MIN_SHARE`] of their area on each side. Beside: one piece of
+//! the food lies within twice the tolerance of either point, alone, not
+//! across the line through either, with the target's area (within
 //! [`WHOLE_AREA_RATIO`]); a half pushed against a neighbour has neither.
-//! It is judged on the first look, not later, because a disturb can turn a
-//! whole piece that lay beside the line across it.
+//! Alone, since each part of a split lies by the line: a second piece
+//! there is the cut's other part, and the one with the target's area a
+//! part merged with a neighbour in the picture. It is judged on the first
+//! look, not later, because a disturb can turn a whole piece that lay
+//! beside the line across it.
 //!
 //! **When the disturbs are spent** ([`judge_after_disturbs`]) and the pieces
 //! still read as one: without [`LoopConfig::trust_cut_record`] the goal is
@@ -225,13 +228,14 @@ pub fn judge_cut(
 }
 
 /// Whether the target of `cut` rolled clear of it, judged on `detections`,
-/// the first look after it: no piece of `food` within `reach_m` of the cut
-/// point or of the end of the blade's slide lies across the line through
-/// either (at least [`STRADDLE_MIN_SHARE`] of its area on each side), and
-/// one of them has the target's area (within [`WHOLE_AREA_RATIO`]). The
-/// blade reached the board, so a piece that rolled from under it lies
-/// beside the line, whole; glued halves lie across it; a half that merged
-/// in the picture with a neighbour has neither, and keeps the record.
+/// the first look after it: one piece of `food` alone lies within `reach_m`
+/// of the cut point or of the end of the blade's slide, not across the
+/// line through either (less than [`STRADDLE_MIN_SHARE`] of its area on a
+/// side), with the target's area (within [`WHOLE_AREA_RATIO`]). The blade
+/// reached the board, so a piece that rolled from under it lies beside the
+/// line, whole and alone; glued halves lie across it; the parts of a split
+/// both lie by it, and a half that merged in the picture with a neighbour
+/// has neither the area nor the place, and keeps the record.
 fn rolled_clear_of_cut(
     detections: &Detections,
     food: FoodClass,
@@ -248,7 +252,7 @@ fn rolled_clear_of_cut(
             one_side.min(1.0 - one_side) >= STRADDLE_MIN_SHARE
         })
     });
-    !across && near.iter().any(|&(_, a)| has_target_area(a, plan))
+    !across && near.len() == 1 && has_target_area(near[0].1, plan)
 }
 
 /// The outlines of `food` on `detections` that pass within `reach_m` of
@@ -652,6 +656,13 @@ mod tests {
                 target: carrot(AT),
                 style: CutStyle::Long,
                 first_look: vec![half_carrot(up(0.015))],
+                beside: false,
+            },
+            LineRow {
+                situation: "the target's area by the line and a half beside it: a split",
+                target: carrot(AT),
+                style: CutStyle::Long,
+                first_look: vec![carrot(up(0.025)), half_carrot(up(-0.015))],
                 beside: false,
             },
             LineRow {

@@ -282,15 +282,6 @@ fn has_target_area(area_m2: f64, plan: &CutPlan) -> bool {
         && (area_m2 / plan.target_area_m2).max(plan.target_area_m2 / area_m2) <= WHOLE_AREA_RATIO
 }
 
-/// Whether a piece of `food` under `1 / WHOLE_AREA_RATIO` of the target's
-/// area lies within `reach_m` of `cut`'s point or the end of its slide, on
-/// `detections`: a part of the target, so the cut split it.
-fn part_near_cut(detections: &Detections, food: FoodClass, plan: &CutPlan, reach_m: f64) -> bool {
-    near_cut(detections, food, plan, reach_m)
-        .iter()
-        .any(|&(_, area_m2)| area_m2 * WHOLE_AREA_RATIO < plan.target_area_m2)
-}
-
 /// Whether the piece of `food` that `cut` went into lay beside the cut's
 /// line, not across it, on `first_look` (the first observation after the
 /// cut), with pieces within twice `roll_tolerance_m` of the cut taken as
@@ -298,8 +289,7 @@ fn part_near_cut(detections: &Detections, food: FoodClass, plan: &CutPlan, reach
 /// was a whole round fruit). That is every cut of long produce, not only
 /// those [`rolls_possible`] allows: the style is judged on the mask's axes,
 /// and a short round lies with its axis across its outline, so its even cut
-/// runs along that axis and can roll it; there a part of the target near
-/// the line also says the cut split it. See the module doc.
+/// runs along that axis and can roll it. See the module doc.
 pub fn lay_beside_line(
     first_look: &Detections,
     food: FoodClass,
@@ -309,14 +299,10 @@ pub fn lay_beside_line(
 ) -> bool {
     let reach_m = 2.0 * roll_tolerance_m;
     let beside = rolled_clear_of_cut(first_look, food, cut, reach_m);
-    if rolls_possible(food, cut.style, round) {
-        beside
-    } else {
-        // Where the style says nothing rolls, a part of the target by the
-        // line says the cut split it, and a mask near the line with the
-        // target's area is others merged.
-        food != FoodClass::Apple && beside && !part_near_cut(first_look, food, cut, reach_m)
-    }
+    // A cut fruit lies on its flat face; long produce can roll whatever
+    // the style says (a part of the target by the line, which says the cut
+    // split it, is already ruled out: the piece lies there alone).
+    beside && (rolls_possible(food, cut.style, round) || food != FoodClass::Apple)
 }
 
 /// What to believe about the last cut once the disturbs are spent and its

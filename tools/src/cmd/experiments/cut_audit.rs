@@ -101,6 +101,85 @@ struct Pending {
     after: Option<(Reading, Option<usize>)>,
 }
 
+/// Walking one record: the food being cut, the last look, and the cut
+/// waiting for its reading.
+struct Walk<F> {
+    truth_at: F,
+    audit: CutAudit,
+    /// The food of the last decision.
+    food: Option<FoodClass>,
+    /// The last decision planned its cut through a glued pair.
+    through_glued: bool,
+    /// The last look: its frame sequence and the pieces seen per food.
+    look: Option<(u64, BTreeMap<FoodClass, u32>)>,
+    pending: Option<Pending>,
+}
+
+impl<F: Fn(u64, FoodClass) -> Option<usize>> Walk<F> {
+    fn on_decision(&mut self, food: FoodClass) {
+        self.food = Some(food);
+        self.through_glued = false;
+    }
+
+    /// The look after a cut gives its first reading.
+    fn on_observation(&mut self, seq: u64, seen: BTreeMap<FoodClass, u32>) {
+        if let Some(p) = self.pending.as_mut().filter(|p| p.after.is_none()) {
+            let now = seen.get(&p.food).copied().unwrap_or(0);
+            let reading = if !p.board_reached {
+                Reading::BoardNotReached
+            } else if p.through_glued {
+                Reading::ThroughGluedPair
+            } else if now > p.seen_before {
+                Reading::SplitSeen
+            } else {
+                Reading::HeldTogether
+            };
+            p.after = Some((reading, (self.truth_at)(seq, p.food)));
+        }
+        self.look = Some((seq, seen));
+    }
+
+    /// A note after the look can take the count back.
+    fn on_note(&mut self, food: FoodClass, note: &Note) {
+        if matches!(note, Note::CutThroughGlued { .. }) {
+            self.through_glued = true;
+        }
+        if let Some(p) = self.pending.as_mut()
+            && let Some((reading, _)) = p.after.as_mut()
+            && reading.counted()
+            && food == p.food
+        {
+            match note {
+                Note::RolledAway { .. } => *reading = Reading::RolledAway,
+                Note::CutNotCounted { .. } => *reading = Reading::UncountedLater,
+                _ => {}
+            }
+        }
+    }
+
+    /// A new cut settles the one before it; `board_reached` is absent for
+    /// a cut that could not be run.
+    fn on_cut(&mut self, board_reached: Option<bool>, final_count: &impl Fn(FoodClass) -> usize) {
+        if let Some(p) = self.pending.take() {
+            self.audit.settle(p, final_count);
+        }
+        let (Some(food), Some(board_reached)) = (self.food, board_reached) else {
+            return;
+        };
+        let look = self.look.as_ref();
+        self.pending = Some(Pending {
+            food,
+            board_reached,
+            through_glued: self.through_glued,
+            truth_before: look.and_then(|(seq, _)| (self.truth_at)(*seq, food)),
+            seen_before: look
+                .and_then(|(_, seen)| seen.get(&food).copied())
+                .unwrap_or(0),
+            after: None,
+        });
+    }
+}
+
 impl CutAudit {
     /// The audit of one run: `events` is its record, `truth_at` the true
     /// count of a food at the observation with a frame sequence (absent
@@ -111,78 +190,32 @@ impl CutAudit {
         truth_at: impl Fn(u64, FoodClass) -> Option<usize>,
         final_count: impl Fn(FoodClass) -> usize,
     ) -> Self {
-        let mut audit = CutAudit::default();
-        let mut food = None;
-        let mut through_glued = false;
-        let mut look: Option<(u64, BTreeMap<FoodClass, u32>)> = None;
-        let mut pending: Option<Pending> = None;
+        let mut walk = Walk {
+            truth_at,
+            audit: CutAudit::default(),
+            food: None,
+            through_glued: false,
+            look: None,
+            pending: None,
+        };
         for e in events {
             match e {
-                RunEvent::Decision(d) => {
-                    food = Some(d.cut.food);
-                    through_glued = false;
-                }
-                RunEvent::Observation(o) => {
-                    let seq = o.detections.frame_sequence;
-                    let seen: BTreeMap<FoodClass, u32> =
-                        o.counts.iter().map(|c| (c.food, c.count)).collect();
-                    if let Some(p) = pending.as_mut().filter(|p| p.after.is_none()) {
-                        let now = seen.get(&p.food).copied().unwrap_or(0);
-                        let reading = if !p.board_reached {
-                            Reading::BoardNotReached
-                        } else if p.through_glued {
-                            Reading::ThroughGluedPair
-                        } else if now > p.seen_before {
-                            Reading::SplitSeen
-                        } else {
-                            Reading::HeldTogether
-                        };
-                        p.after = Some((reading, truth_at(seq, p.food)));
-                    }
-                    look = Some((seq, seen));
-                }
-                RunEvent::Note(n) => {
-                    if matches!(n.note, Note::CutThroughGlued { .. }) {
-                        through_glued = true;
-                    }
-                    if let Some(p) = pending.as_mut()
-                        && let Some((reading, _)) = p.after.as_mut()
-                        && reading.counted()
-                        && n.food == p.food
-                    {
-                        match n.note {
-                            Note::RolledAway { .. } => *reading = Reading::RolledAway,
-                            Note::CutNotCounted { .. } => *reading = Reading::UncountedLater,
-                            _ => {}
-                        }
-                    }
-                }
+                RunEvent::Decision(d) => walk.on_decision(d.cut.food),
+                RunEvent::Observation(o) => walk.on_observation(
+                    o.detections.frame_sequence,
+                    o.counts.iter().map(|c| (c.food, c.count)).collect(),
+                ),
+                RunEvent::Note(n) => walk.on_note(n.food, &n.note),
                 RunEvent::Action(a) if a.kind == "cut" => {
-                    if let Some(p) = pending.take() {
-                        audit.settle(p, &final_count);
-                    }
-                    let (Some(food), Some(result)) = (food, a.result.as_ref()) else {
-                        continue;
-                    };
-                    pending = Some(Pending {
-                        food,
-                        board_reached: result.board_reached,
-                        through_glued,
-                        truth_before: look.as_ref().and_then(|(seq, _)| truth_at(*seq, food)),
-                        seen_before: look
-                            .as_ref()
-                            .and_then(|(_, seen)| seen.get(&food).copied())
-                            .unwrap_or(0),
-                        after: None,
-                    });
+                    walk.on_cut(a.result.as_ref().map(|r| r.board_reached), &final_count);
                 }
                 _ => {}
             }
         }
-        if let Some(p) = pending {
-            audit.settle(p, &final_count);
+        if let Some(p) = walk.pending.take() {
+            walk.audit.settle(p, &final_count);
         }
-        audit
+        walk.audit
     }
 
     /// The audit of a run scored with the probe: its truth `snapshots`

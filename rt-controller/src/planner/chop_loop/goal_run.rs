@@ -66,6 +66,16 @@ impl Planned {
     }
 }
 
+/// What planning the next target gave ([`GoalRun::plan_target`]).
+enum Target {
+    /// A cut placed on a piece.
+    Placed(CutPlan),
+    /// The piece planned on refused its cut and is passed over: plan again.
+    PassedOver,
+    /// Every piece refused: the goal goes on (or ends) as this says.
+    Refused(Flow),
+}
+
 /// How clearing the blade's path ended.
 enum Cleared {
     /// Cut this: its path is clear.
@@ -621,40 +631,13 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         // last cut did not reach the board.
         let mut tried: Vec<[f64; 2]> = self.missed_at.clone();
         loop {
-            let planned = match self.plan_likely_single(&tried) {
-                Some((plan, hidden)) => {
-                    self.note(Note::LargestMayHoldTwo {
-                        hidden,
-                        instead_index: plan.target_index,
-                    })?;
-                    Ok(plan)
+            let plan = match self.plan_target(&mut tried)? {
+                Target::Placed(plan) => plan,
+                Target::PassedOver => {
+                    rounds = 0;
+                    continue;
                 }
-                None => self.plan_untried(&tried),
-            };
-            let plan = match planned {
-                Ok(p) => place_blade(&p, self.run.current(), self.run.board, &self.cfg),
-                Err(refusal) => match self.refused_here(&refusal, &tried) {
-                    Some(xy) => {
-                        self.note(Note::PieceRefused {
-                            refusal,
-                            board_xy_m: xy,
-                        })?;
-                        tried.push(xy);
-                        rounds = 0;
-                        continue;
-                    }
-                    None => match self.missed_again(&refusal, &mut tried) {
-                        Some(xy) => {
-                            self.note(Note::PieceRefused {
-                                refusal,
-                                board_xy_m: xy,
-                            })?;
-                            rounds = 0;
-                            continue;
-                        }
-                        None => return self.refused(refusal).map(Cleared::Flow),
-                    },
-                },
+                Target::Refused(flow) => return Ok(Cleared::Flow(flow)),
             };
             self.glue_unmoved(plan.target_index);
             let checked = self.check(plan, n);
@@ -718,23 +701,72 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 }
                 Decision::Push => {}
             }
-            let skills = u32::try_from(checked.pushes.len()).unwrap_or(u32::MAX);
-            if !self.run.room_for(skills) {
-                return Ok(Cleared::Flow(Flow::Done(GoalOutcome::BudgetExhausted)));
-            }
-            let before = *self.run.current();
-            self.push(&checked.pushes)?;
-            self.run.observe()?;
             rounds += 1;
-            self.split_push_merges(&before, &checked.pushes)?;
-            self.note_unmoved(&before, &checked.pushes)?;
-            self.check_target_moved(&checked.plan, &checked.pushes)?;
-            if self.count() != n {
-                // A push changed the count (separated stuck pieces, merged
-                // two): start over from the count.
-                return Ok(Cleared::Flow(Flow::Again));
+            if let Some(flow) = self.push_round(&checked, n)? {
+                return Ok(Cleared::Flow(flow));
             }
         }
+    }
+
+    /// The next target's cut, placed: on a piece that may be single while
+    /// pieces are hidden ([`Self::plan_likely_single`]), else on the
+    /// largest piece not in `tried`. A refused piece is passed over (added
+    /// to `tried`) while another may be cut; when every piece refuses, the
+    /// goal's flow says how it ends.
+    fn plan_target(&mut self, tried: &mut Vec<[f64; 2]>) -> Result<Target, LoopError> {
+        let planned = match self.plan_likely_single(tried) {
+            Some((plan, hidden)) => {
+                self.note(Note::LargestMayHoldTwo {
+                    hidden,
+                    instead_index: plan.target_index,
+                })?;
+                Ok(plan)
+            }
+            None => self.plan_untried(tried),
+        };
+        let refusal = match planned {
+            Ok(p) => {
+                let placed = place_blade(&p, self.run.current(), self.run.board, &self.cfg);
+                return Ok(Target::Placed(placed));
+            }
+            Err(refusal) => refusal,
+        };
+        let passed_over = match self.refused_here(&refusal, tried) {
+            Some(xy) => {
+                tried.push(xy);
+                Some(xy)
+            }
+            None => self.missed_again(&refusal, tried),
+        };
+        match passed_over {
+            Some(xy) => {
+                self.note(Note::PieceRefused {
+                    refusal,
+                    board_xy_m: xy,
+                })?;
+                Ok(Target::PassedOver)
+            }
+            None => self.refused(refusal).map(Target::Refused),
+        }
+    }
+
+    /// Runs the round of pushes `checked` asks for and looks again:
+    /// `None` to plan again on the same count, else how the goal goes on
+    /// (no room left for the round, or a push changed the count).
+    fn push_round(&mut self, checked: &Checked, n: u32) -> Result<Option<Flow>, LoopError> {
+        let skills = u32::try_from(checked.pushes.len()).unwrap_or(u32::MAX);
+        if !self.run.room_for(skills) {
+            return Ok(Some(Flow::Done(GoalOutcome::BudgetExhausted)));
+        }
+        let before = *self.run.current();
+        self.push(&checked.pushes)?;
+        self.run.observe()?;
+        self.split_push_merges(&before, &checked.pushes)?;
+        self.note_unmoved(&before, &checked.pushes)?;
+        self.check_target_moved(&checked.plan, &checked.pushes)?;
+        // A push changed the count (separated stuck pieces, merged two):
+        // start over from the count.
+        Ok((self.count() != n).then_some(Flow::Again))
     }
 
     /// Pieces do not merge on a board: for every food seen in fewer masks

@@ -1015,6 +1015,19 @@ fn a_look_showing_more_pieces_than_the_cuts_can_make_is_held_to_the_cuts() {
     );
 }
 
+/// `d` without the pieces whose centroid lies within `radius_m` of `at`:
+/// what a camera that misses them shows.
+fn without_pieces_near(d: &Detections, at: [f64; 2], radius_m: f64) -> Detections {
+    let mut seen = Detections::new(d.frame_sequence, d.capture_time_s);
+    for o in d.objects() {
+        let c = o.centroid_board_m;
+        if (f64::from(c[0]) - at[0]).hypot(f64::from(c[1]) - at[1]) > radius_m {
+            seen.push(*o).expect("fewer than before");
+        }
+    }
+    seen
+}
+
 /// A camera that sees every piece on the first look, then never sees the
 /// piece lying at `hidden_at` again (as it merges a whole piece with the
 /// one it touches in view).
@@ -1031,16 +1044,7 @@ impl LoopIo for MissesAPieceAfterTheFirstLook {
         if self.looks == 1 {
             return Ok(d);
         }
-        let mut seen = Detections::new(d.frame_sequence, d.capture_time_s);
-        for o in d.objects() {
-            let c = o.centroid_board_m;
-            let off =
-                (f64::from(c[0]) - self.hidden_at[0]).hypot(f64::from(c[1]) - self.hidden_at[1]);
-            if off > 0.02 {
-                seen.push(*o).expect("fewer than before");
-            }
-        }
-        Ok(seen)
+        Ok(without_pieces_near(&d, self.hidden_at, 0.02))
     }
 
     fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {
@@ -1385,14 +1389,7 @@ impl LoopIo for HalfUnseenAfterTheCut {
         let Some(h) = self.hidden_at else {
             return Ok(d);
         };
-        let mut seen = Detections::new(d.frame_sequence, d.capture_time_s);
-        for o in d.objects() {
-            let c = o.centroid_board_m;
-            if (f64::from(c[0]) - h[0]).hypot(f64::from(c[1]) - h[1]) > 0.01 {
-                seen.push(*o).expect("fewer than before");
-            }
-        }
-        Ok(seen)
+        Ok(without_pieces_near(&d, h, 0.01))
     }
 
     fn run_skill(&mut self, request: &SkillRequest) -> Result<SkillResult, LoopIoError> {

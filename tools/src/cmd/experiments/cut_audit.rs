@@ -52,10 +52,7 @@ impl Reading {
 
     /// Whether the loop counted the cut as a split in the end.
     pub fn counted(self) -> bool {
-        matches!(
-            self,
-            Reading::SplitSeen | Reading::HeldTogether | Reading::ThroughGluedPair
-        )
+        self.right_column() > 0
     }
 
     /// The column of the table that reads it right: no piece made, one,

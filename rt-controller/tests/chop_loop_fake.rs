@@ -1153,6 +1153,44 @@ fn with_a_piece_hidden_in_a_merged_mask_a_smaller_single_piece_is_cut() {
     );
 }
 
+/// Two small cucumber pieces read as one mask, smaller than a single long
+/// piece: the count says a mask holds two, and the largest (the single
+/// piece) is the likeliest by size, but the areas say otherwise. No piece
+/// has the merged mask's area and the two small ones together do, so the
+/// mask is passed over for the single piece; a cut across it would cut
+/// both small pieces and leave one more than the goal asks for.
+#[test]
+fn a_mask_two_pieces_areas_explain_is_passed_over_for_a_single_piece() {
+    let small_piece = |y: f64| ellipse(FoodClass::Cucumber, [0.0, y], 0.0, 0.035, 0.0135, 24);
+    let mut io = MergesTwoAfterTheFirstLook {
+        board: FakeBoard::new(
+            vec![
+                apple([-0.09, -0.17]),
+                cucumber([0.0, 0.0], 0.0),
+                small_piece(0.14),
+                small_piece(0.167),
+            ],
+            Script::default(),
+        ),
+        merged_beyond_y_m: 0.1,
+        looks: 0,
+    };
+    let goals = [
+        goal(FoodClass::Apple, 2, CutStyle::Even),
+        goal(FoodClass::Cucumber, 4, CutStyle::Even),
+    ];
+    let (r, events) = run_with(&mut io, &goals, LoopConfig::default());
+    let report = r.expect("the run completes");
+    assert_eq!(report.goals[1].outcome, GoalOutcome::Reached, "{events:#?}");
+    assert_eq!(io.board.true_count(FoodClass::Cucumber), 4, "{events:#?}");
+    assert!(
+        notes(&events)
+            .iter()
+            .any(|n| matches!(n, Note::AreaHoldsTwo { .. })),
+        "{events:#?}"
+    );
+}
+
 /// A board whose disturbs do nothing (the pieces stay glued).
 struct GlueAfterDisturb {
     board: FakeBoard,

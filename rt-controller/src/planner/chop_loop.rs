@@ -68,7 +68,17 @@
 //!    hold two pieces or more, the largest the likeliest, and a cut across
 //!    one cuts both and makes a piece more than counted: those largest
 //!    masks are passed over for the next largest piece that can be cut
-//!    ([`super::run_record::Note::LargestMayHoldTwo`]). Check the blade's
+//!    ([`super::run_record::Note::LargestMayHoldTwo`]). Which mask holds
+//!    two, the areas say better than the size ([`super::area_ledger`]: the
+//!    pieces seen before the goal's first cut, then those its counted cuts
+//!    planned): while the ledger holds more pieces than the camera shows
+//!    masks (before any seam splits one; a kept seam can split a single
+//!    piece while a merge elsewhere goes unseen), a planned piece whose
+//!    mask no piece's area explains but two pieces' do is two lying
+//!    together, its centroid on their joint, where a cut splits neither
+//!    and parts them in view. The largest piece that is one is cut
+//!    instead, and the pair only when none can be
+//!    ([`super::run_record::Note::AreaHoldsTwo`]). Check the blade's
 //!    footprint against the walls and the other pieces' contours. A piece
 //!    glued to the target (the other side of a kept seam) under the
 //!    footprint is no neighbour to push away, since pushing one moves
@@ -90,7 +100,7 @@
 //!    clear. Else, still before any push, cut another piece of the food
 //!    with at least [`LoopConfig::clear_piece_min_fraction`] of the area
 //!    whose path is already clear (not one whose last cut the blade stopped
-//!    above the board on: it would stop there again): every push risks shoving pieces
+//!    above the board on: it would stop there again; nor a pair by the areas): every push risks shoving pieces
 //!    together. Else push: the target off a wall it would reach over (the
 //!    blade cannot go down on a wall), or each colliding neighbour out of
 //!    the way (the blade would cut it too); then look and plan again, since
@@ -141,6 +151,7 @@ use robochop_shared::messages::{
     Detections, MAX_OBJECTS, SkillFailure, SkillKind, SkillRequest, Validate,
 };
 
+use super::area_ledger::AreaLedger;
 use super::cut_plan::count_of;
 #[cfg(doc)]
 use super::cut_plan::plan_cut;
@@ -324,6 +335,8 @@ impl ChopLoop {
             last_sequence: None,
             truncated_observations: 0,
             most_seen: [0; FoodClass::ALL.len()],
+            fullest: core::array::from_fn(|_| AreaLedger::default()),
+            masks: [0; FoodClass::ALL.len()],
         };
         let result = run.all(goals);
         if let Err(e) = &result {
@@ -363,6 +376,12 @@ struct Run<'a, I: ?Sized, S: ?Sized> {
     /// Per food (by [`FoodClass::id`]), the most pieces any look has shown:
     /// where a food's goal starts (rule 3).
     most_seen: [u32; FoodClass::ALL.len()],
+    /// Per food, the areas of its pieces on the latest look that showed
+    /// the most of them: where a goal's [`AreaLedger`] starts.
+    fullest: [AreaLedger; FoodClass::ALL.len()],
+    /// Per food, the masks the newest observation shows, before the seams
+    /// split any.
+    masks: [u32; FoodClass::ALL.len()],
 }
 
 impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
@@ -442,6 +461,18 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
         self.most_seen[usize::from(food.id())]
     }
 
+    /// The masks of `food` the newest observation shows, before the seams
+    /// split any.
+    fn masks(&self, food: FoodClass) -> u32 {
+        self.masks[usize::from(food.id())]
+    }
+
+    /// The areas of `food`'s pieces on the latest look that showed the
+    /// most of them.
+    fn fullest(&self, food: FoodClass) -> &AreaLedger {
+        &self.fullest[usize::from(food.id())]
+    }
+
     /// True when `skills` skills and the observation after them fit in the budget.
     fn room_for(&self, skills: u32) -> bool {
         // The `+ 1` observation: `total + skills + 1 <= max`.
@@ -505,8 +536,13 @@ impl<I: LoopIo + ?Sized, S: RecordSink + ?Sized> Run<'_, I, S> {
                     let view = split(&d, &self.seams);
                     (self.view, self.glued) = (view.detections, view.glued);
                     for food in FoodClass::ALL {
-                        let most = &mut self.most_seen[usize::from(food.id())];
-                        *most = (*most).max(count_of(&self.view, food));
+                        let k = usize::from(food.id());
+                        self.masks[k] = count_of(&d, food);
+                        let seen = count_of(&self.view, food);
+                        if seen >= self.most_seen[k] {
+                            self.most_seen[k] = seen;
+                            self.fullest[k] = AreaLedger::seen(&self.view, food);
+                        }
                     }
                     return Ok(d);
                 }

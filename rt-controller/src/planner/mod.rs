@@ -11,6 +11,8 @@
 //! - [`blade_placement`]: where along the cut line the blade goes down.
 //! - [`collision`]: the blade's footprint against other pieces and walls.
 //! - [`push_plan`]: pushes that clear the footprint and keep off the walls.
+//! - [`area_ledger`]: the areas the goal's cuts gave its pieces; a mask
+//!   two of them explain, and no one, holds two.
 //! - [`seams`]: cuts whose pieces the camera reads as one, kept as lines
 //!   that split the mask for counting and planning.
 //! - [`piece_tracking`]: pieces followed across a round of pushes: those
@@ -20,6 +22,7 @@
 //! - [`loop_config`]: the loop's settings.
 //! - [`geometry`]: the plane geometry these share.
 
+pub mod area_ledger;
 pub mod blade_placement;
 pub mod chop_loop;
 pub mod collision;

@@ -297,6 +297,16 @@ pub enum Note {
         /// Index of the piece cut instead, in the detections.
         instead_index: usize,
     },
+    /// The piece planned on holds two by the areas the goal's cuts gave
+    /// its pieces ([`crate::planner::area_ledger::AreaLedger::holds_two`]):
+    /// its centroid lies on their joint, where a cut splits neither. The
+    /// largest piece that is one is cut instead.
+    AreaHoldsTwo {
+        /// Index of the mask passed over, in the detections.
+        pair_index: usize,
+        /// Index of the piece cut instead.
+        instead_index: usize,
+    },
     /// The cut on one piece is refused (see [`CutRefusal`]): another piece
     /// of the food is planned on instead.
     PieceRefused {

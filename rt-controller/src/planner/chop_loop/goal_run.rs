@@ -8,6 +8,7 @@ use robochop_shared::messages::{Detections, SkillRequest};
 
 use super::{LoopError, LoopIo, Run};
 use crate::executor::SkillResult;
+use crate::planner::area_ledger::AreaLedger;
 use crate::planner::blade_placement::place_blade;
 use crate::planner::collision::{BladeFootprint, WallCheck, colliding_objects, wall_check};
 use crate::planner::cut_judgement::{
@@ -174,6 +175,11 @@ pub(super) struct GoalRun<'g, 'a, I: ?Sized, S: ?Sized> {
     /// Where the targets lay of the cuts in a row that did not reach the
     /// board: planned on last.
     missed_at: Vec<[f64; 2]>,
+    /// The areas the food's pieces should have: as seen before the first
+    /// cut, then as the counted cuts planned them ([`AreaLedger`]).
+    ledger: AreaLedger,
+    /// The ledger before the last counted cut, for when it is found uncut.
+    ledger_before_cut: Option<AreaLedger>,
 }
 
 impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
@@ -182,6 +188,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let food = goal.food;
         let cfg = *run.cfg;
         let start = run.count(food);
+        let ledger = run.fullest(food).clone();
         Self {
             run,
             goal,
@@ -201,6 +208,8 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             beside_after_cut: None,
             unmoved: Vec::new(),
             missed_at: Vec::new(),
+            ledger,
+            ledger_before_cut: None,
         }
     }
 
@@ -274,6 +283,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     /// Until the goal's first cut, the start follows the most pieces any
     /// look has shown (the module doc's rule 3), with a note when it rises.
     fn raise_start(&mut self) -> Result<(), LoopError> {
+        if self.cuts_run == 0 {
+            self.ledger = self.run.fullest(self.food).clone();
+        }
         let most = self.run.most_seen(self.food);
         if self.cuts_run == 0 && most > self.start {
             self.note(Note::StartRaised {
@@ -479,6 +491,9 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
     fn not_split(&mut self, n: u32, reason: String, acted: bool) -> Result<Flow, LoopError> {
         self.note(Note::CutNotCounted { reason })?;
         self.cuts = self.cuts.saturating_sub(1);
+        if let Some(ledger) = self.ledger_before_cut.take() {
+            self.ledger = ledger;
+        }
         self.uncut += 1;
         if self.uncut > self.cfg.max_roll_replans {
             let rolls = self.uncut;
@@ -524,6 +539,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             .get(plan.target_index)
             .is_some_and(is_round);
         let target_xy = self.target_xy(&plan);
+        let through_a_pair = self.holds_two(plan.target_index);
         let result = self
             .run
             .act(plan.request(id, self.cfg.cut_force_n), purpose)?;
@@ -553,6 +569,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         self.rolls = 0;
         self.cuts += 1 + through_glued;
         self.expected = n + 1 + through_glued;
+        self.enter_cut(&plan, through_glued > 0 || through_a_pair);
         // Every piece the cut should make is seen: its pieces lie apart, so
         // a later drop in the count is a push's doing (it pressed pieces
         // together in view), not this cut's pieces sticking.
@@ -723,6 +740,19 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
                 Ok(plan)
             }
             None => self.plan_untried(tried),
+        };
+        let planned = match planned {
+            Ok(plan) if self.holds_two(plan.target_index) => match self.plan_single(tried) {
+                Some(single) => {
+                    self.note(Note::AreaHoldsTwo {
+                        pair_index: plan.target_index,
+                        instead_index: single.target_index,
+                    })?;
+                    Ok(single)
+                }
+                None => Ok(plan),
+            },
+            other => other,
         };
         let refusal = match planned {
             Ok(p) => {
@@ -1160,6 +1190,48 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
             .map(|plan| (plan, hidden))
     }
 
+    /// Whether the mask at `index` in the current view holds two pieces:
+    /// the ledger holds more pieces than the camera shows masks (before the
+    /// seams split any), so some mask holds two, and by the areas this one
+    /// ([`AreaLedger::holds_two`]). With every piece seen, a mask that has
+    /// drifted from its planned area (a cut fruit's piece lying on another
+    /// face) is still one.
+    fn holds_two(&self, index: usize) -> bool {
+        let hiding = self.ledger.len() > usize::try_from(self.run.masks(self.food)).unwrap_or(0);
+        hiding
+            && self
+                .run
+                .current()
+                .objects()
+                .get(index)
+                .is_some_and(|o| self.ledger.holds_two(f64::from(o.area_board_m2)))
+    }
+
+    /// The cut on the largest piece of the food that holds one piece by
+    /// the ledger and does not lie at a place in `tried`.
+    fn plan_single(&self, tried: &[[f64; 2]]) -> Option<CutPlan> {
+        let view = self.run.current();
+        pieces_by_area(view, self.food)
+            .into_iter()
+            .filter(|&i| !self.holds_two(i))
+            .filter(|&i| view.objects().get(i).is_some_and(|o| !lies_at(o, tried)))
+            .find_map(|i| plan_cut_on(view, i, self.goal.style, &self.cfg).ok())
+    }
+
+    /// A counted cut enters the ledger: its target gives way to the pieces
+    /// it planned. A cut that also went through glued pieces, or through a
+    /// mask the ledger took for two, made pieces no plan sized: the ledger
+    /// is then emptied, and holds no pair for the rest of the goal.
+    fn enter_cut(&mut self, plan: &CutPlan, unplanned: bool) {
+        self.ledger_before_cut = Some(self.ledger.clone());
+        if unplanned {
+            self.ledger = AreaLedger::default();
+        } else {
+            self.ledger
+                .cut(plan.target_area_m2, plan.pieces.map(|p| p.area_m2));
+        }
+    }
+
     /// The largest piece of the food not lying at a place in `tried`
     /// ([`lies_at`]).
     fn untried_piece(&self, tried: &[[f64; 2]]) -> Option<usize> {
@@ -1228,7 +1300,7 @@ impl<'g, 'a, I: LoopIo + ?Sized, S: RecordSink + ?Sized> GoalRun<'g, 'a, I, S> {
         let detections = self.run.current();
         pieces_by_area(detections, self.food)
             .into_iter()
-            .filter(|&i| i != blocked)
+            .filter(|&i| i != blocked && !self.holds_two(i))
             .filter(|&i| {
                 detections.objects().get(i).is_some_and(|o| {
                     f64::from(o.area_board_m2) >= min_area_m2 && !lies_at(o, &self.missed_at)

@@ -13,13 +13,14 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// Runs `suite` on apples with `trials` and `seed`, writing to `out`; the
-/// printed JSON, and stdout and stderr.
+/// Runs `suite` on apples with `trials` and `seed`, writing to `out`, with
+/// `extra` arguments; the printed JSON, and stdout and stderr.
 fn experiments(
     suite: &str,
     trials: u32,
     out: &std::path::Path,
     seed: u64,
+    extra: &[&str],
 ) -> (Value, String, String) {
     let o = std::process::Command::new(BIN)
         .current_dir(repo())
@@ -37,6 +38,7 @@ fn experiments(
             "--out",
         ])
         .arg(out)
+        .args(extra)
         .output()
         .expect("robochop runs");
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -48,7 +50,7 @@ fn experiments(
 }
 
 fn run(out: &std::path::Path, seed: u64) -> Value {
-    let (json, stdout, stderr) = experiments("single-chop", 1, out, seed);
+    let (json, stdout, stderr) = experiments("single-chop", 1, out, seed, &[]);
     assert!(
         stderr.contains("single-chop apple"),
         "per-trial lines on stderr: {stderr}"
@@ -149,7 +151,7 @@ fn single_chop_json_matches_its_trials() {
 fn single_piece_draws_a_target_of_two_to_four_and_classes_its_failures() {
     let out =
         std::env::temp_dir().join(format!("robochop-experiments-piece-{}", std::process::id()));
-    let (j, stdout, stderr) = experiments("single-piece", 2, &out, 5);
+    let (j, stdout, stderr) = experiments("single-piece", 2, &out, 5, &["--records"]);
     assert!(stderr.contains("single-piece #1"), "{stderr}");
     assert_eq!(j["suite"], "single-piece");
     assert!((j["goal_rate"].as_f64().expect("goal") - 0.98).abs() < 1e-12);
@@ -167,5 +169,35 @@ fn single_piece_draws_a_target_of_two_to_four_and_classes_its_failures() {
     for ext in ["json", "md", "png"] {
         assert!(out.join(format!("single-piece.{ext}")).exists());
     }
+    for t in 1..=2 {
+        check_trial_record(&out.join(format!("single-piece-records/trial-{t:02}")));
+    }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `--records`: a trial's run record reads back, and the truth has one
+/// line per observation in it, numbered from 1, with the plant's counts.
+fn check_trial_record(dir: &std::path::Path) {
+    use robochop_rt::planner::run_record::{RunEvent, read_record};
+    let file = std::fs::File::open(dir.join("run_record.jsonl")).expect("a run record");
+    let events = read_record(std::io::BufReader::new(file)).expect("the record reads back");
+    assert!(
+        matches!(events.first(), Some(RunEvent::Started { .. })),
+        "{events:?}"
+    );
+    let looks = events
+        .iter()
+        .filter(|e| matches!(e, RunEvent::Observation(_)))
+        .count();
+    let truth = std::fs::read_to_string(dir.join("truth.jsonl")).expect("a truth file");
+    let lines: Vec<Value> = truth
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    assert!(looks > 0);
+    assert_eq!(lines.len(), looks, "one truth per observation");
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(u(&l["observation"]), k as u64 + 1, "{l}");
+        assert!(l["truth"]["counts"].is_object(), "{l}");
+    }
 }

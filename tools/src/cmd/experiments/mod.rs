@@ -17,7 +17,8 @@
 //! Every failed trial of single-chop, multi-object and single-piece gets
 //! one class ([`failure_class`]) in the JSON and a table in the markdown;
 //! multi-object and single-piece also read each cut against the plant
-//! ([`cut_audit`]).
+//! ([`cut_audit`]). With `--records`, every trial's record and truth are
+//! kept ([`records`]).
 //!
 //! The loop never sees the truth: the snapshots are taken by a [`LoopIo`]
 //! wrapper ([`probe`]) after each observation has been handed over, and are
@@ -33,6 +34,7 @@ mod failure_class;
 mod multi_object;
 mod outcome;
 mod probe;
+mod records;
 mod scenes;
 mod single_chop;
 mod single_piece;
@@ -116,6 +118,12 @@ pub struct ExperimentsArgs {
     /// Print the result as JSON on the last line of stdout.
     #[arg(long)]
     json: bool,
+    /// Also write each trial's run record and the plant's truth at every
+    /// look (`run_record.jsonl`, `truth.jsonl`, as in a demo's run folder)
+    /// to `<suite>-records/<trial>/` in the output folder (single-chop,
+    /// multi-object, single-piece), to read a failure without a replay.
+    #[arg(long)]
+    records: bool,
 }
 
 /// Mixes `parts` into `base` (splitmix64 steps): independent trial seeds.
@@ -247,6 +255,11 @@ fn write_trial_scene(
         "robochop demo --lockstep --scene {} --seed {seed} --prompt \"{prompt}\"",
         scene_path.display()
     ))
+}
+
+/// Where `--records` keeps `suite`'s trials under `dir`; `None` without it.
+fn records_dir(args: &ExperimentsArgs, dir: &Path, suite: &str) -> Option<PathBuf> {
+    args.records.then(|| dir.join(format!("{suite}-records")))
 }
 
 /// One per-trial line on stderr (above the bar when it is drawn).

@@ -27,8 +27,8 @@ use super::outcome::{TrialOutcome, true_count_of};
 use super::probe::run_probe;
 use super::scenes::{ideal_detections, random_scene_with_food};
 use super::{
-    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
-    write_trial_scene,
+    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, records, records_dir, say,
+    style_name, write_outputs, write_trial_scene,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -269,6 +269,8 @@ struct MultiObject<'a> {
     foods: Vec<FoodClass>,
     /// Where every trial's scene is written.
     scenes_dir: PathBuf,
+    /// Where every trial's record and truth are written (`--records`).
+    records_dir: Option<PathBuf>,
     loop_config: LoopConfig,
     bar: ProgressBar,
     /// Targets drawn above what the cut rules reach, drawn again.
@@ -315,6 +317,14 @@ impl MultiObject<'_> {
         };
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
+        if let Some(dir) = &self.records_dir {
+            records::write(
+                dir,
+                &format!("trial-{:02}", t + 1),
+                &events,
+                &probe.snapshots,
+            )?;
+        }
         let final_truth = probe.inner.plant().truth();
         for f in &mut per_food {
             if let Some(food) = FoodClass::from_name(f.food) {
@@ -367,6 +377,7 @@ pub(super) fn run(
         vision,
         foods,
         scenes_dir,
+        records_dir: records_dir(args, dir, "multi-object"),
         loop_config: LoopConfig::default(),
         bar: progress_bar(n, "multi-object"),
         redrawn: 0,

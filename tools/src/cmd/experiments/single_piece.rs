@@ -25,8 +25,8 @@ use super::outcome::{TrialOutcome, observed_count_of, true_count_of};
 use super::probe::run_probe;
 use super::scenes::one_piece_scene;
 use super::{
-    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
-    write_trial_scene,
+    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, records, records_dir, say,
+    style_name, write_outputs, write_trial_scene,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -139,6 +139,8 @@ struct SinglePiece<'a> {
     args: &'a ExperimentsArgs,
     /// Where every trial's scene is written.
     scenes_dir: PathBuf,
+    /// Where every trial's record and truth are written (`--records`).
+    records_dir: Option<PathBuf>,
     vision: &'a VisionHostConfig,
     foods: Vec<FoodClass>,
     loop_config: LoopConfig,
@@ -193,6 +195,14 @@ impl SinglePiece<'_> {
         };
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
+        if let Some(dir) = &self.records_dir {
+            records::write(
+                dir,
+                &format!("trial-{:02}", t + 1),
+                &events,
+                &probe.snapshots,
+            )?;
+        }
         let final_truth = probe.inner.plant().truth();
         let trial = PieceTrial {
             trial: t + 1,
@@ -228,6 +238,7 @@ pub(super) fn run(
     let mut suite = SinglePiece {
         args,
         scenes_dir,
+        records_dir: records_dir(args, dir, "single-piece"),
         vision,
         foods: if foods.is_empty() {
             FoodClass::ALL.to_vec()

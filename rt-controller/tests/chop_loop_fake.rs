@@ -1116,21 +1116,19 @@ impl LoopIo for MergesTwoAfterTheFirstLook {
     }
 }
 
-/// Three cucumber pieces seen apart, then two of them (side by side) read
-/// as one mask larger than the third: the record counts a piece no mask
-/// shows, so the largest mask may hold two, and a cut across it would cut
-/// both (one piece more than counted). The cut goes on the single piece,
-/// and the goal ends with exactly the pieces asked for.
-#[test]
-fn with_a_piece_hidden_in_a_merged_mask_a_smaller_single_piece_is_cut() {
-    let side_piece = |y: f64| ellipse(FoodClass::Cucumber, [0.0, y], 0.0, 0.07, 0.018, 24);
+/// An apple into 2, then a long cucumber (`cucumber([0, 0])`) and two
+/// cucumber pieces side by side at `side_ys_m` into 4; from the second look
+/// on, the camera reads the two side pieces as one mask. Returns the notes,
+/// after checking that the goal is reached with exactly 4 pieces on the
+/// board.
+fn cut_beside_a_merged_pair(side_piece: impl Fn(f64) -> Piece, side_ys_m: [f64; 2]) -> Vec<Note> {
     let mut io = MergesTwoAfterTheFirstLook {
         board: FakeBoard::new(
             vec![
                 apple([-0.09, -0.17]),
                 cucumber([0.0, 0.0], 0.0),
-                side_piece(0.14),
-                side_piece(0.177),
+                side_piece(side_ys_m[0]),
+                side_piece(side_ys_m[1]),
             ],
             Script::default(),
         ),
@@ -1145,11 +1143,23 @@ fn with_a_piece_hidden_in_a_merged_mask_a_smaller_single_piece_is_cut() {
     let report = r.expect("the run completes");
     assert_eq!(report.goals[1].outcome, GoalOutcome::Reached, "{events:#?}");
     assert_eq!(io.board.true_count(FoodClass::Cucumber), 4, "{events:#?}");
+    notes(&events).into_iter().cloned().collect()
+}
+
+/// Three cucumber pieces seen apart, then two of them (side by side) read
+/// as one mask larger than the third: the record counts a piece no mask
+/// shows, so the largest mask may hold two, and a cut across it would cut
+/// both (one piece more than counted). The cut goes on the single piece,
+/// and the goal ends with exactly the pieces asked for.
+#[test]
+fn with_a_piece_hidden_in_a_merged_mask_a_smaller_single_piece_is_cut() {
+    let side_piece = |y: f64| ellipse(FoodClass::Cucumber, [0.0, y], 0.0, 0.07, 0.018, 24);
+    let notes = cut_beside_a_merged_pair(side_piece, [0.14, 0.177]);
     assert!(
-        notes(&events)
+        notes
             .iter()
             .any(|n| matches!(n, Note::LargestMayHoldTwo { hidden: 1, .. })),
-        "{events:#?}"
+        "{notes:#?}"
     );
 }
 
@@ -1162,32 +1172,10 @@ fn with_a_piece_hidden_in_a_merged_mask_a_smaller_single_piece_is_cut() {
 #[test]
 fn a_mask_two_pieces_areas_explain_is_passed_over_for_a_single_piece() {
     let small_piece = |y: f64| ellipse(FoodClass::Cucumber, [0.0, y], 0.0, 0.035, 0.0135, 24);
-    let mut io = MergesTwoAfterTheFirstLook {
-        board: FakeBoard::new(
-            vec![
-                apple([-0.09, -0.17]),
-                cucumber([0.0, 0.0], 0.0),
-                small_piece(0.14),
-                small_piece(0.167),
-            ],
-            Script::default(),
-        ),
-        merged_beyond_y_m: 0.1,
-        looks: 0,
-    };
-    let goals = [
-        goal(FoodClass::Apple, 2, CutStyle::Even),
-        goal(FoodClass::Cucumber, 4, CutStyle::Even),
-    ];
-    let (r, events) = run_with(&mut io, &goals, LoopConfig::default());
-    let report = r.expect("the run completes");
-    assert_eq!(report.goals[1].outcome, GoalOutcome::Reached, "{events:#?}");
-    assert_eq!(io.board.true_count(FoodClass::Cucumber), 4, "{events:#?}");
+    let notes = cut_beside_a_merged_pair(small_piece, [0.14, 0.167]);
     assert!(
-        notes(&events)
-            .iter()
-            .any(|n| matches!(n, Note::AreaHoldsTwo { .. })),
-        "{events:#?}"
+        notes.iter().any(|n| matches!(n, Note::AreaHoldsTwo { .. })),
+        "{notes:#?}"
     );
 }
 

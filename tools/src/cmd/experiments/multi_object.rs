@@ -317,14 +317,13 @@ impl MultiObject<'_> {
         };
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
-        if let Some(dir) = &self.records_dir {
-            records::write(
-                dir,
-                &format!("trial-{:02}", t + 1),
-                &events,
-                &probe.snapshots,
-            )?;
-        }
+        let name = format!("trial-{:02}", t + 1);
+        records::keep(
+            self.records_dir.as_deref(),
+            &name,
+            &events,
+            &probe.snapshots,
+        )?;
         let final_truth = probe.inner.plant().truth();
         for f in &mut per_food {
             if let Some(food) = FoodClass::from_name(f.food) {

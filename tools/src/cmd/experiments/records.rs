@@ -16,9 +16,20 @@ use crate::run_folder::TRUTH_FILE;
 /// The run record's file name in a trial's folder (as in a demo's).
 pub(super) const RECORD_FILE: &str = "run_record.jsonl";
 
-/// Writes one trial's `events` and `snapshots` (the truth at each
-/// observation, by frame sequence) into `dir/name/`.
-pub(super) fn write(
+/// With `--records` (`dir` set), writes one trial's `events` and
+/// `snapshots` (the truth at each observation, by frame sequence) into
+/// `dir/name/`; without, nothing.
+pub(super) fn keep(
+    dir: Option<&Path>,
+    name: &str,
+    events: &[RunEvent],
+    snapshots: &BTreeMap<u64, Snapshot>,
+) -> Result<()> {
+    dir.map_or(Ok(()), |dir| write(dir, name, events, snapshots))
+}
+
+/// Writes one trial's `events` and `snapshots` into `dir/name/`.
+fn write(
     dir: &Path,
     name: &str,
     events: &[RunEvent],

@@ -200,10 +200,13 @@ impl SingleChop<'_> {
         };
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
-        if let Some(dir) = &self.records_dir {
-            let name = format!("{}-{}-{:02}", food.name(), style_name(style), t + 1);
-            records::write(dir, &name, &events, &probe.snapshots)?;
-        }
+        let name = format!("{}-{}-{:02}", food.name(), style_name(style), t + 1);
+        records::keep(
+            self.records_dir.as_deref(),
+            &name,
+            &events,
+            &probe.snapshots,
+        )?;
         let final_truth = probe.inner.plant().truth();
         let trial = SingleTrial {
             food: food.name(),

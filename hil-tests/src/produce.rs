@@ -83,6 +83,35 @@ impl WholeShape {
         }
     }
 
+    /// The point of the segment `a`-`b` (local frame) nearest the axis (a
+    /// capsule's, within its length) or the centre (a sphere's): where the
+    /// surface above the segment is highest.
+    pub fn nearest_axis_on(&self, a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+        let half_length_m = match *self {
+            WholeShape::Sphere { .. } => 0.0,
+            WholeShape::Capsule { half_length_m, .. } => half_length_m,
+        };
+        // Distance to the axis segment (-L, 0)-(L, 0), minimised over the
+        // edge by a few golden-section steps (it is convex along the edge).
+        let dist = |t: f64| {
+            let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+            let dx = p[0] - p[0].clamp(-half_length_m, half_length_m);
+            dx.hypot(p[1])
+        };
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        let g = 0.5 * (5.0_f64.sqrt() - 1.0);
+        for _ in 0..40 {
+            let (t1, t2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+            if dist(t1) <= dist(t2) {
+                hi = t2;
+            } else {
+                lo = t1;
+            }
+        }
+        let t = 0.5 * (lo + hi);
+        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+    }
+
     /// Height of the top surface above the board at local (x, y), or `None`
     /// outside the solid's footprint. The solid is treated as the union of
     /// spheres along its axis, which is exact for the sphere and the
@@ -260,17 +289,28 @@ impl PieceShape {
         signed_area(&self.footprint_local_m())
     }
 
-    /// Highest point of the piece above the board, metres (sampled over the
-    /// footprint; exact for pieces that contain the whole's top).
+    /// Highest point of the piece above the board, metres: exact for pieces
+    /// that contain the whole's top, else on the footprint's boundary. The
+    /// whole's surface falls away from its axis (a sphere's from its
+    /// centre), so a piece cut off it is highest on a cut edge where the
+    /// edge comes nearest the axis: each edge is sampled there, at its
+    /// midpoint and at its vertices, just inside the outline. The blade
+    /// model starts a cut only when it comes down onto the piece from above
+    /// this height; an estimate below the surface read a straight descent
+    /// as a push from the side, and the blade pressed the piece down
+    /// without cutting it.
     pub fn height_m(&self) -> f64 {
         let poly = self.footprint_local_m();
         let c = polygon_centroid(&poly);
         let mut best = self.top_height_m(c).unwrap_or(0.0);
-        for p in &poly {
-            // Points just inside each vertex and each edge midpoint.
-            let q = [c[0] + 0.98 * (p[0] - c[0]), c[1] + 0.98 * (p[1] - c[1])];
-            if let Some(h) = self.top_height_m(q) {
-                best = best.max(h);
+        let inside = |p: [f64; 2]| [c[0] + 0.999 * (p[0] - c[0]), c[1] + 0.999 * (p[1] - c[1])];
+        for (i, &a) in poly.iter().enumerate() {
+            let b = poly[(i + 1) % poly.len()];
+            let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+            for p in [a, mid, self.whole.nearest_axis_on(a, b)] {
+                if let Some(h) = self.top_height_m(inside(p)) {
+                    best = best.max(h);
+                }
             }
         }
         if self.keeps([0.0, 0.0]) {
@@ -524,6 +564,52 @@ mod tests {
                 .footprint_area_m2();
             assert!(eighth < half * 0.4, "{food}");
             assert!(fraction_piece(food, whole, 0.3).is_none());
+        }
+    }
+
+    /// A piece cut off the side of a whole is highest where a cut edge
+    /// comes nearest the axis: `height_m` finds that point (a dense grid
+    /// over the footprint finds nothing higher), for quarters and eighths
+    /// of every food, cut both ways.
+    #[test]
+    fn the_height_of_a_piece_cut_off_the_side_is_its_highest_point() {
+        for food in FoodClass::ALL {
+            let whole = FoodDimensions::nominal_shape(food);
+            let wedge = PieceShape::whole(food, whole)
+                .split([0.0, 0.0], 0.0)
+                .and_then(|(a, _)| a.split([0.012, 0.0], 1.2))
+                .map(|(a, b)| [a, b]);
+            let Some(pieces) = wedge else {
+                panic!("{food}: the cuts cross the piece");
+            };
+            for p in pieces {
+                let poly = p.footprint_local_m();
+                let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+                for q in &poly {
+                    (x0, x1, y0, y1) = (x0.min(q[0]), x1.max(q[0]), y0.min(q[1]), y1.max(q[1]));
+                }
+                let mut grid_max = 0.0_f64;
+                for i in 0..=200 {
+                    for j in 0..=200 {
+                        let q = [
+                            x0 + (x1 - x0) * i as f64 / 200.0,
+                            y0 + (y1 - y0) * j as f64 / 200.0,
+                        ];
+                        if let Some(h) = p.top_height_m(q) {
+                            grid_max = grid_max.max(h);
+                        }
+                    }
+                }
+                let h = p.height_m();
+                assert!(
+                    h >= grid_max - 2e-4,
+                    "{food}: height {h} below the surface's {grid_max}"
+                );
+                assert!(
+                    h <= grid_max + 2e-4,
+                    "{food}: height {h} above the surface's {grid_max}"
+                );
+            }
         }
     }
 

@@ -100,8 +100,8 @@
 //!    clear. Else, still before any push, cut another piece of the food
 //!    with at least [`LoopConfig::clear_piece_min_fraction`] of the area
 //!    whose path is already clear (not one whose last cut the blade stopped
-//!    above the board on: it would stop there again; nor a pair by the areas): every push risks shoving pieces
-//!    together. Else push: the target off a wall it would reach over (the
+//!    above the board on: it would stop there again; nor a pair by the
+//!    areas): every push risks shoving pieces together. Else push: the target off a wall it would reach over (the
 //!    blade cannot go down on a wall), or each colliding neighbour out of
 //!    the way (the blade would cut it too); then look and plan again, since
 //!    the target may have moved, at most [`LoopConfig::max_clear_rounds`]

@@ -257,11 +257,6 @@ fn write_trial_scene(
     ))
 }
 
-/// Where `--records` keeps `suite`'s trials under `dir`; `None` without it.
-fn records_dir(args: &ExperimentsArgs, dir: &Path, suite: &str) -> Option<PathBuf> {
-    args.records.then(|| dir.join(format!("{suite}-records")))
-}
-
 /// One per-trial line on stderr (above the bar when it is drawn).
 fn say(bar: &ProgressBar, line: String) {
     if bar.is_hidden() {

@@ -25,10 +25,11 @@ use super::cut_audit::{CutAudit, all_readings};
 use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, true_count_of};
 use super::probe::run_probe;
+use super::records::TrialRecords;
 use super::scenes::{ideal_detections, random_scene_with_food};
 use super::{
-    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, records, records_dir, say,
-    style_name, write_outputs, write_trial_scene,
+    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
+    write_trial_scene,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -269,8 +270,8 @@ struct MultiObject<'a> {
     foods: Vec<FoodClass>,
     /// Where every trial's scene is written.
     scenes_dir: PathBuf,
-    /// Where every trial's record and truth are written (`--records`).
-    records_dir: Option<PathBuf>,
+    /// Where every trial's record and truth are kept (`--records`).
+    records: TrialRecords,
     loop_config: LoopConfig,
     bar: ProgressBar,
     /// Targets drawn above what the cut rules reach, drawn again.
@@ -318,12 +319,7 @@ impl MultiObject<'_> {
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
         let name = format!("trial-{:02}", t + 1);
-        records::keep(
-            self.records_dir.as_deref(),
-            &name,
-            &events,
-            &probe.snapshots,
-        )?;
+        self.records.keep(&name, &events, &probe)?;
         let final_truth = probe.inner.plant().truth();
         for f in &mut per_food {
             if let Some(food) = FoodClass::from_name(f.food) {
@@ -376,7 +372,7 @@ pub(super) fn run(
         vision,
         foods,
         scenes_dir,
-        records_dir: records_dir(args, dir, "multi-object"),
+        records: TrialRecords::new(args, dir, "multi-object"),
         loop_config: LoopConfig::default(),
         bar: progress_bar(n, "multi-object"),
         redrawn: 0,

@@ -5,27 +5,39 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write as _};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use robochop_rt::planner::run_record::{JsonLinesSink, RecordSink, RunEvent};
 
-use super::probe::Snapshot;
+use super::ExperimentsArgs;
+use super::probe::{Probe, Snapshot};
 use crate::run_folder::TRUTH_FILE;
 
 /// The run record's file name in a trial's folder (as in a demo's).
 pub(super) const RECORD_FILE: &str = "run_record.jsonl";
 
-/// With `--records` (`dir` set), writes one trial's `events` and
-/// `snapshots` (the truth at each observation, by frame sequence) into
-/// `dir/name/`; without, nothing.
-pub(super) fn keep(
-    dir: Option<&Path>,
-    name: &str,
-    events: &[RunEvent],
-    snapshots: &BTreeMap<u64, Snapshot>,
-) -> Result<()> {
-    dir.map_or(Ok(()), |dir| write(dir, name, events, snapshots))
+/// Where `--records` keeps a suite's trials; without it, nothing is kept.
+pub(super) struct TrialRecords {
+    dir: Option<PathBuf>,
+}
+
+impl TrialRecords {
+    /// `suite`'s records under the output folder `out`, with `--records`
+    /// (`<suite>-records/`).
+    pub(super) fn new(args: &ExperimentsArgs, out: &Path, suite: &str) -> Self {
+        Self {
+            dir: args.records.then(|| out.join(format!("{suite}-records"))),
+        }
+    }
+
+    /// Keeps the trial `name`: its `events` and the truth `probe` took at
+    /// each observation.
+    pub(super) fn keep(&self, name: &str, events: &[RunEvent], probe: &Probe<'_>) -> Result<()> {
+        self.dir
+            .as_deref()
+            .map_or(Ok(()), |dir| write(dir, name, events, &probe.snapshots))
+    }
 }
 
 /// Writes one trial's `events` and `snapshots` into `dir/name/`.

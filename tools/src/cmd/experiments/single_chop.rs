@@ -2,7 +2,7 @@
 //! the board, halved even or long, five trials per food and style.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -18,10 +18,10 @@ use serde::Serialize;
 use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, observed_count_of, true_count_of};
 use super::probe::run_probe;
+use super::records::TrialRecords;
 use super::scenes::one_piece_scene;
 use super::{
-    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, records, records_dir, say,
-    style_name, write_outputs,
+    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -156,8 +156,8 @@ pub struct SingleChopResult {
 struct SingleChop<'a> {
     args: &'a ExperimentsArgs,
     vision: &'a VisionHostConfig,
-    /// Where every trial's record and truth are written (`--records`).
-    records_dir: Option<PathBuf>,
+    /// Where every trial's record and truth are kept (`--records`).
+    records: TrialRecords,
     loop_config: LoopConfig,
     bar: ProgressBar,
     /// Pieces drawn that the cut rules could not halve, drawn again.
@@ -201,12 +201,7 @@ impl SingleChop<'_> {
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
         let name = format!("{}-{}-{:02}", food.name(), style_name(style), t + 1);
-        records::keep(
-            self.records_dir.as_deref(),
-            &name,
-            &events,
-            &probe.snapshots,
-        )?;
+        self.records.keep(&name, &events, &probe)?;
         let final_truth = probe.inner.plant().truth();
         let trial = SingleTrial {
             food: food.name(),
@@ -243,7 +238,7 @@ pub(super) fn run(
     let mut suite = SingleChop {
         args,
         vision,
-        records_dir: records_dir(args, dir, "single-chop"),
+        records: TrialRecords::new(args, dir, "single-chop"),
         loop_config: LoopConfig::default(),
         bar: progress_bar(foods.len() * styles.len() * n, "single-chop"),
         redrawn: 0,

@@ -23,10 +23,11 @@ use super::cut_audit::{CutAudit, all_readings};
 use super::failure_class::FailureTally;
 use super::outcome::{TrialOutcome, observed_count_of, true_count_of};
 use super::probe::run_probe;
+use super::records::TrialRecords;
 use super::scenes::one_piece_scene;
 use super::{
-    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, records, records_dir, say,
-    style_name, write_outputs, write_trial_scene,
+    ExperimentsArgs, Rate, Setup, Suite, SuiteOutputs, derive_seed, say, style_name, write_outputs,
+    write_trial_scene,
 };
 use crate::cmd::run_task::{Failures, TaskSpec};
 use crate::output::progress_bar;
@@ -139,8 +140,8 @@ struct SinglePiece<'a> {
     args: &'a ExperimentsArgs,
     /// Where every trial's scene is written.
     scenes_dir: PathBuf,
-    /// Where every trial's record and truth are written (`--records`).
-    records_dir: Option<PathBuf>,
+    /// Where every trial's record and truth are kept (`--records`).
+    records: TrialRecords,
     vision: &'a VisionHostConfig,
     foods: Vec<FoodClass>,
     loop_config: LoopConfig,
@@ -196,12 +197,7 @@ impl SinglePiece<'_> {
         let mut events = Vec::new();
         let (o, probe) = run_probe(&spec, &mut events)?;
         let name = format!("trial-{:02}", t + 1);
-        records::keep(
-            self.records_dir.as_deref(),
-            &name,
-            &events,
-            &probe.snapshots,
-        )?;
+        self.records.keep(&name, &events, &probe)?;
         let final_truth = probe.inner.plant().truth();
         let trial = PieceTrial {
             trial: t + 1,
@@ -237,7 +233,7 @@ pub(super) fn run(
     let mut suite = SinglePiece {
         args,
         scenes_dir,
-        records_dir: records_dir(args, dir, "single-piece"),
+        records: TrialRecords::new(args, dir, "single-piece"),
         vision,
         foods: if foods.is_empty() {
             FoodClass::ALL.to_vec()
